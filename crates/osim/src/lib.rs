@@ -1,1 +1,8 @@
-//! placeholder
+//! OpenSim and motion-capture file formats.
+
+pub mod model_reader;
+
+pub mod c3d;
+pub mod external_loads;
+pub mod table;
+pub mod trc;

@@ -1,0 +1,1 @@
+//! Smooth Hunt-Crossley sphere/half-space contact (OpenSim SmoothSphereHalfSpaceForce).

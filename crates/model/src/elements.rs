@@ -1,0 +1,1 @@
+//! Other force elements: coordinate actuators, MTP springs, aerodynamic drag.

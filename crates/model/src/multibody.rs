@@ -1,0 +1,1 @@
+//! Multibody model: bodies, joints, coordinates and the rigid-body algorithms.

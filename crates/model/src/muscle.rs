@@ -1,0 +1,1 @@
+//! De Groote et al. (2016) muscle-tendon contraction dynamics and activation dynamics.

@@ -1,0 +1,1 @@
+//! Muscle-tendon paths (path points, wrapping) and their polynomial approximation.

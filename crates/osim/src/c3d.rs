@@ -1,0 +1,1 @@
+//! C3D reader: markers and analog force-plate channels.

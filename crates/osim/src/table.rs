@@ -1,0 +1,1 @@
+//! Tables: OpenSim .sto/.mot (both header generations) and CSV.

@@ -1,0 +1,1 @@
+//! .trc marker files.
