@@ -4,5 +4,6 @@ pub mod model_reader;
 
 pub mod c3d;
 pub mod external_loads;
+pub mod setup;
 pub mod table;
 pub mod trc;
