@@ -1,1 +1,43 @@
-fn main() {}
+//! `sprintsim`: the command-line interface. One module per subcommand under `commands/`, each a
+//! thin `exec` over one library call (cargo's layout). Exit codes: 0 success, 1 solved but not
+//! converged (results written and flagged), 2 bad input or usage.
+
+mod commands;
+mod shell;
+
+use clap::Parser;
+use shell::{Shell, Verbosity};
+
+#[derive(Parser)]
+#[command(name = "sprintsim", version, about = "Musculoskeletal optimal-control simulation of sprint running")]
+struct Cli {
+    /// Print nothing but results and errors.
+    #[arg(short, long, global = true)]
+    quiet: bool,
+    /// Print more detail.
+    #[arg(short, long, global = true, conflicts_with = "quiet")]
+    verbose: bool,
+    #[command(subcommand)]
+    command: commands::Command,
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let verbosity = if cli.quiet {
+        Verbosity::Quiet
+    } else if cli.verbose {
+        Verbosity::Verbose
+    } else {
+        Verbosity::Normal
+    };
+    let mut shell = Shell::new(verbosity);
+    let code = match commands::exec(cli.command, &mut shell) {
+        Ok(code) => code,
+        Err(e) => {
+            drop(shell);
+            eprintln!("error: {e:#}");
+            2
+        }
+    };
+    std::process::exit(code);
+}

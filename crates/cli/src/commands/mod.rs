@@ -1,0 +1,34 @@
+//! The subcommands.
+
+mod convert;
+mod model_info;
+
+use crate::shell::Shell;
+use clap::Subcommand;
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Inspect an OpenSim model.
+    Model {
+        #[command(subcommand)]
+        command: ModelCommand,
+    },
+    /// Convert a C3D trial to OpenSim's .trc (markers) and .mot (force plates).
+    Convert(convert::Args),
+}
+
+#[derive(Subcommand)]
+pub enum ModelCommand {
+    /// Bodies, joints, coordinates, markers, contact geometry, muscles, actuators, mass.
+    Info(model_info::Args),
+}
+
+/// Runs a subcommand; returns the process exit code.
+pub fn exec(command: Command, shell: &mut Shell) -> anyhow::Result<i32> {
+    match command {
+        Command::Model {
+            command: ModelCommand::Info(args),
+        } => model_info::exec(args, shell),
+        Command::Convert(args) => convert::exec(args, shell),
+    }
+}
