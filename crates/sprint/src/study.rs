@@ -1,0 +1,1042 @@
+//! The study-definition file (TOML) of a data-tracking study: `sprintsim track STUDY.toml`.
+//!
+//! Every table and key is optional in the file (`#[serde(default)]`) except those marked
+//! *required*; an unknown key is an error that names it. Relative paths are relative to the
+//! folder of the TOML file. SI units throughout (s, m, N, N·m); suffixes say so (`_hz`, `_n`).
+//! [`Study::load`] reads, parses, resolves paths, [`validates`](Study::validate) and checks that
+//! every named file exists, in that order, so that bad input fails before any solving.
+//!
+//! ```toml
+//! name = "stance"                  # label for outputs; default: the TOML file's stem
+//!
+//! [model]
+//! path = "model.osim"              # required: OpenSim model (3.x or 4.x)
+//!
+//! [motion]                         # exactly one of `ik`, or `markers` + `ik_setup`
+//! ik = "trial_ik.mot"              # inverse-kinematics result (.mot/.sto, degrees or radians)
+//! # markers = "trial.trc"          # marker trajectories, solved by IK with...
+//! # ik_setup = "setup_ik.xml"      # ...this InverseKinematicsTool setup (its tasks and weights)
+//!
+//! [grf]
+//! file = "trial_grf.mot"           # required: force-plate data (.mot/.sto)
+//! right_prefixes = [""]            # column-name prefixes of the plates the right foot strikes:
+//! left_prefixes = ["1_"]           #   each P needs P+"ground_force_vx|vy|vz" (summed per foot)
+//!
+//! [window]
+//! time = "auto"                    # "auto", or [t0, t1] in s
+//! foot = "right"                   # auto: touchdown to take-off of this foot ("right"/"left")
+//! threshold_n = 20.0               # auto: vertical GRF (N) above which the foot is in contact
+//!
+//! [transcription]
+//! nodes = 100                      # mesh points (nodes − 1 intervals), ≥ 2
+//! scheme = "trapezoidal"           # or "legendre-gauss-radau" (alias "lgr")
+//! degree = 3                       # collocation points per interval, Legendre–Gauss–Radau only
+//! dynamics = "explicit"            # "explicit" (q̈ = M⁻¹(τ − c), the 2018 abstract) or "implicit"
+//!
+//! [filter]                         # zero-lag Butterworth low-pass (forward and backward)
+//! cutoff_hz = 20.0                 # 2022 paper: 20 Hz
+//! order = 4                        # 2022 paper: fourth order
+//! kinematics = true                # filter the IK coordinates
+//! grf = true                       # filter the force-plate data
+//!
+//! [weights]                        # weight of each objective term (≥ 0; 0 drops the term)
+//! kinematics = 1.0                 # squared coordinate error
+//! velocities = 0.1                 # squared coordinate-speed error
+//! grf = 1.0                        # squared GRF error (three components per foot)
+//! torques = 0.001                  # squared joint torques (all 37, pelvis residuals included)
+//!
+//! [bounds]
+//! state_margin = 0.25              # states within data range ± 25 % of that range
+//! grf_max_n = 2500.0               # |GRF component| bound of the simulated forces
+//! torque_max_nm = 1000.0           # |torque| bound, rotational coordinates
+//! force_max_n = 2500.0             # |force| bound, translational coordinates (pelvis residuals)
+//!
+//! [contact]
+//! spheres = []                     # ContactSphere names used; [] = every sphere of the model's
+//!                                  #   smooth sphere–half-space forces
+//! # Optional, each absent by default = take the model's value:
+//! # floor_height_m = 0.0           # floor plane height (m, normal +y)
+//! # stiffness = 1.0e6              # initial common stiffness (N/m²)
+//! # dissipation = 1.0              # initial common dissipation (s/m)
+//! # static_friction = 0.95         # 2022 authors: 0.95 / 0.3 / 0.3
+//! # dynamic_friction = 0.3
+//! # viscous_friction = 0.3
+//! # transition_velocity = 0.2      # m/s
+//!
+//! [contact.free]                   # which contact parameters are design variables
+//! positions = true                 # sphere centres, each within its initial centre ± box
+//! position_box_m = [0.03, 0.01, 0.03]   # half-widths (m) along the body's x, y, z
+//! stiffness = true
+//! stiffness_bounds = [1.0e5, 1.0e7]
+//! dissipation = true
+//! dissipation_bounds = [0.0, 5.0]
+//!
+//! [ipopt]                          # passed to IPOPT verbatim: name = integer, number or string;
+//! # tol = 1e-4                     #   empty by default: absent options keep the solver's own
+//! # max_iter = 3000
+//! ```
+//!
+//! The values shown are the defaults ([`Study::default`]; a unit test parses this block). The
+//! 2018 abstract states no weights: those above are starting points. Each term is expected to
+//! be normalised by its data range (2022 paper, J_Tracking).
+//!
+//! **Automatic window** (`time = "auto"`): the vertical force of `foot` is the sum of
+//! `<prefix>ground_force_vy` over its prefixes; touchdown is the first sample above
+//! `threshold_n`, take-off the first sample after it back below (the first such stance in the
+//! motion's time range). No such stance, or a GRF file whose time range does not cover the
+//! window, is an input error to report before solving.
+
+use serde::de::{self, Deserializer, SeqAccess, Visitor};
+use serde::{Deserialize, Serialize, Serializer};
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+use thiserror::Error;
+
+/// Errors loading or validating a study file. Every variant names the file.
+#[derive(Debug, Error)]
+pub enum StudyError {
+    #[error("cannot read study file `{path}`: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// TOML syntax, an unknown key or a value of the wrong type; toml's message gives the line,
+    /// the column and the key.
+    #[error("`{path}`: {message}")]
+    Parse { path: PathBuf, message: String },
+    #[error("`{path}`: `{key}` {reason}")]
+    Invalid {
+        path: PathBuf,
+        key: String,
+        reason: String,
+    },
+    #[error("`{path}`: `{key}` names `{file}`, which does not exist")]
+    MissingFile {
+        path: PathBuf,
+        key: String,
+        file: PathBuf,
+    },
+}
+
+/// A data-tracking study as read from TOML (see the module doc for every key).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Study {
+    /// Label for outputs; empty = the TOML file's stem.
+    pub name: String,
+    pub model: ModelSection,
+    pub motion: MotionSection,
+    pub grf: GrfSection,
+    pub window: WindowSection,
+    pub transcription: TranscriptionSection,
+    pub filter: FilterSection,
+    pub weights: WeightsSection,
+    pub bounds: BoundsSection,
+    pub contact: ContactSection,
+    /// IPOPT options, passed verbatim.
+    pub ipopt: BTreeMap<String, IpoptValue>,
+    /// The TOML file this came from (not a key): the base of relative paths and of messages.
+    #[serde(skip)]
+    pub source: PathBuf,
+}
+
+impl Default for Study {
+    fn default() -> Self {
+        Study {
+            name: String::new(),
+            model: ModelSection::default(),
+            motion: MotionSection::default(),
+            grf: GrfSection::default(),
+            window: WindowSection::default(),
+            transcription: TranscriptionSection::default(),
+            filter: FilterSection::default(),
+            weights: WeightsSection::default(),
+            bounds: BoundsSection::default(),
+            contact: ContactSection::default(),
+            ipopt: BTreeMap::new(),
+            source: PathBuf::new(),
+        }
+    }
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ModelSection {
+    /// Required: the OpenSim model.
+    pub path: PathBuf,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MotionSection {
+    /// Inverse-kinematics result to track.
+    pub ik: Option<PathBuf>,
+    /// Marker trajectories (`.trc`), solved by IK with `ik_setup`.
+    pub markers: Option<PathBuf>,
+    /// InverseKinematicsTool setup giving the marker tasks and weights.
+    pub ik_setup: Option<PathBuf>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GrfSection {
+    /// Required: force-plate data.
+    pub file: PathBuf,
+    /// Column prefixes of the right foot's plates (OpenSim convention: `""`).
+    pub right_prefixes: Vec<String>,
+    /// Column prefixes of the left foot's plates (OpenSim convention: `"1_"`).
+    pub left_prefixes: Vec<String>,
+}
+
+impl Default for GrfSection {
+    fn default() -> Self {
+        GrfSection {
+            file: PathBuf::new(),
+            right_prefixes: vec![String::new()],
+            left_prefixes: vec!["1_".into()],
+        }
+    }
+}
+
+/// A foot, by OpenSim's side suffix.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Foot {
+    Right,
+    Left,
+}
+
+impl Foot {
+    /// OpenSim's suffix (`_r`, `_l`).
+    pub fn suffix(self) -> &'static str {
+        match self {
+            Foot::Right => "_r",
+            Foot::Left => "_l",
+        }
+    }
+}
+
+/// The time window: `"auto"` (force-plate events) or an explicit `[t0, t1]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TimeWindow {
+    Auto,
+    Explicit { t0: f64, t1: f64 },
+}
+
+impl Serialize for TimeWindow {
+    fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        match *self {
+            TimeWindow::Auto => serializer.serialize_str("auto"),
+            TimeWindow::Explicit { t0, t1 } => [t0, t1].serialize(serializer),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for TimeWindow {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct WindowVisitor;
+        impl<'de> Visitor<'de> for WindowVisitor {
+            type Value = TimeWindow;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("\"auto\" or [t0, t1] in seconds")
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<TimeWindow, E> {
+                if v == "auto" {
+                    Ok(TimeWindow::Auto)
+                } else {
+                    Err(E::invalid_value(de::Unexpected::Str(v), &self))
+                }
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<TimeWindow, A::Error> {
+                let t0: f64 = seq
+                    .next_element()?
+                    .ok_or_else(|| de::Error::invalid_length(0, &self))?;
+                let t1: f64 = seq
+                    .next_element()?
+                    .ok_or_else(|| de::Error::invalid_length(1, &self))?;
+                if seq.next_element::<f64>()?.is_some() {
+                    return Err(de::Error::invalid_length(3, &self));
+                }
+                Ok(TimeWindow::Explicit { t0, t1 })
+            }
+        }
+        deserializer.deserialize_any(WindowVisitor)
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WindowSection {
+    pub time: TimeWindow,
+    /// Auto: the foot whose touchdown-to-take-off is tracked.
+    pub foot: Foot,
+    /// Auto: contact while this foot's vertical GRF exceeds this (N).
+    pub threshold_n: f64,
+}
+
+impl Default for WindowSection {
+    fn default() -> Self {
+        WindowSection {
+            time: TimeWindow::Auto,
+            foot: Foot::Right,
+            threshold_n: 20.0,
+        }
+    }
+}
+
+/// Collocation scheme.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scheme {
+    Trapezoidal,
+    #[serde(alias = "lgr")]
+    LegendreGaussRadau,
+}
+
+/// Form of the dynamics constraints.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DynamicsForm {
+    /// `q̈ = M(q)⁻¹ (τ − c(q, q̇))`: the 2018 abstract's choice.
+    Explicit,
+    /// Accelerations as controls, inverse dynamics `τ = M q̈ + c` as path constraints.
+    Implicit,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TranscriptionSection {
+    /// Mesh points; intervals = nodes − 1. The 2018 abstract: 100.
+    pub nodes: usize,
+    pub scheme: Scheme,
+    /// Collocation points per interval (Legendre–Gauss–Radau only).
+    pub degree: usize,
+    pub dynamics: DynamicsForm,
+}
+
+impl Default for TranscriptionSection {
+    fn default() -> Self {
+        TranscriptionSection {
+            nodes: 100,
+            scheme: Scheme::Trapezoidal,
+            degree: 3,
+            dynamics: DynamicsForm::Explicit,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FilterSection {
+    /// Butterworth cut-off (Hz); the 2022 paper: 20 Hz.
+    pub cutoff_hz: f64,
+    /// Filter order (even: applied forward and backward); the 2022 paper: 4.
+    pub order: usize,
+    /// Filter the IK coordinates.
+    pub kinematics: bool,
+    /// Filter the force-plate data.
+    pub grf: bool,
+}
+
+impl Default for FilterSection {
+    fn default() -> Self {
+        FilterSection {
+            cutoff_hz: 20.0,
+            order: 4,
+            kinematics: true,
+            grf: true,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WeightsSection {
+    pub kinematics: f64,
+    pub velocities: f64,
+    pub grf: f64,
+    pub torques: f64,
+}
+
+impl Default for WeightsSection {
+    fn default() -> Self {
+        WeightsSection {
+            kinematics: 1.0,
+            velocities: 0.1,
+            grf: 1.0,
+            torques: 1e-3,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BoundsSection {
+    /// States bounded by the data range widened by this fraction of it on each side.
+    pub state_margin: f64,
+    /// Bound on each simulated GRF component (N).
+    pub grf_max_n: f64,
+    /// Bound on torques of rotational coordinates (N·m).
+    pub torque_max_nm: f64,
+    /// Bound on forces of translational coordinates (N).
+    pub force_max_n: f64,
+}
+
+impl Default for BoundsSection {
+    fn default() -> Self {
+        BoundsSection {
+            state_margin: 0.25,
+            grf_max_n: 2500.0,
+            torque_max_nm: 1000.0,
+            force_max_n: 2500.0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ContactFree {
+    pub positions: bool,
+    /// Half-widths (m) of the box around each initial sphere centre, body-frame x, y, z.
+    pub position_box_m: [f64; 3],
+    pub stiffness: bool,
+    pub stiffness_bounds: [f64; 2],
+    pub dissipation: bool,
+    pub dissipation_bounds: [f64; 2],
+}
+
+impl Default for ContactFree {
+    fn default() -> Self {
+        ContactFree {
+            positions: true,
+            position_box_m: [0.03, 0.01, 0.03],
+            stiffness: true,
+            stiffness_bounds: [1e5, 1e7],
+            dissipation: true,
+            dissipation_bounds: [0.0, 5.0],
+        }
+    }
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ContactSection {
+    /// ContactSphere names; empty = every sphere of the model's smooth contact forces.
+    pub spheres: Vec<String>,
+    /// Floor height (m); `None` = the model's half-space.
+    pub floor_height_m: Option<f64>,
+    /// Initial values; `None` = the model's.
+    pub stiffness: Option<f64>,
+    pub dissipation: Option<f64>,
+    pub static_friction: Option<f64>,
+    pub dynamic_friction: Option<f64>,
+    pub viscous_friction: Option<f64>,
+    pub transition_velocity: Option<f64>,
+    pub free: ContactFree,
+}
+
+/// One IPOPT option value. A TOML integer given for a numeric option (`tol = 1`) arrives as
+/// `Integer`; convert it when setting a numeric option.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum IpoptValue {
+    Integer(i64),
+    Number(f64),
+    Text(String),
+}
+
+impl Study {
+    /// Reads `path`, parses it, resolves relative paths against its folder, validates it and
+    /// checks that every file it names exists.
+    pub fn load(path: &Path) -> Result<Study, StudyError> {
+        let text = std::fs::read_to_string(path).map_err(|source| StudyError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let mut study = Study::parse(&text, path)?;
+        let base = path.parent().unwrap_or(Path::new("")).to_path_buf();
+        study.resolve_paths(&base);
+        if study.name.is_empty() {
+            study.name = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+        }
+        study.validate()?;
+        study.check_files_exist()?;
+        Ok(study)
+    }
+
+    /// Parses TOML text; `source` names the file in messages. Paths stay as written.
+    pub fn parse(text: &str, source: &Path) -> Result<Study, StudyError> {
+        let mut study: Study = toml::from_str(text).map_err(|e| StudyError::Parse {
+            path: source.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        study.source = source.to_path_buf();
+        Ok(study)
+    }
+
+    /// Makes every relative path absolute against `base` (the TOML file's folder).
+    pub fn resolve_paths(&mut self, base: &Path) {
+        let fix = |p: &mut PathBuf| {
+            if !p.as_os_str().is_empty() && p.is_relative() {
+                *p = base.join(&*p);
+            }
+        };
+        fix(&mut self.model.path);
+        fix(&mut self.grf.file);
+        for p in [
+            &mut self.motion.ik,
+            &mut self.motion.markers,
+            &mut self.motion.ik_setup,
+        ]
+        .into_iter()
+        .flatten()
+        {
+            fix(p);
+        }
+    }
+
+    fn invalid(&self, key: &str, reason: impl Into<String>) -> StudyError {
+        StudyError::Invalid {
+            path: self.source.clone(),
+            key: key.to_string(),
+            reason: reason.into(),
+        }
+    }
+
+    /// Checks values (not files): required keys present, numbers finite and in range, bounds
+    /// ordered and containing the explicit initial contact values.
+    pub fn validate(&self) -> Result<(), StudyError> {
+        if self.model.path.as_os_str().is_empty() {
+            return Err(self.invalid("model.path", "is required"));
+        }
+        if self.grf.file.as_os_str().is_empty() {
+            return Err(self.invalid("grf.file", "is required"));
+        }
+        let m = &self.motion;
+        match (&m.ik, &m.markers, &m.ik_setup) {
+            (Some(_), None, None) | (None, Some(_), Some(_)) => {}
+            (Some(_), _, _) => {
+                return Err(self.invalid(
+                    "motion.ik",
+                    "cannot be combined with `motion.markers`/`motion.ik_setup`: give one source",
+                ))
+            }
+            (None, None, None) => {
+                return Err(self.invalid("motion", "needs `ik`, or `markers` and `ik_setup`"))
+            }
+            (None, Some(_), None) => {
+                return Err(self.invalid("motion.ik_setup", "is required with `motion.markers`"))
+            }
+            (None, None, Some(_)) => {
+                return Err(self.invalid("motion.markers", "is required with `motion.ik_setup`"))
+            }
+        }
+        for (key, prefixes) in [
+            ("grf.right_prefixes", &self.grf.right_prefixes),
+            ("grf.left_prefixes", &self.grf.left_prefixes),
+        ] {
+            if prefixes.is_empty() {
+                return Err(self.invalid(key, "is empty: list at least one column prefix"));
+            }
+        }
+        if let Some(p) = self
+            .grf
+            .right_prefixes
+            .iter()
+            .find(|p| self.grf.left_prefixes.contains(p))
+        {
+            return Err(self.invalid(
+                "grf.left_prefixes",
+                format!("repeats `{p}`, already in `grf.right_prefixes`"),
+            ));
+        }
+
+        if let TimeWindow::Explicit { t0, t1 } = self.window.time {
+            if !(t0.is_finite() && t1.is_finite() && t1 > t0) {
+                return Err(self.invalid(
+                    "window.time",
+                    format!("= [{t0}, {t1}] must be finite with t0 < t1"),
+                ));
+            }
+        }
+        self.positive("window.threshold_n", self.window.threshold_n)?;
+
+        let t = &self.transcription;
+        if t.nodes < 2 {
+            return Err(self.invalid("transcription.nodes", format!("= {} must be >= 2", t.nodes)));
+        }
+        if t.scheme == Scheme::LegendreGaussRadau && t.degree < 1 {
+            return Err(self.invalid("transcription.degree", "must be >= 1"));
+        }
+
+        let f = &self.filter;
+        self.positive("filter.cutoff_hz", f.cutoff_hz)?;
+        if f.order == 0 || !f.order.is_multiple_of(2) {
+            return Err(self.invalid(
+                "filter.order",
+                format!(
+                    "= {} must be even and > 0 (the filter runs forward and backward)",
+                    f.order
+                ),
+            ));
+        }
+
+        let w = &self.weights;
+        for (key, value) in [
+            ("weights.kinematics", w.kinematics),
+            ("weights.velocities", w.velocities),
+            ("weights.grf", w.grf),
+            ("weights.torques", w.torques),
+        ] {
+            self.non_negative(key, value)?;
+        }
+
+        let b = &self.bounds;
+        self.non_negative("bounds.state_margin", b.state_margin)?;
+        self.positive("bounds.grf_max_n", b.grf_max_n)?;
+        self.positive("bounds.torque_max_nm", b.torque_max_nm)?;
+        self.positive("bounds.force_max_n", b.force_max_n)?;
+
+        self.validate_contact()?;
+
+        for (name, value) in &self.ipopt {
+            let key = format!("ipopt.{name}");
+            if let IpoptValue::Number(x) = value {
+                if !x.is_finite() {
+                    return Err(self.invalid(&key, "must be finite"));
+                }
+            }
+            match (name.as_str(), value) {
+                ("tol" | "acceptable_tol" | "constr_viol_tol", IpoptValue::Number(x))
+                    if *x <= 0.0 =>
+                {
+                    return Err(self.invalid(&key, format!("= {x} must be > 0")))
+                }
+                ("max_iter", IpoptValue::Integer(n)) if *n < 0 => {
+                    return Err(self.invalid(&key, format!("= {n} must be >= 0")))
+                }
+                ("max_iter", v) if !matches!(v, IpoptValue::Integer(_)) => {
+                    return Err(self.invalid(&key, "must be an integer"))
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_contact(&self) -> Result<(), StudyError> {
+        let c = &self.contact;
+        if let Some(name) = c.spheres.iter().find(|s| s.trim().is_empty()) {
+            return Err(self.invalid(
+                "contact.spheres",
+                format!("contains an empty name `{name}`"),
+            ));
+        }
+        for (i, name) in c.spheres.iter().enumerate() {
+            if c.spheres[..i].contains(name) {
+                return Err(self.invalid("contact.spheres", format!("lists `{name}` twice")));
+            }
+        }
+        if let Some(y) = c.floor_height_m {
+            if !y.is_finite() {
+                return Err(self.invalid("contact.floor_height_m", "must be finite"));
+            }
+        }
+        if let Some(k) = c.stiffness {
+            self.positive("contact.stiffness", k)?;
+        }
+        for (key, value) in [
+            ("contact.dissipation", c.dissipation),
+            ("contact.static_friction", c.static_friction),
+            ("contact.dynamic_friction", c.dynamic_friction),
+            ("contact.viscous_friction", c.viscous_friction),
+        ] {
+            if let Some(v) = value {
+                self.non_negative(key, v)?;
+            }
+        }
+        if let Some(v) = c.transition_velocity {
+            self.positive("contact.transition_velocity", v)?;
+        }
+        let free = &c.free;
+        for (k, half) in free.position_box_m.iter().enumerate() {
+            if !(half.is_finite() && *half >= 0.0) {
+                return Err(self.invalid(
+                    "contact.free.position_box_m",
+                    format!("[{k}] = {half} must be finite and >= 0"),
+                ));
+            }
+        }
+        self.check_bounds(
+            "contact.free.stiffness_bounds",
+            free.stiffness_bounds,
+            free.stiffness,
+            0.0,
+        )?;
+        self.check_bounds(
+            "contact.free.dissipation_bounds",
+            free.dissipation_bounds,
+            free.dissipation,
+            0.0,
+        )?;
+        self.check_initial_contact(c.stiffness, c.dissipation)
+    }
+
+    fn check_bounds(
+        &self,
+        key: &str,
+        [lo, hi]: [f64; 2],
+        free: bool,
+        minimum: f64,
+    ) -> Result<(), StudyError> {
+        if free && !(lo.is_finite() && hi.is_finite() && lo >= minimum && lo <= hi) {
+            return Err(self.invalid(
+                key,
+                format!("= [{lo}, {hi}] must be finite with {minimum} <= lower <= upper"),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Checks free contact parameters' initial values against their bounds. Call again with
+    /// the model's values when the file leaves them to the model.
+    pub fn check_initial_contact(
+        &self,
+        stiffness: Option<f64>,
+        dissipation: Option<f64>,
+    ) -> Result<(), StudyError> {
+        let free = &self.contact.free;
+        for (key, value, on, [lo, hi]) in [
+            (
+                "contact.stiffness",
+                stiffness,
+                free.stiffness,
+                free.stiffness_bounds,
+            ),
+            (
+                "contact.dissipation",
+                dissipation,
+                free.dissipation,
+                free.dissipation_bounds,
+            ),
+        ] {
+            if let (Some(v), true) = (value, on) {
+                if !(lo..=hi).contains(&v) {
+                    return Err(self.invalid(
+                        key,
+                        format!("= {v} (initial guess) lies outside its bounds [{lo}, {hi}]"),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn positive(&self, key: &str, value: f64) -> Result<(), StudyError> {
+        if value.is_finite() && value > 0.0 {
+            Ok(())
+        } else {
+            Err(self.invalid(key, format!("= {value} must be finite and > 0")))
+        }
+    }
+
+    fn non_negative(&self, key: &str, value: f64) -> Result<(), StudyError> {
+        if value.is_finite() && value >= 0.0 {
+            Ok(())
+        } else {
+            Err(self.invalid(key, format!("= {value} must be finite and >= 0")))
+        }
+    }
+
+    /// The study as TOML (paths as they now stand, e.g. resolved), to save beside the results.
+    pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string(self)
+    }
+
+    /// Every file the study names, with its key.
+    pub fn files(&self) -> Vec<(&'static str, &Path)> {
+        let mut files = vec![
+            ("model.path", self.model.path.as_path()),
+            ("grf.file", self.grf.file.as_path()),
+        ];
+        for (key, p) in [
+            ("motion.ik", &self.motion.ik),
+            ("motion.markers", &self.motion.markers),
+            ("motion.ik_setup", &self.motion.ik_setup),
+        ] {
+            if let Some(p) = p {
+                files.push((key, p.as_path()));
+            }
+        }
+        files
+    }
+
+    /// Checks that every named file exists (after [`Study::resolve_paths`]).
+    pub fn check_files_exist(&self) -> Result<(), StudyError> {
+        for (key, file) in self.files() {
+            if !file.is_file() {
+                return Err(StudyError::MissingFile {
+                    path: self.source.clone(),
+                    key: key.to_string(),
+                    file: file.to_path_buf(),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn example_path() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/haralabidis2022_stance.toml")
+    }
+
+    const MINIMAL: &str =
+        "[model]\npath = \"m.osim\"\n[motion]\nik = \"ik.mot\"\n[grf]\nfile = \"g.mot\"\n";
+
+    fn parse(text: &str) -> Result<Study, StudyError> {
+        let study = Study::parse(text, Path::new("study.toml"))?;
+        study.validate()?;
+        Ok(study)
+    }
+
+    fn message(text: &str) -> String {
+        parse(text).expect_err("should be rejected").to_string()
+    }
+
+    #[test]
+    fn example_study_parses_validates_and_its_files_exist() {
+        let study = Study::load(&example_path()).unwrap();
+        assert_eq!(study.name, "haralabidis2022_stance");
+        assert_eq!(study.window.time, TimeWindow::Auto);
+        assert_eq!(study.window.foot, Foot::Right);
+        assert_eq!(study.transcription.nodes, 100);
+        assert_eq!(study.transcription.scheme, Scheme::Trapezoidal);
+        assert_eq!(study.contact.spheres.len(), 12);
+        assert_eq!(study.grf.right_prefixes, ["4_", "1_"]);
+        // Resolved against examples/: they land in the shared data folder.
+        for (key, file) in study.files() {
+            assert!(file.is_absolute(), "{key} not resolved");
+            let text = file.to_string_lossy();
+            assert!(
+                text.contains("shared/data/haralabidis2022_sprint"),
+                "{key}: {text}"
+            );
+        }
+        assert_eq!(study.ipopt["max_iter"], IpoptValue::Integer(3000));
+        assert_eq!(study.ipopt["tol"], IpoptValue::Number(1e-4));
+    }
+
+    #[test]
+    fn example_initial_contact_values_are_the_authors_calibration() {
+        let study = Study::load(&example_path()).unwrap();
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(
+            "../../../shared/data/haralabidis2022_sprint/contact_parameters_simultaneous_calibration.json",
+        );
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        assert_eq!(study.contact.stiffness, json["stiffness"].as_f64());
+        assert_eq!(study.contact.dissipation, json["dissipation"].as_f64());
+    }
+
+    /// The TOML block of the module doc, which documents every key and its default.
+    fn module_doc_toml() -> String {
+        let source = include_str!("study.rs");
+        let start = source.find("//! ```toml\n").unwrap() + "//! ```toml\n".len();
+        let end = start + source[start..].find("//! ```\n").unwrap();
+        source[start..end]
+            .lines()
+            .map(|l| {
+                l.strip_prefix("//!")
+                    .unwrap_or(l)
+                    .strip_prefix(' ')
+                    .unwrap_or("")
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
+    #[test]
+    fn module_doc_block_parses_and_shows_the_defaults() {
+        let study = parse(&module_doc_toml()).unwrap();
+        let defaults = Study::default();
+        assert_eq!(study.name, "stance");
+        assert_eq!(study.grf.right_prefixes, defaults.grf.right_prefixes);
+        assert_eq!(study.grf.left_prefixes, defaults.grf.left_prefixes);
+        assert_eq!(study.window, defaults.window);
+        assert_eq!(study.transcription, defaults.transcription);
+        assert_eq!(study.filter, defaults.filter);
+        assert_eq!(study.weights, defaults.weights);
+        assert_eq!(study.bounds, defaults.bounds);
+        assert_eq!(study.contact, defaults.contact);
+        assert_eq!(study.ipopt, defaults.ipopt);
+    }
+
+    #[test]
+    fn omitted_keys_take_the_documented_defaults() {
+        let study = parse(MINIMAL).unwrap();
+        let defaults = Study::default();
+        assert_eq!(study.window, defaults.window);
+        assert_eq!(study.transcription, defaults.transcription);
+        assert_eq!(study.filter.cutoff_hz, 20.0);
+        assert_eq!(study.filter.order, 4);
+        assert_eq!(study.bounds.state_margin, 0.25);
+        assert_eq!(study.bounds.grf_max_n, 2500.0);
+        assert_eq!(study.weights, defaults.weights);
+        assert_eq!(study.contact, defaults.contact);
+        assert!(study.ipopt.is_empty());
+    }
+
+    #[test]
+    fn serialising_and_parsing_again_gives_the_same_study() {
+        let mut study = parse(MINIMAL).unwrap();
+        study.window.time = TimeWindow::Explicit { t0: 0.34, t1: 0.52 };
+        study.contact.stiffness = Some(2.0e6);
+        study
+            .ipopt
+            .insert("linear_solver".into(), IpoptValue::Text("mumps".into()));
+        let text = study.to_toml().unwrap();
+        let back = Study::parse(&text, Path::new("study.toml")).unwrap();
+        assert_eq!(back, study);
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let err = message(&format!("{MINIMAL}[transcription]\nnodez = 50\n"));
+        assert!(err.contains("nodez"), "{err}");
+        let err = message(&format!("{MINIMAL}[solver]\nx = 1\n"));
+        assert!(err.contains("solver"), "{err}");
+        let err = message(&format!("{MINIMAL}[contact.free]\nradius = true\n"));
+        assert!(err.contains("radius"), "{err}");
+    }
+
+    #[test]
+    fn bad_values_name_the_key_and_the_reason() {
+        let cases = [
+            (
+                "[transcription]\nnodes = 1\n",
+                "transcription.nodes",
+                "must be >= 2",
+            ),
+            ("[window]\ntime = [0.5, 0.2]\n", "window.time", "t0 < t1"),
+            (
+                "[window]\nthreshold_n = -5.0\n",
+                "window.threshold_n",
+                "> 0",
+            ),
+            ("[filter]\norder = 3\n", "filter.order", "even"),
+            ("[filter]\ncutoff_hz = 0.0\n", "filter.cutoff_hz", "> 0"),
+            ("[weights]\ngrf = -1.0\n", "weights.grf", ">= 0"),
+            ("[bounds]\ngrf_max_n = 0.0\n", "bounds.grf_max_n", "> 0"),
+            (
+                "[contact]\nstiffness = 5.0e4\n",
+                "contact.stiffness",
+                "outside its bounds [100000, 10000000]",
+            ),
+            (
+                "[contact.free]\ndissipation_bounds = [2.0, 1.0]\n",
+                "contact.free.dissipation_bounds",
+                "lower <= upper",
+            ),
+            (
+                "[contact.free]\nposition_box_m = [0.01, -0.01, 0.01]\n",
+                "contact.free.position_box_m",
+                "[1]",
+            ),
+            (
+                "[contact]\nspheres = [\"r1\", \"r1\"]\n",
+                "contact.spheres",
+                "twice",
+            ),
+            (
+                "[grf]\nleft_prefixes = [\"1_\"]\nright_prefixes = [\"1_\"]\n",
+                "grf.left_prefixes",
+                "repeats",
+            ),
+            ("[ipopt]\nmax_iter = 1.5\n", "ipopt.max_iter", "integer"),
+            ("[ipopt]\ntol = -1.0\n", "ipopt.tol", "> 0"),
+        ];
+        for (extra, key, reason) in cases {
+            // Later tables with the same name are rejected by TOML, so replace [grf] when needed.
+            let text = if extra.starts_with("[grf]") {
+                format!("[model]\npath = \"m.osim\"\n[motion]\nik = \"ik.mot\"\n{extra}file = \"g.mot\"\n")
+            } else {
+                format!("{MINIMAL}{extra}")
+            };
+            let err = message(&text);
+            assert!(err.contains(&format!("`{key}`")), "{key}: {err}");
+            assert!(err.contains(reason), "{key}: {err}");
+            assert!(err.contains("study.toml"), "{key}: {err}");
+        }
+    }
+
+    #[test]
+    fn motion_source_must_be_ik_or_markers_with_setup() {
+        let base = "[model]\npath = \"m.osim\"\n[grf]\nfile = \"g.mot\"\n";
+        let err = message(base);
+        assert!(err.contains("`motion`"), "{err}");
+        let err = message(&format!("{base}[motion]\nmarkers = \"t.trc\"\n"));
+        assert!(err.contains("`motion.ik_setup`"), "{err}");
+        let err = message(&format!(
+            "{base}[motion]\nik = \"a.mot\"\nmarkers = \"t.trc\"\n"
+        ));
+        assert!(err.contains("`motion.ik`"), "{err}");
+        assert!(parse(&format!(
+            "{base}[motion]\nmarkers = \"t.trc\"\nik_setup = \"s.xml\"\n"
+        ))
+        .is_ok());
+        let err = message("[motion]\nik = \"a.mot\"\n[grf]\nfile = \"g.mot\"\n");
+        assert!(err.contains("`model.path` is required"), "{err}");
+    }
+
+    #[test]
+    fn time_window_accepts_auto_or_a_pair_only() {
+        let study = parse(&format!(
+            "{MINIMAL}[window]\ntime = [0.34, 0.52]\nfoot = \"left\"\n"
+        ))
+        .unwrap();
+        assert_eq!(
+            study.window.time,
+            TimeWindow::Explicit { t0: 0.34, t1: 0.52 }
+        );
+        assert_eq!(study.window.foot.suffix(), "_l");
+        for bad in ["\"sometimes\"", "[0.1]", "[0.1, 0.2, 0.3]"] {
+            let err = message(&format!("{MINIMAL}[window]\ntime = {bad}\n"));
+            assert!(err.contains("auto"), "{bad}: {err}");
+        }
+        let err = message(&format!("{MINIMAL}[window]\nfoot = \"middle\"\n"));
+        assert!(err.contains("middle"), "{err}");
+    }
+
+    #[test]
+    fn paths_are_relative_to_the_toml_folder_and_must_exist() {
+        let dir = std::env::temp_dir().join(format!("sprint_study_test_{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("data")).unwrap();
+        for f in ["m.osim", "ik.mot"] {
+            std::fs::write(dir.join("data").join(f), "x").unwrap();
+        }
+        let toml_path = dir.join("s.toml");
+        let text = "[model]\npath = \"data/m.osim\"\n[motion]\nik = \"data/ik.mot\"\n[grf]\nfile = \"data/g.mot\"\n";
+        std::fs::write(&toml_path, text).unwrap();
+        let err = Study::load(&toml_path).unwrap_err();
+        match &err {
+            StudyError::MissingFile { key, file, .. } => {
+                assert_eq!(key, "grf.file");
+                assert_eq!(file, &dir.join("data/g.mot"));
+            }
+            other => panic!("unexpected {other}"),
+        }
+        std::fs::write(dir.join("data/g.mot"), "x").unwrap();
+        let study = Study::load(&toml_path).unwrap();
+        assert_eq!(study.model.path, dir.join("data/m.osim"));
+        assert_eq!(study.name, "s");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
