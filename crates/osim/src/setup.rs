@@ -104,8 +104,13 @@ impl Doc<'_> {
         let pos = node.range().start;
         self.text[..pos].bytes().filter(|&b| b == b'\n').count() as u32 + 1
     }
-    fn child<'a, 'i>(&self, node: roxmltree::Node<'a, 'i>, name: &str) -> Option<roxmltree::Node<'a, 'i>> {
-        node.children().find(|c| c.is_element() && c.tag_name().name() == name)
+    fn child<'a, 'i>(
+        &self,
+        node: roxmltree::Node<'a, 'i>,
+        name: &str,
+    ) -> Option<roxmltree::Node<'a, 'i>> {
+        node.children()
+            .find(|c| c.is_element() && c.tag_name().name() == name)
     }
     fn text_of(&self, node: roxmltree::Node, name: &str) -> Option<String> {
         let t = self.child(node, name)?.text()?.trim().to_string();
@@ -148,7 +153,11 @@ impl Doc<'_> {
         let v: Option<Vec<f64>> = t.split_whitespace().map(parse_number).collect();
         match v.as_deref() {
             Some([a, b]) if a <= b => Ok(Some((*a, *b))),
-            _ => Err(self.bad(el, "time_range", format!("`{t}` is not two increasing times"))),
+            _ => Err(self.bad(
+                el,
+                "time_range",
+                format!("`{t}` is not two increasing times"),
+            )),
         }
     }
 }
@@ -185,7 +194,10 @@ pub fn read_tool_setup(path: &Path) -> Result<ToolSetup, SetupError> {
         dir,
         text: &text,
     };
-    let find = |name: &str| xml.descendants().find(|n| n.is_element() && n.tag_name().name() == name);
+    let find = |name: &str| {
+        xml.descendants()
+            .find(|n| n.is_element() && n.tag_name().name() == name)
+    };
     if let Some(tool) = find("InverseDynamicsTool") {
         return parse_id(&doc, tool).map(ToolSetup::InverseDynamics);
     }
@@ -231,23 +243,36 @@ fn parse_ik(doc: &Doc, tool: roxmltree::Node) -> Result<InverseKinematicsSetup, 
             let kind = match task.tag_name().name() {
                 "IKMarkerTask" => IkTaskKind::Marker,
                 "IKCoordinateTask" => {
-                    let value_type = doc.text_of(task, "value_type").unwrap_or_else(|| "default_value".into());
+                    let value_type = doc
+                        .text_of(task, "value_type")
+                        .unwrap_or_else(|| "default_value".into());
                     IkTaskKind::Coordinate(match value_type.as_str() {
                         "default_value" => CoordinateTarget::DefaultValue,
-                        "manual_value" => CoordinateTarget::ManualValue(doc.number(task, "value")?.unwrap_or(0.0)),
+                        "manual_value" => {
+                            CoordinateTarget::ManualValue(doc.number(task, "value")?.unwrap_or(0.0))
+                        }
                         "from_file" => CoordinateTarget::FromFile,
-                        other => return Err(doc.bad(task, "value_type", format!("unknown value type `{other}`"))),
+                        other => {
+                            return Err(doc.bad(
+                                task,
+                                "value_type",
+                                format!("unknown value type `{other}`"),
+                            ))
+                        }
                     })
                 }
                 _ => continue,
             };
             let name = task
                 .attribute("name")
-                .ok_or_else(|| doc.bad(task, task.tag_name().name(), "has no name attribute".into()))?
+                .ok_or_else(|| {
+                    doc.bad(task, task.tag_name().name(), "has no name attribute".into())
+                })?
                 .to_string();
             let apply = match doc.text_of(task, "apply") {
                 None => true,
-                Some(t) => parse_bool(&t).ok_or_else(|| doc.bad(task, "apply", format!("`{t}` is not true/false")))?,
+                Some(t) => parse_bool(&t)
+                    .ok_or_else(|| doc.bad(task, "apply", format!("`{t}` is not true/false")))?,
             };
             let weight = doc.number(task, "weight")?.unwrap_or(1.0);
             tasks.push(IkTask {
@@ -263,7 +288,9 @@ fn parse_ik(doc: &Doc, tool: roxmltree::Node) -> Result<InverseKinematicsSetup, 
         marker_file: doc.path_of(tool, "marker_file"),
         coordinate_file: doc.path_of(tool, "coordinate_file"),
         time_range: doc.time_range(tool)?,
-        constraint_weight: doc.number(tool, "constraint_weight")?.unwrap_or(f64::INFINITY),
+        constraint_weight: doc
+            .number(tool, "constraint_weight")?
+            .unwrap_or(f64::INFINITY),
         accuracy: doc.number(tool, "accuracy")?.unwrap_or(1e-5),
         tasks,
         output_motion_file: doc.path_of(tool, "output_motion_file"),
@@ -276,14 +303,17 @@ mod tests {
     use super::*;
 
     fn data(p: &str) -> PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(p)
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../shared/data")
+            .join(p)
     }
 
     #[test]
     fn reads_the_shared_id_setups() {
-        let ToolSetup::InverseDynamics(s) =
-            read_tool_setup(&data("gait2392_walking/inverse_dynamics_opensim46_setup.xml")).unwrap()
-        else {
+        let ToolSetup::InverseDynamics(s) = read_tool_setup(&data(
+            "gait2392_walking/inverse_dynamics_opensim46_setup.xml",
+        ))
+        .unwrap() else {
             panic!("not an ID setup")
         };
         assert_eq!(s.time_range, Some((0.4, 1.6)));
@@ -303,14 +333,29 @@ mod tests {
         };
         assert_eq!(s.constraint_weight, 20.0);
         assert_eq!(s.accuracy, 1e-5);
-        let sub = s.tasks.iter().find(|t| t.name == "subtalar_angle_r").unwrap();
-        assert_eq!(sub.kind, IkTaskKind::Coordinate(CoordinateTarget::DefaultValue));
+        let sub = s
+            .tasks
+            .iter()
+            .find(|t| t.name == "subtalar_angle_r")
+            .unwrap();
+        assert_eq!(
+            sub.kind,
+            IkTaskKind::Coordinate(CoordinateTarget::DefaultValue)
+        );
         assert_eq!(sub.weight, 1000.0);
-        let ToolSetup::InverseKinematics(h) = read_tool_setup(&data("hamner2010_running/Setup_IK.xml")).unwrap() else {
+        let ToolSetup::InverseKinematics(h) =
+            read_tool_setup(&data("hamner2010_running/Setup_IK.xml")).unwrap()
+        else {
             panic!("not an IK setup")
         };
         assert!(h.constraint_weight.is_infinite());
-        assert_eq!(h.tasks.iter().filter(|t| t.kind == IkTaskKind::Marker).count(), 38);
+        assert_eq!(
+            h.tasks
+                .iter()
+                .filter(|t| t.kind == IkTaskKind::Marker)
+                .count(),
+            38
+        );
         assert_eq!(h.time_range, Some((0.0, 9.983)));
         assert!(h.coordinate_file.is_none());
     }
@@ -328,10 +373,16 @@ mod tests {
         let e = read_tool_setup(&f).unwrap_err().to_string();
         assert!(e.contains("line 3") && e.contains("time_range"), "{e}");
         std::fs::write(&f, "<OpenSimDocument><Nothing/></OpenSimDocument>").unwrap();
-        assert!(matches!(read_tool_setup(&f), Err(SetupError::MissingTool { .. })));
+        assert!(matches!(
+            read_tool_setup(&f),
+            Err(SetupError::MissingTool { .. })
+        ));
         std::fs::write(&f, "<OpenSimDocument><Nothing></OpenSimDocument>").unwrap();
         assert!(matches!(read_tool_setup(&f), Err(SetupError::Xml { .. })));
-        assert!(matches!(read_tool_setup(&dir.join("missing.xml")), Err(SetupError::Io { .. })));
+        assert!(matches!(
+            read_tool_setup(&dir.join("missing.xml")),
+            Err(SetupError::Io { .. })
+        ));
         std::fs::remove_dir_all(&dir).ok();
     }
 }

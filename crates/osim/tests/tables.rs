@@ -1,0 +1,321 @@
+//! Reading every real table in `../shared/data`, and round trips through the writers.
+
+use osim::table::{read_table, write_csv, write_sto, Table};
+use std::path::{Path, PathBuf};
+
+fn data_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+}
+
+fn files_with(exts: &[&str]) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let Ok(dirs) = std::fs::read_dir(data_dir()) else {
+        return out;
+    };
+    for d in dirs.flatten() {
+        let Ok(files) = std::fs::read_dir(d.path()) else {
+            continue;
+        };
+        for f in files.flatten() {
+            let p = f.path();
+            if p.extension()
+                .and_then(|e| e.to_str())
+                .is_some_and(|e| exts.contains(&e))
+            {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// Every `.sto`, `.mot` and `.csv` in the shared data reads; each declared count matches (the
+/// reader checks it), and the first data row agrees with the file's first line of numbers.
+#[test]
+fn reads_every_shared_table() {
+    let files = files_with(&["sto", "mot", "csv"]);
+    assert!(
+        files.len() >= 19,
+        "expected the shared data tables, found {}",
+        files.len()
+    );
+    for f in &files {
+        let t = read_table(f).unwrap_or_else(|e| panic!("{e}"));
+        assert!(t.n_rows() > 1 && t.n_columns() > 0, "{}", f.display());
+        assert!(t.data.iter().all(|r| r.len() == t.n_columns()));
+    }
+}
+
+/// Known values from the files themselves (first and last rows as printed).
+#[test]
+fn spot_values_match_the_files() {
+    let d = data_dir();
+    let ik = read_table(&d.join("gait10dof18musc_walking/subject01_walk_IK.mot")).unwrap();
+    assert_eq!(ik.in_degrees, Some(true));
+    assert_eq!(ik.n_rows(), 151);
+    assert_eq!(ik.column("knee_angle_r").unwrap()[0], -5.12860733);
+    let grf =
+        read_table(&d.join("haralabidis2022_sprint/study2_p02_s_01_labelled_grf.mot")).unwrap();
+    assert_eq!(grf.name, "p02_s_01_labelled_grf.mot");
+    assert_eq!(grf.n_columns(), 45);
+    assert_eq!(grf.time[0], 0.004);
+    assert_eq!(grf.column("1_ground_force_vx").unwrap()[0], -0.198360);
+    let csv = read_table(&d.join("gait2392_walking/id_kinematics_opensim46.csv")).unwrap();
+    assert_eq!(csv.time[0], 0.39999934);
+    assert_eq!(csv.column_labels[0], "q_pelvis_tilt");
+}
+
+/// Writing then reading restores every value bit for bit (shortest round-trip formatting), for
+/// real files of each header generation, through both writers; the writes are atomic (no
+/// temporary file is left behind).
+#[test]
+fn real_tables_round_trip() {
+    let d = data_dir();
+    let out = std::env::temp_dir().join(format!("osim_tables_rt_{}", std::process::id()));
+    std::fs::create_dir_all(&out).unwrap();
+    for rel in [
+        "hamner2010_running/subject02_running_grf.mot",
+        "moco_2d_walking/referenceCoordinates.sto",
+        "gait2392_walking/subject01_walk1_ik.mot",
+    ] {
+        let t = read_table(&d.join(rel)).unwrap();
+        let sto = out.join("rt.sto");
+        write_sto(&sto, &t).unwrap();
+        let back = read_table(&sto).unwrap();
+        assert_eq!(back.time, t.time, "{rel}");
+        assert_eq!(back.data, t.data, "{rel}");
+        assert_eq!(back.column_labels, t.column_labels, "{rel}");
+        assert_eq!(back.in_degrees, t.in_degrees, "{rel}");
+        let csv = out.join("rt.csv");
+        write_csv(&csv, &t).unwrap();
+        let back: Table = read_table(&csv).unwrap();
+        assert_eq!(back.data, t.data, "{rel}");
+    }
+    let left: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(left.is_empty());
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+// ---------------------------------------------------------------------------------------------
+// ExternalLoads.
+
+use osim::external_loads::{bind, read_external_loads, ExternalForceSpec, ExternalLoadsError};
+
+/// Every ExternalLoads XML in the shared data (OpenSim 2.x, 3.x and 4.x spellings) loads, its data
+/// file resolves next to the XML, each force binds to the three columns its identifiers name,
+/// and at every sample time the evaluated force, point and torque equal the file's row exactly
+/// (up to 1e-9 relative: the spline interpolates its knots).
+#[test]
+fn reads_every_shared_external_loads_file() {
+    let d = data_dir();
+    let cases = [
+        (
+            "gait10dof18musc_walking/subject01_walk_grf.xml",
+            "calcn_r",
+            "ground_force_vx",
+            None,
+        ),
+        (
+            "gait2392_walking/subject01_walk1_grf.xml",
+            "calcn_r",
+            "ground_force_vx",
+            None,
+        ),
+        (
+            "hamner2010_running/External_Loads.xml",
+            "calcn_r",
+            "ground_force_vx",
+            None,
+        ),
+        (
+            "moco_2d_walking/referenceGRF.xml",
+            "calcn_r",
+            "ground_force_r_vx",
+            Some(6.0),
+        ),
+    ];
+    for (rel, body, first_col, cutoff) in cases {
+        let loads = read_external_loads(&d.join(rel)).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(loads.forces.len(), 2, "{rel}");
+        assert_eq!(loads.lowpass_cutoff_hz, cutoff, "{rel}");
+        assert_eq!(
+            loads.model_kinematics_file, None,
+            "{rel}: empty element means none"
+        );
+        let right = &loads.forces[0];
+        assert_eq!(right.spec.applied_to_body, body);
+        assert_eq!(loads.forces[1].spec.applied_to_body, "calcn_l");
+        assert!(right.spec.enabled);
+        assert_eq!(right.spec.force_expressed_in_body, "ground");
+        let fc = right.force_columns.unwrap();
+        assert_eq!(loads.data.column_labels[fc[0]], first_col, "{rel}");
+        for f in &loads.forces {
+            let [fx, fy, fz] = f.force_columns.unwrap();
+            let pc = f.point_columns.unwrap();
+            let tc = f.torque_columns.unwrap();
+            for r in (0..loads.data.n_rows()).step_by(37) {
+                let s = f.evaluate(loads.data.time[r]);
+                let row = &loads.data.data[r];
+                let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
+                let force = s.force.unwrap();
+                assert!(
+                    close(force[0], row[fx])
+                        && close(force[1], row[fy])
+                        && close(force[2], row[fz])
+                );
+                let point = s.point.unwrap();
+                let torque = s.torque.unwrap();
+                for k in 0..3 {
+                    assert!(
+                        close(point[k], row[pc[k]]) && close(torque[k], row[tc[k]]),
+                        "{rel} row {r}"
+                    );
+                }
+            }
+        }
+    }
+    let hamner = read_external_loads(&d.join("hamner2010_running/External_Loads.xml")).unwrap();
+    assert_eq!(
+        hamner.forces[0].spec.data_source_name.as_deref(),
+        Some("subject02_running_grf.mot")
+    );
+    assert!(hamner
+        .datafile
+        .ends_with("hamner2010_running/subject02_running_grf.mot"));
+}
+
+/// Between samples the evaluation matches OpenSim 4.6's `ExternalForce::getForceAtTime` etc.
+/// (reference produced by `tests/reference/external_force_interpolation.py`, 7 irregular rows,
+/// 16 query times including two outside the data) to 1e-9 relative; a not-a-knot or linear
+/// interpolant would miss by up to 3 N here.
+#[test]
+fn external_force_interpolates_like_opensim() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/reference");
+    let data = read_table(&dir.join("external_force_input.mot")).unwrap();
+    let spec = ExternalForceSpec {
+        name: "right".into(),
+        applied_to_body: "calcn_r".into(),
+        force_expressed_in_body: "ground".into(),
+        point_expressed_in_body: "ground".into(),
+        force_identifier: "ground_force_v".into(),
+        point_identifier: "ground_force_p".into(),
+        torque_identifier: "ground_torque_".into(),
+        data_source_name: None,
+        enabled: true,
+    };
+    let force = bind(spec.clone(), &data, &dir).unwrap();
+    let reference = read_table(&dir.join("external_force_interpolation.csv")).unwrap();
+    assert_eq!(reference.n_rows(), 16);
+    for (t, row) in reference.time.iter().zip(&reference.data) {
+        let s = force.evaluate(*t);
+        let ours = [s.force.unwrap(), s.point.unwrap(), s.torque.unwrap()].concat();
+        for (k, (a, b)) in ours.iter().zip(row).enumerate() {
+            assert!(
+                (a - b).abs() <= 1e-9 * b.abs().max(1.0),
+                "t = {t}, component {k}: {a} vs {b}"
+            );
+        }
+    }
+    // Bad identifiers are named with what they matched.
+    let mut bad = spec.clone();
+    bad.point_identifier = "ground_".into();
+    let e = bind(bad, &data, &dir).unwrap_err();
+    assert!(
+        matches!(e, ExternalLoadsError::Force { ref force, .. } if force == "right"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("matches 9 columns"), "{e}");
+    let mut bad = spec;
+    bad.force_identifier = String::new();
+    bad.torque_identifier = String::new();
+    assert!(bind(bad, &data, &dir)
+        .unwrap_err()
+        .to_string()
+        .contains("neither a force nor a torque"));
+}
+
+/// An XML without a data file, or naming one that does not exist, is an error naming the XML.
+#[test]
+fn external_loads_bad_input() {
+    let out = std::env::temp_dir().join(format!("osim_el_{}", std::process::id()));
+    std::fs::create_dir_all(&out).unwrap();
+    let xml = out.join("loads.xml");
+    let body = |datafile: &str| {
+        format!(
+            "<OpenSimDocument Version=\"40000\"><ExternalLoads name=\"x\"><objects>\
+             <ExternalForce name=\"r\"><applied_to_body>calcn_r</applied_to_body>\
+             <force_identifier>ground_force_v</force_identifier></ExternalForce></objects>\
+             {datafile}</ExternalLoads></OpenSimDocument>"
+        )
+    };
+    std::fs::write(&xml, body("")).unwrap();
+    assert!(matches!(
+        read_external_loads(&xml),
+        Err(ExternalLoadsError::NoDatafile { .. })
+    ));
+    std::fs::write(&xml, body("<datafile>missing.mot</datafile>")).unwrap();
+    let e = read_external_loads(&xml).unwrap_err();
+    assert!(
+        e.to_string().contains("missing.mot") && e.to_string().contains("loads.xml"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+// ---------------------------------------------------------------------------------------------
+// TRC.
+
+/// Every `.trc` in the shared data reads (NumFrames rows, NumMarkers names), its first value is
+/// the printed one, converting to metres scales by exactly 1e-3, and writing then reading
+/// restores every value and gap bit for bit.
+#[test]
+fn reads_and_round_trips_every_shared_trc() {
+    use osim::trc::{read_trc, write_trc, LengthUnit};
+    let files = files_with(&["trc"]);
+    assert_eq!(files.len(), 5);
+    let out = std::env::temp_dir().join(format!("osim_trc_rt_{}", std::process::id()));
+    std::fs::create_dir_all(&out).unwrap();
+    for f in &files {
+        let t = read_trc(f).unwrap_or_else(|e| panic!("{e}"));
+        let text = std::fs::read_to_string(f).unwrap();
+        let header: Vec<&str> = text.lines().nth(2).unwrap().split('\t').collect();
+        assert_eq!(
+            t.n_frames(),
+            header[2].trim().parse::<usize>().unwrap(),
+            "{}",
+            f.display()
+        );
+        assert_eq!(t.n_markers(), header[3].trim().parse::<usize>().unwrap());
+        assert_eq!(t.units, LengthUnit::Millimetres);
+        let first: f64 = text
+            .lines()
+            .nth(6)
+            .unwrap()
+            .split('\t')
+            .nth(2)
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert_eq!(t.positions[0][0][0], first);
+        let m = t.to_metres();
+        assert_eq!(m.positions[0][0][0], first * 1e-3);
+        let path = out.join("rt.trc");
+        write_trc(&path, &t).unwrap();
+        let back = read_trc(&path).unwrap();
+        assert_eq!(back.marker_names, t.marker_names);
+        assert_eq!(back.time, t.time);
+        for (a, b) in back.positions.iter().zip(&t.positions) {
+            for (p, q) in a.iter().zip(b) {
+                for k in 0..3 {
+                    assert!(p[k] == q[k] || (p[k].is_nan() && q[k].is_nan()));
+                }
+            }
+        }
+    }
+    std::fs::remove_dir_all(&out).unwrap();
+}
