@@ -1,6 +1,7 @@
 //! The subcommands.
 
 mod convert;
+mod ik;
 mod model_info;
 
 use crate::shell::Shell;
@@ -15,6 +16,8 @@ pub enum Command {
     },
     /// Convert a C3D trial to OpenSim's .trc (markers) and .mot (force plates).
     Convert(convert::Args),
+    /// Inverse kinematics: weighted marker least squares with coordinate tasks and bounds.
+    Ik(ik::Args),
 }
 
 #[derive(Subcommand)]
@@ -30,5 +33,6 @@ pub fn exec(command: Command, shell: &mut Shell) -> anyhow::Result<i32> {
             command: ModelCommand::Info(args),
         } => model_info::exec(args, shell),
         Command::Convert(args) => convert::exec(args, shell),
+        Command::Ik(args) => ik::exec(args, shell),
     }
 }
