@@ -1,1 +1,0 @@
-//! Muscle-tendon paths (path points, wrapping) and their polynomial approximation.
