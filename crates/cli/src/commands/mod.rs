@@ -3,6 +3,7 @@
 mod convert;
 mod ik;
 mod model_info;
+mod muscles;
 
 use crate::shell::Shell;
 use clap::Subcommand;
@@ -18,6 +19,11 @@ pub enum Command {
     Convert(convert::Args),
     /// Inverse kinematics: weighted marker least squares with coordinate tasks and bounds.
     Ik(ik::Args),
+    /// Muscle curves, muscle–tendon geometry and its polynomial approximation.
+    Muscles {
+        #[command(subcommand)]
+        command: muscles::MusclesCommand,
+    },
 }
 
 #[derive(Subcommand)]
@@ -34,5 +40,6 @@ pub fn exec(command: Command, shell: &mut Shell) -> anyhow::Result<i32> {
         } => model_info::exec(args, shell),
         Command::Convert(args) => convert::exec(args, shell),
         Command::Ik(args) => ik::exec(args, shell),
+        Command::Muscles { command } => muscles::exec(command, shell),
     }
 }
