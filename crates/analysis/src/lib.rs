@@ -1,1 +1,5 @@
 //! placeholder
+pub mod events;
+pub mod ik;
+pub mod motion;
+pub mod inverse_dynamics;

@@ -2,6 +2,7 @@
 //! `Data<T>` workspace, with free-function algorithms generic over [`spatial::Scalar`].
 
 pub mod multibody;
+pub use multibody::{BodyId, CoordId, Data, JointId, Model};
 
 pub mod contact;
 pub mod elements;

@@ -91,7 +91,8 @@ impl<T: Scalar> Mat3<T> {
         let mut r = Self::zero();
         for i in 0..3 {
             for j in 0..3 {
-                r.m[i][j] = self.m[i][0] * o.m[0][j] + self.m[i][1] * o.m[1][j] + self.m[i][2] * o.m[2][j];
+                r.m[i][j] =
+                    self.m[i][0] * o.m[0][j] + self.m[i][1] * o.m[1][j] + self.m[i][2] * o.m[2][j];
             }
         }
         r
@@ -107,6 +108,28 @@ impl<T: Scalar> Mat3<T> {
     }
     pub fn column(&self, j: usize) -> Vec3<T> {
         Vec3::new(self.m[0][j], self.m[1][j], self.m[2][j])
+    }
+    /// `self · v` for a constant vector `v`: half the dual-number work of [`Mat3::mul_vec`].
+    #[inline(always)]
+    pub fn mul_vec_f64(&self, v: &Vec3<f64>) -> Vec3<T> {
+        let m = &self.m;
+        Vec3::new(
+            m[0][0] * v.x + m[0][1] * v.y + m[0][2] * v.z,
+            m[1][0] * v.x + m[1][1] * v.y + m[1][2] * v.z,
+            m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z,
+        )
+    }
+    /// `self · o` for a constant matrix `o`.
+    #[inline(always)]
+    pub fn mul_mat_f64(&self, o: &Mat3<f64>) -> Self {
+        let mut r = Self::zero();
+        for i in 0..3 {
+            for j in 0..3 {
+                r.m[i][j] =
+                    self.m[i][0] * o.m[0][j] + self.m[i][1] * o.m[1][j] + self.m[i][2] * o.m[2][j];
+            }
+        }
+        r
     }
     /// The skew-symmetric matrix `[v]×` with `[v]× w = v × w`.
     pub fn skew(v: &Vec3<T>) -> Self {
@@ -146,7 +169,9 @@ impl<T: Scalar> Mat3<T> {
     /// convention of OpenSim's `orientation` and `orientation_in_parent` properties:
     /// `R = Rx(a) · Ry(b) · Rz(c)`.
     pub fn from_body_fixed_xyz(a: T, b: T, c: T) -> Self {
-        Self::rot_x(a).mul_mat(&Self::rot_y(b)).mul_mat(&Self::rot_z(c))
+        Self::rot_x(a)
+            .mul_mat(&Self::rot_y(b))
+            .mul_mat(&Self::rot_z(c))
     }
     /// The body-fixed X-Y-Z Euler angles of a rotation (inverse of
     /// [`Mat3::from_body_fixed_xyz`]; `b` in [−π/2, π/2]).
@@ -156,6 +181,19 @@ impl<T: Scalar> Mat3<T> {
         let a = (-m[1][2]).atan2(m[2][2]);
         let c = (-m[0][1]).atan2(m[0][0]);
         Vec3::new(a, b, c)
+    }
+}
+
+impl Mat3<f64> {
+    /// A constant matrix times a generic vector (e.g. a body's inertia times a dual ω).
+    #[inline(always)]
+    pub fn mul_generic<T: Scalar>(&self, v: &Vec3<T>) -> Vec3<T> {
+        let m = &self.m;
+        Vec3::new(
+            v.x * m[0][0] + v.y * m[0][1] + v.z * m[0][2],
+            v.x * m[1][0] + v.y * m[1][1] + v.z * m[1][2],
+            v.x * m[2][0] + v.y * m[2][1] + v.z * m[2][2],
+        )
     }
 }
 
@@ -218,6 +256,16 @@ mod tests {
         // The axis is a fixed point of its rotation.
         let v = ra.mul_vec(&axis);
         assert!((v - axis).norm() < 1e-14);
+        // The mixed constant/generic products equal the generic ones.
+        let d = Mat3::<crate::Dual<1>>::from_f64(&r);
+        let w = Vec3::new(0.3, -1.0, 2.0);
+        assert!((d.mul_vec_f64(&w).re() - r.mul_vec(&w)).norm() < 1e-15);
+        assert!(
+            (r.mul_generic(&Vec3::<crate::Dual<1>>::from_f64(w)).re() - r.mul_vec(&w)).norm()
+                < 1e-15
+        );
+        let rr = d.mul_mat_f64(&ra).re() - r.mul_mat(&ra);
+        assert!(rr.m.iter().flatten().all(|e| e.abs() < 1e-15));
         let rx = Mat3::from_axis_angle(&Vec3::new(1.0, 0.0, 0.0), 0.4);
         assert!((rx.m[2][1] - Mat3::<f64>::rot_x(0.4).m[2][1]).abs() < 1e-15);
     }

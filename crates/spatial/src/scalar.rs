@@ -424,7 +424,8 @@ mod tests {
     fn elementary_derivatives_match_finite_differences() {
         let x0 = 0.37;
         let x = Dual::<1>::variable(x0, 0);
-        let cases: Vec<(Dual<1>, fn(f64) -> f64)> = vec![
+        type Case = (Dual<1>, fn(f64) -> f64);
+        let cases: Vec<Case> = vec![
             (x.sin(), f64::sin),
             (x.cos(), f64::cos),
             (x.tan(), f64::tan),
@@ -441,13 +442,22 @@ mod tests {
         ];
         for (i, (d, f)) in cases.iter().enumerate() {
             assert!((d.re - f(x0)).abs() < 1e-15, "value of case {i}");
-            assert!((d.eps[0] - fd(f, x0)).abs() < 1e-7, "derivative of case {i}");
+            assert!(
+                (d.eps[0] - fd(f, x0)).abs() < 1e-7,
+                "derivative of case {i}"
+            );
         }
         let y = Dual::<2>::variable(0.3, 0);
         let xx = Dual::<2>::variable(-0.8, 1);
         let a = y.atan2(xx);
         let h = 1e-6;
-        assert!((a.eps[0] - (f64::atan2(0.3 + h, -0.8) - f64::atan2(0.3 - h, -0.8)) / (2.0 * h)).abs() < 1e-7);
-        assert!((a.eps[1] - (f64::atan2(0.3, -0.8 + h) - f64::atan2(0.3, -0.8 - h)) / (2.0 * h)).abs() < 1e-7);
+        assert!(
+            (a.eps[0] - (f64::atan2(0.3 + h, -0.8) - f64::atan2(0.3 - h, -0.8)) / (2.0 * h)).abs()
+                < 1e-7
+        );
+        assert!(
+            (a.eps[1] - (f64::atan2(0.3, -0.8 + h) - f64::atan2(0.3, -0.8 - h)) / (2.0 * h)).abs()
+                < 1e-7
+        );
     }
 }

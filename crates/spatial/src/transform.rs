@@ -34,6 +34,19 @@ impl<T: Scalar> Transform<T> {
             self.rotation.mul_vec(&b_from_a.translation) + self.translation,
         )
     }
+    /// `self ∘ b_from_a` for a constant `b_from_a` (a fixed offset frame).
+    #[inline(always)]
+    pub fn compose_f64(&self, b_from_a: &Transform<f64>) -> Self {
+        Self::new(
+            self.rotation.mul_mat_f64(&b_from_a.rotation),
+            self.rotation.mul_vec_f64(&b_from_a.translation) + self.translation,
+        )
+    }
+    /// A constant point of frame a, expressed in b.
+    #[inline(always)]
+    pub fn apply_point_f64(&self, p_in_a: &Vec3<f64>) -> Vec3<T> {
+        self.rotation.mul_vec_f64(p_in_a) + self.translation
+    }
     /// `a_from_b` for `self = b_from_a`.
     #[inline(always)]
     pub fn inverse(&self) -> Self {
@@ -66,7 +79,9 @@ impl<T: Scalar> Transform<T> {
     #[inline(always)]
     pub fn inv_act_motion(&self, m: &Motion<T>) -> Motion<T> {
         let w = self.rotation.tr_mul_vec(&m.angular);
-        let v = self.rotation.tr_mul_vec(&(m.linear - self.translation.cross(&m.angular)));
+        let v = self
+            .rotation
+            .tr_mul_vec(&(m.linear - self.translation.cross(&m.angular)));
         Motion::new(w, v)
     }
     /// A spatial force given in frame a (moment about a's origin), expressed in b.
@@ -80,7 +95,9 @@ impl<T: Scalar> Transform<T> {
     #[inline(always)]
     pub fn inv_act_force(&self, f: &Force<T>) -> Force<T> {
         let lin = self.rotation.tr_mul_vec(&f.linear);
-        let ang = self.rotation.tr_mul_vec(&(f.angular - self.translation.cross(&f.linear)));
+        let ang = self
+            .rotation
+            .tr_mul_vec(&(f.angular - self.translation.cross(&f.linear)));
         Force::new(ang, lin)
     }
 }
@@ -103,12 +120,24 @@ mod tests {
         let p1 = x.act_force(&f).dot(&x.act_motion(&m));
         assert!((p0 - p1).abs() < 1e-12);
         let back = x.inv_act_motion(&x.act_motion(&m));
-        assert!((back.angular - m.angular).norm() < 1e-14 && (back.linear - m.linear).norm() < 1e-14);
+        assert!(
+            (back.angular - m.angular).norm() < 1e-14 && (back.linear - m.linear).norm() < 1e-14
+        );
         let backf = x.inv_act_force(&x.act_force(&f));
         assert!((backf.angular - f.angular).norm() < 1e-14);
         let p = Vec3::new(0.7, 0.1, -0.2);
         let q = x.inverse().apply_point(&x.apply_point(&p));
         assert!((q - p).norm() < 1e-14);
         assert!((x.inverse_apply_point(&x.apply_point(&p)) - p).norm() < 1e-14);
+        let y = Transform::new(
+            Mat3::<f64>::from_body_fixed_xyz(-0.3, 0.5, 0.2),
+            Vec3::new(0.1, 0.0, 2.0),
+        );
+        let a = x.compose(&y);
+        let b = x.compose_f64(&y);
+        assert!(
+            (a.translation - b.translation).norm() < 1e-15
+                && (x.apply_point_f64(&p) - x.apply_point(&p)).norm() < 1e-15
+        );
     }
 }

@@ -70,6 +70,11 @@ impl<T: Scalar> Vec3<T> {
     pub fn scale_f64(&self, s: f64) -> Self {
         Self::new(self.x * s, self.y * s, self.z * s)
     }
+    /// The constant vector `v` scaled by a generic `s` (N+1 instead of 2N+1 dual products).
+    #[inline(always)]
+    pub fn from_f64_scaled(v: &Vec3<f64>, s: T) -> Self {
+        Self::new(s * v.x, s * v.y, s * v.z)
+    }
     /// Componentwise product.
     #[inline(always)]
     pub fn component_mul(&self, o: &Self) -> Self {

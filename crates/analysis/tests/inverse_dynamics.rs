@@ -1,0 +1,223 @@
+//! The inverse dynamics tool against OpenSim 4.6's own output on the shared walking trials,
+//! from the exact kinematics the OpenSim tool used (`id_kinematics_opensim46.csv`).
+
+use analysis::inverse_dynamics::{
+    inverse_dynamics, run_inverse_dynamics_files, run_inverse_dynamics_setup, InverseDynamicsError,
+    InverseDynamicsSettings, Kinematics, KinematicsSource,
+};
+use osim::external_loads::read_external_loads;
+use osim::model_reader::read_model;
+use osim::setup::{read_tool_setup, ToolSetup};
+use osim::table::{read_table, Table};
+use std::path::{Path, PathBuf};
+
+fn data(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(rel)
+}
+
+/// Every column and row agrees with OpenSim to 1e-6·max(1, |τ|) N·m (the issue's bound; the
+/// reference `.sto` prints 8 decimals and the CSV 10 significant digits, which the data README
+/// measured to reproduce the output to 5e-9), with OpenSim's column names and order.
+fn check_against_opensim(folder: &str, model: &str, loads: &str) {
+    let dir = data(folder);
+    let out = std::env::temp_dir().join(format!(
+        "sprintsim_id_{}_{}.sto",
+        folder,
+        std::process::id()
+    ));
+    let result = run_inverse_dynamics_files(
+        &dir.join(model),
+        &KinematicsSource::Explicit(&dir.join("id_kinematics_opensim46.csv")),
+        Some(&dir.join(loads)),
+        &InverseDynamicsSettings::default(),
+        &out,
+    )
+    .unwrap();
+    let reference = read_table(&dir.join("inverse_dynamics_opensim46.sto")).unwrap();
+    assert_eq!(
+        result.labels, reference.column_labels,
+        "{folder}: column names/order"
+    );
+    assert_eq!(result.time.len(), reference.n_rows(), "{folder}: rows");
+    let mut worst = 0.0f64;
+    for (r, row) in reference.data.iter().enumerate() {
+        assert!((result.time[r] - reference.time[r]).abs() < 1e-8);
+        for (c, &expected) in row.iter().enumerate() {
+            let got = result.generalized_forces[r][c];
+            let err = (got - expected).abs() / expected.abs().max(1.0);
+            worst = worst.max(err);
+            assert!(
+                err <= 1e-6,
+                "{folder}: {} at t = {}: {got} vs OpenSim {expected}",
+                reference.column_labels[c],
+                reference.time[r]
+            );
+        }
+    }
+    // The written file reads back to the same numbers (to its printed precision).
+    let written = read_table(&out).unwrap();
+    std::fs::remove_file(&out).ok();
+    assert_eq!(written.column_labels, result.labels);
+    for (r, row) in written.data.iter().enumerate() {
+        for (c, v) in row.iter().enumerate() {
+            assert!((v - result.generalized_forces[r][c]).abs() <= 1e-6 * v.abs().max(1.0));
+        }
+    }
+    eprintln!("{folder}: worst relative difference to OpenSim {worst:.2e}");
+}
+
+#[test]
+fn gait2392_matches_opensim() {
+    check_against_opensim(
+        "gait2392_walking",
+        "subject01_simbody.osim",
+        "subject01_walk1_grf.xml",
+    );
+}
+
+#[test]
+fn gait10dof18musc_matches_opensim() {
+    check_against_opensim(
+        "gait10dof18musc_walking",
+        "subject01.osim",
+        "subject01_walk_grf.xml",
+    );
+}
+
+/// OpenSim's own ID setup run unchanged (`run-tool`): from the IK coordinates with OpenSim's
+/// pipeline (pad, 6 Hz low-pass IIR, quintic GCV splines), t = 0.4–1.6 s, muscles excluded.
+/// The issue asks for 1 N·m RMS per coordinate; we measured 3e-9 (the same processing as
+/// OpenSim's to round-off), so the bound here is 1e-6 N·m RMS to keep the check sharp.
+#[test]
+fn gait2392_setup_from_coordinates_matches_opensim() {
+    let dir = data("gait2392_walking");
+    let ToolSetup::InverseDynamics(setup) =
+        read_tool_setup(&dir.join("inverse_dynamics_opensim46_setup.xml")).unwrap()
+    else {
+        panic!("not an inverse dynamics setup");
+    };
+    let out = std::env::temp_dir().join(format!("sprintsim_id_setup_{}.sto", std::process::id()));
+    let (r, written) = run_inverse_dynamics_setup(&setup, Some(&out)).unwrap();
+    assert_eq!(written, out);
+    std::fs::remove_file(&out).ok();
+    let reference = read_table(&dir.join("inverse_dynamics_opensim46.sto")).unwrap();
+    assert_eq!(r.labels, reference.column_labels);
+    assert_eq!(r.time.len(), reference.n_rows());
+    let mut worst = 0.0f64;
+    for (c, label) in reference.column_labels.iter().enumerate() {
+        let sq: f64 = (0..reference.n_rows())
+            .map(|i| (r.generalized_forces[i][c] - reference.data[i][c]).powi(2))
+            .sum();
+        let rms = (sq / reference.n_rows() as f64).sqrt();
+        worst = worst.max(rms);
+        assert!(rms <= 1e-6, "{label}: RMS {rms} N·m");
+    }
+    eprintln!("gait2392 setup from coordinates: worst RMS difference to OpenSim {worst:.2e} N·m");
+}
+
+/// Physics: with no external loads, the pelvis (root) generalized forces are the net external
+/// wrench needed to produce the whole-body motion; for a static pose the vertical one equals
+/// the weight m·g exactly (no other force holds the body up).
+#[test]
+fn static_pose_needs_body_weight_on_the_vertical_root_coordinate() {
+    let model = read_model(&data("gait10dof18musc_walking/subject01.osim")).unwrap();
+    let n = model.nq();
+    let kin = Kinematics {
+        time: vec![0.0],
+        q: vec![model.default_q()],
+        u: vec![vec![0.0; n]],
+        udot: vec![vec![0.0; n]],
+    };
+    let r = inverse_dynamics(&model, &kin, None, &InverseDynamicsSettings::default()).unwrap();
+    let ty = r
+        .labels
+        .iter()
+        .position(|l| l == "pelvis_ty_force")
+        .unwrap();
+    let weight = model.total_mass() * -model.gravity.y;
+    assert!((r.generalized_forces[0][ty] - weight).abs() < 1e-9 * weight);
+    let tx = r
+        .labels
+        .iter()
+        .position(|l| l == "pelvis_tx_force")
+        .unwrap();
+    assert!(r.generalized_forces[0][tx].abs() < 1e-9);
+}
+
+/// `forces_to_exclude`: the sprinter's 13 HuntCrossleyForce contacts are reported as not
+/// applied under the default `Muscles` (OpenSim 4.6 would apply them), and nothing under `All`.
+#[test]
+fn unapplied_model_forces_are_reported() {
+    let model = read_model(&data(
+        "haralabidis2022_sprint/sprinter_hamner37dof_contact.osim",
+    ))
+    .unwrap();
+    let n = model.nq();
+    let kin = Kinematics {
+        time: vec![0.0],
+        q: vec![model.default_q()],
+        u: vec![vec![0.0; n]],
+        udot: vec![vec![0.0; n]],
+    };
+    let r = inverse_dynamics(&model, &kin, None, &InverseDynamicsSettings::default()).unwrap();
+    assert_eq!(r.not_applied.len(), 13, "{:?}", r.not_applied);
+    assert!(r.not_applied.iter().all(|(_, t)| t == "HuntCrossleyForce"));
+    let all = InverseDynamicsSettings {
+        forces_to_exclude: vec!["All".into()],
+        ..Default::default()
+    };
+    assert!(inverse_dynamics(&model, &kin, None, &all)
+        .unwrap()
+        .not_applied
+        .is_empty());
+    assert_eq!(r.labels.len(), 37);
+}
+
+/// Bad kinematics name the column and row; the time range must select rows.
+#[test]
+fn bad_kinematics_give_clear_errors() {
+    let model = read_model(&data("gait10dof18musc_walking/subject01.osim")).unwrap();
+    let table = read_table(&data("gait10dof18musc_walking/id_kinematics_opensim46.csv")).unwrap();
+
+    let mut extra = table.clone();
+    extra.column_labels[0] = "q_hip_flexion_x".into();
+    match Kinematics::from_table(&model, &extra) {
+        Err(InverseDynamicsError::UnknownCoordinate { coordinate, .. }) => {
+            assert_eq!(coordinate, "hip_flexion_x")
+        }
+        other => panic!("expected UnknownCoordinate, got {other:?}"),
+    }
+
+    let mut missing: Table = table.clone();
+    let k = missing.column_index("udot_knee_angle_l").unwrap();
+    missing.column_labels.remove(k);
+    for row in missing.data.iter_mut() {
+        row.remove(k);
+    }
+    let e = Kinematics::from_table(&model, &missing).unwrap_err();
+    assert!(e.to_string().contains("udot_knee_angle_l"), "{e}");
+
+    let mut nan = table.clone();
+    nan.data[3][5] = f64::NAN;
+    match Kinematics::from_table(&model, &nan) {
+        Err(InverseDynamicsError::NonFinite { row, column, .. }) => {
+            assert_eq!(row, 4);
+            assert_eq!(column, table.column_labels[5]);
+        }
+        other => panic!("expected NonFinite, got {other:?}"),
+    }
+
+    let kin = Kinematics::from_table(&model, &table).unwrap();
+    let loads =
+        read_external_loads(&data("gait10dof18musc_walking/subject01_walk_grf.xml")).unwrap();
+    let settings = InverseDynamicsSettings {
+        time_range: Some((10.0, 11.0)),
+        ..Default::default()
+    };
+    assert!(matches!(
+        inverse_dynamics(&model, &kin, Some(&loads), &settings),
+        Err(InverseDynamicsError::EmptyTimeRange { .. })
+    ));
+}

@@ -1,1 +1,0 @@
-//! Multibody model: bodies, joints, coordinates and the rigid-body algorithms.

@@ -1,0 +1,308 @@
+//! Multibody model with OpenSim's joint semantics, and its rigid-body algorithms.
+//!
+//! [`Model`] is the immutable f64 description (bodies, joints, coordinates, and the plain data
+//! of markers, contact geometry and force elements read from an `.osim`); [`Data<T>`] is the
+//! workspace every algorithm writes, generic over [`spatial::Scalar`].
+//!
+//! Joint semantics follow Simbody's mobilizers as OpenSim builds them:
+//! - a joint connects a frame F fixed on the parent body (`parent_from_joint` = X_PF) to a
+//!   frame M fixed on the child (`child_from_joint` = X_BM); the mobilizer gives X_FM(q);
+//! - `CustomJoint` (Simbody `MobilizedBody::FunctionBased`): R_FM = R(a₁,f₁)·R(a₂,f₂)·R(a₃,f₃),
+//!   each rotation about its axis in the frame left by the previous ones (body-fixed sequence);
+//!   p_FM = Σ f_k(q)·t_k with the translation axes fixed in F; generalized speeds u = q̇;
+//! - `PinJoint` = rotation about F's z; `SliderJoint` = translation along F's x;
+//!   `UniversalJoint` = rotations about x then the new y; `PlanarJoint` = rotation about z,
+//!   then translation in F's x–y plane (q = [rz, tx, ty]); all with u = q̇, so they are stored
+//!   as the equivalent [`SpatialTransform`];
+//! - `BallJoint`: q = body-fixed X-Y-Z Euler angles of R_FM, u = ω_FM expressed in F
+//!   (Simbody's Ball mobilizer in Euler-angle mode, as OpenSim uses it; q̇ ≠ u, see
+//!   [`qdot_from_u`]); `FreeJoint`: the same rotation plus q = p_FM in F, u = ṗ_FM in F.
+//!   Both checked against OpenSim 4.6 (`osim/tests/reference/ball_free.osim`);
+//! - `WeldJoint`: X_FM = identity.
+//!
+//! Constraints: `CoordinateCouplerConstraint`s are read and reported ([`Model::constraints`])
+//! but not enforced by these algorithms, exactly as OpenSim's InverseDynamicsTool ignores them.
+//! `locked` and `clamped` are kept as data; the algorithms take q as given.
+//!
+//! Not supported (the reader says so): other joint types (Gimbal, Ellipsoid,
+//! ScapulothoracicJoint, …), reversed joints, a transform axis that is a function of several
+//! coordinates, closed kinematic loops. A rotation axis without a coordinate is applied with its
+//! constant angle about the axis as written (OpenSim re-orthogonalises unused axes, which only
+//! matters for a non-zero constant angle; none of the shared models has one).
+
+mod dynamics;
+mod function;
+mod kinematics;
+mod specs;
+
+pub use dynamics::{
+    bench_inverse_dynamics, bench_inverse_dynamics_jacobian, crba, forward_dynamics,
+    inverse_dynamics_jacobian, rnea, BenchTimes, DynamicsError, ExternalWrench,
+    InverseDynamicsJacobian,
+};
+pub use function::{CubicSpline, Function, FunctionError};
+pub use kinematics::{
+    center_of_mass, center_of_mass_velocity, forward_kinematics, forward_kinematics_acceleration,
+    forward_kinematics_position, qdot_from_u, station_acceleration, station_position,
+    station_velocity, Data,
+};
+pub use specs::*;
+
+use spatial::{Mat3, Transform, Vec3};
+
+/// Index of a body in [`Model::bodies`]; `BodyId(0)` is ground.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct BodyId(pub usize);
+
+/// Index of a joint in [`Model::joints`] (joints are stored parent before child).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct JointId(pub usize);
+
+/// Index of a coordinate in [`Model::coordinates`]; also its index in `q`, `u` and `τ`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct CoordId(pub usize);
+
+/// A rigid body (OpenSim `Body`): mass, centre of mass and inertia about the centre of mass,
+/// both in the body frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Body {
+    pub name: String,
+    pub mass: f64,
+    pub mass_center: Vec3<f64>,
+    /// Inertia about the centre of mass, body frame (kg·m²).
+    pub inertia: Mat3<f64>,
+    /// The joint that moves this body; `None` for ground.
+    pub joint: Option<JointId>,
+}
+
+/// How a coordinate displaces its joint.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MotionType {
+    Rotational,
+    Translational,
+    /// A coordinate driving an axis through a non-identity function (e.g. a knee translation).
+    Coupled,
+}
+
+/// A generalized coordinate (OpenSim `Coordinate`). Values in SI (rad or m).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Coordinate {
+    pub name: String,
+    pub motion_type: MotionType,
+    pub default_value: f64,
+    pub default_speed_value: f64,
+    pub range: [f64; 2],
+    pub clamped: bool,
+    pub locked: bool,
+    pub joint: JointId,
+}
+
+/// One axis of a [`SpatialTransform`]: a unit `axis` and a function of at most one coordinate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TransformAxis {
+    pub axis: Vec3<f64>,
+    /// The coordinate the function reads; `None` for a constant axis.
+    pub coordinate: Option<CoordId>,
+    pub function: Function,
+}
+
+/// OpenSim's `SpatialTransform`: three rotations, then three translations.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SpatialTransform {
+    pub rotations: [TransformAxis; 3],
+    pub translations: [TransformAxis; 3],
+}
+
+/// The mobilizer of a joint.
+// Joints are built once and read by reference, so the variants' size difference is harmless.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug, PartialEq)]
+pub enum JointKind {
+    /// CustomJoint, and the Pin/Slider/Universal/Planar joints expressed as one (u = q̇).
+    Spatial(SpatialTransform),
+    /// Body-fixed X-Y-Z Euler angles, u = ω_FM in F.
+    Ball,
+    /// Ball rotation plus translation in F; q = [rx, ry, rz, tx, ty, tz], u = [ω_FM; v_FM] in F.
+    Free,
+    /// No mobility.
+    Weld,
+}
+
+/// A joint (OpenSim `Joint`) between a parent and a child body.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Joint {
+    pub name: String,
+    /// OpenSim's type name (`CustomJoint`, `PinJoint`, …), for reports.
+    pub type_name: String,
+    pub parent: BodyId,
+    pub child: BodyId,
+    /// X_PF: the joint frame F in the parent body.
+    pub parent_from_joint: Transform<f64>,
+    /// X_BM: the joint frame M in the child body.
+    pub child_from_joint: Transform<f64>,
+    pub kind: JointKind,
+    /// The joint's coordinates, in the joint's order (Ball/Free: the mobilizer's q order).
+    pub coordinates: Vec<CoordId>,
+}
+
+/// The whole model description.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Model {
+    pub name: String,
+    /// Gravity in ground (m/s²), as the model file states it.
+    pub gravity: Vec3<f64>,
+    /// Bodies; `bodies[0]` is ground (mass 0).
+    pub bodies: Vec<Body>,
+    /// Joints in topological order (every parent body's joint precedes its children's).
+    pub joints: Vec<Joint>,
+    pub coordinates: Vec<Coordinate>,
+    pub markers: Vec<Marker>,
+    pub contact_geometry: Vec<ContactGeometry>,
+    pub wrap_objects: Vec<WrapObject>,
+    pub forces: Vec<ForceElement>,
+    pub constraints: Vec<Constraint>,
+    /// Elements read but not modelled (name, OpenSim type), listed for the user.
+    pub unsupported: Vec<UnsupportedElement>,
+}
+
+/// A model that fails validation.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum ModelError {
+    #[error("body `{body}`: {what}")]
+    Body { body: String, what: String },
+    #[error("joint `{joint}`: {what}")]
+    Joint { joint: String, what: String },
+    #[error("coordinate `{coordinate}`: {what}")]
+    Coordinate { coordinate: String, what: String },
+}
+
+impl Model {
+    /// Number of generalized coordinates (length of `q`).
+    pub fn nq(&self) -> usize {
+        self.coordinates.len()
+    }
+    /// Number of generalized speeds (length of `u`, `τ`); equals `nq` for every supported joint.
+    pub fn nv(&self) -> usize {
+        self.coordinates.len()
+    }
+    pub fn body_id(&self, name: &str) -> Option<BodyId> {
+        self.bodies.iter().position(|b| b.name == name).map(BodyId)
+    }
+    pub fn coordinate_id(&self, name: &str) -> Option<CoordId> {
+        self.coordinates
+            .iter()
+            .position(|c| c.name == name)
+            .map(CoordId)
+    }
+    pub fn joint_id(&self, name: &str) -> Option<JointId> {
+        self.joints.iter().position(|j| j.name == name).map(JointId)
+    }
+    /// Total mass (kg).
+    pub fn total_mass(&self) -> f64 {
+        self.bodies.iter().map(|b| b.mass).sum()
+    }
+    /// Default coordinate values (`default_value` of each coordinate).
+    pub fn default_q(&self) -> Vec<f64> {
+        self.coordinates.iter().map(|c| c.default_value).collect()
+    }
+    /// Depth of a body below ground (ground 0).
+    pub fn body_depth(&self, body: BodyId) -> usize {
+        let mut depth = 0;
+        let mut b = body;
+        while let Some(j) = self.bodies[b.0].joint {
+            depth += 1;
+            b = self.joints[j.0].parent;
+        }
+        depth
+    }
+    /// Coordinates in OpenSim's multibody-tree order (Simbody's mobilized-body order: by depth
+    /// in the tree, then joint order), the column order of OpenSim's inverse-dynamics output.
+    pub fn coordinates_in_tree_order(&self) -> Vec<CoordId> {
+        let mut joints: Vec<usize> = (0..self.joints.len()).collect();
+        joints.sort_by_key(|&j| self.body_depth(self.joints[j].child));
+        joints
+            .into_iter()
+            .flat_map(|j| self.joints[j].coordinates.iter().copied())
+            .collect()
+    }
+
+    /// Checks the invariants the algorithms rely on: topological joint order, one joint per
+    /// non-ground body, coordinate ownership, finite positive-semidefinite mass data.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        for (i, b) in self.bodies.iter().enumerate().skip(1) {
+            if !(b.mass.is_finite() && b.mass >= 0.0) {
+                return Err(ModelError::Body {
+                    body: b.name.clone(),
+                    what: format!("mass {} is not a finite non-negative number", b.mass),
+                });
+            }
+            let Some(j) = b.joint else {
+                return Err(ModelError::Body {
+                    body: b.name.clone(),
+                    what: "no joint connects it to the tree".into(),
+                });
+            };
+            if self.joints.get(j.0).map(|jt| jt.child.0) != Some(i) {
+                return Err(ModelError::Body {
+                    body: b.name.clone(),
+                    what: "its joint does not name it as child".into(),
+                });
+            }
+        }
+        for (ji, j) in self.joints.iter().enumerate() {
+            if let Some(pj) = self.bodies[j.parent.0].joint {
+                if pj.0 >= ji {
+                    return Err(ModelError::Joint {
+                        joint: j.name.clone(),
+                        what: "parent body's joint comes later (not topologically sorted)".into(),
+                    });
+                }
+            }
+            let expected = match j.kind {
+                JointKind::Ball => Some(3),
+                JointKind::Free => Some(6),
+                JointKind::Weld => Some(0),
+                JointKind::Spatial(_) => None,
+            };
+            if let Some(n) = expected {
+                if j.coordinates.len() != n {
+                    return Err(ModelError::Joint {
+                        joint: j.name.clone(),
+                        what: format!(
+                            "{} needs {n} coordinates, has {}",
+                            j.type_name,
+                            j.coordinates.len()
+                        ),
+                    });
+                }
+            }
+            if let JointKind::Spatial(st) = &j.kind {
+                for ax in st.rotations.iter().chain(&st.translations) {
+                    if let Some(c) = ax.coordinate {
+                        if !j.coordinates.contains(&c) {
+                            return Err(ModelError::Joint {
+                                joint: j.name.clone(),
+                                what: format!(
+                                    "a transform axis uses coordinate `{}` of another joint",
+                                    self.coordinates[c.0].name
+                                ),
+                            });
+                        }
+                    }
+                }
+            }
+            for c in &j.coordinates {
+                if self.coordinates[c.0].joint.0 != ji {
+                    return Err(ModelError::Coordinate {
+                        coordinate: self.coordinates[c.0].name.clone(),
+                        what: format!("listed by joint `{}` but owned by another", j.name),
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod test_models;

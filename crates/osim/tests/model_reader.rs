@@ -1,0 +1,319 @@
+//! The `.osim` reader and the multibody algorithms against OpenSim 4.6 on the shared models
+//! (reference produced by `tests/reference/opensim_reference.py`), plus error paths.
+
+use model::multibody::{
+    center_of_mass, forward_kinematics_position, rnea, ContactShape, Data, ForceElement, Model,
+    MotionType,
+};
+use osim::model_reader::{format_model_info, parse_model, read_model, ModelError};
+use std::path::{Path, PathBuf};
+
+fn data_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data")
+}
+
+fn reference() -> serde_json::Value {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/reference/opensim_reference.json");
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+fn vec3(v: &serde_json::Value) -> [f64; 3] {
+    [
+        v[0].as_f64().unwrap(),
+        v[1].as_f64().unwrap(),
+        v[2].as_f64().unwrap(),
+    ]
+}
+
+fn by_name(model: &Model, map: &serde_json::Value) -> Vec<f64> {
+    model
+        .coordinates
+        .iter()
+        .map(|c| {
+            map[&c.name]
+                .as_f64()
+                .unwrap_or_else(|| panic!("no `{}` in reference", c.name))
+        })
+        .collect()
+}
+
+/// Every shared model: total mass (1e-12 relative), whole-body COM at the default pose and at a
+/// seeded pose, every body's ground transform at that pose, and inverse dynamics with gravity
+/// and inertia only.
+///
+/// Tolerances: 4.x files 1e-10 m / 1e-10 (both sides evaluate the same formulas in double
+/// precision) and 1e-8·(1 + |τ|) N·m (different summation orders over ~20 bodies). The 3.x file
+/// is upgraded by OpenSim 4.6 on load, which rounds joint locations to 6 significant digits
+/// (`location_in_parent` −0.0623852671664249 becomes −0.0623853; we keep the file's digits), so
+/// there positions agree to 1e-6 m and τ to 1e-4·(1 + |τ|) N·m.
+#[test]
+fn models_match_opensim() {
+    let reference = reference();
+    for (key, r) in reference.as_object().unwrap() {
+        let file = r["file"].as_str().unwrap();
+        let path = match file.strip_prefix("./") {
+            Some(local) => Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("tests/reference")
+                .join(local),
+            None => data_dir().join(file),
+        };
+        let model = read_model(&path).unwrap_or_else(|e| panic!("{key}: {e}"));
+        let upgraded_3x = std::fs::read_to_string(&path)
+            .unwrap()
+            .contains("Version=\"30000\"");
+        let (tol_x, tol_tau) = if upgraded_3x {
+            (1e-6, 1e-4)
+        } else {
+            (1e-10, 1e-8)
+        };
+        let mass = r["total_mass"].as_f64().unwrap();
+        assert!(
+            (model.total_mass() - mass).abs() < 1e-12 * mass,
+            "{key}: mass {}",
+            model.total_mass()
+        );
+
+        let mut data = Data::<f64>::new(&model);
+        forward_kinematics_position(&model, &mut data, &model.default_q());
+        let c = center_of_mass(&model, &data);
+        let c_ref = vec3(&r["com_default"]);
+        for k in 0..3 {
+            assert!(
+                (c[k] - c_ref[k]).abs() < tol_x,
+                "{key}: default COM {c:?} vs {c_ref:?}"
+            );
+        }
+
+        let q = by_name(&model, &r["pose"]["q"]);
+        forward_kinematics_position(&model, &mut data, &q);
+        for (body, x) in r["pose"]["body_transforms"].as_object().unwrap() {
+            let b = model
+                .body_id(body)
+                .unwrap_or_else(|| panic!("{key}: no body {body}"));
+            let pose = data.world_from_body[b.0];
+            let p = vec3(&x["translation"]);
+            for k in 0..3 {
+                assert!(
+                    (pose.translation[k] - p[k]).abs() < tol_x,
+                    "{key}: {body} origin {:?} vs {p:?}",
+                    pose.translation
+                );
+                let row = vec3(&x["rotation"][k]);
+                for (got, want) in pose.rotation.m[k].iter().zip(row) {
+                    assert!((got - want).abs() < tol_x, "{key}: {body} rotation");
+                }
+            }
+        }
+        let c = center_of_mass(&model, &data);
+        let c_ref = vec3(&r["pose"]["com"]);
+        for k in 0..3 {
+            assert!((c[k] - c_ref[k]).abs() < tol_x, "{key}: COM at pose");
+        }
+
+        let id = &r["inverse_dynamics"];
+        let u = by_name(&model, &id["u"]);
+        let udot = by_name(&model, &id["udot"]);
+        let tau_ref = by_name(&model, &id["tau"]);
+        let tau = rnea(&model, &mut data, &q, &u, &udot, &[]);
+        for (i, c) in model.coordinates.iter().enumerate() {
+            assert!(
+                (tau[i] - tau_ref[i]).abs() < tol_tau * (1.0 + tau_ref[i].abs()),
+                "{key}: {} tau {} vs OpenSim {}",
+                c.name,
+                tau[i],
+                tau_ref[i]
+            );
+        }
+    }
+}
+
+/// The paper's 3.x sprinter: 37 coordinates, 20 bodies + ground, 92 muscles, the contact
+/// geometry the file holds (13 spheres and the ground half-space), 13 HuntCrossleyForces,
+/// and motion types from the 3.x `motion_type` elements.
+#[test]
+fn sprint_model_3x_contents() {
+    let path = data_dir().join("haralabidis2022_sprint/sprinter_hamner37dof_contact.osim");
+    let model = read_model(&path).unwrap();
+    assert_eq!(model.coordinates.len(), 37);
+    assert_eq!(model.bodies.len(), 21);
+    assert_eq!(model.joints.len(), 20);
+    let muscles: Vec<_> = model
+        .forces
+        .iter()
+        .filter_map(|f| {
+            if let ForceElement::Muscle(m) = f {
+                Some(m)
+            } else {
+                None
+            }
+        })
+        .collect();
+    assert_eq!(muscles.len(), 92);
+    assert_eq!(muscles[0].type_name, "Thelen2003Muscle");
+    assert!(muscles
+        .iter()
+        .all(|m| m.path_points.len() >= 2 && m.max_isometric_force > 0.0));
+    let spheres = model
+        .contact_geometry
+        .iter()
+        .filter(|g| matches!(g.shape, ContactShape::Sphere { .. }))
+        .count();
+    assert_eq!(spheres, 13);
+    assert_eq!(model.contact_geometry.len(), 14);
+    let hc = model
+        .forces
+        .iter()
+        .filter(|f| matches!(f, ForceElement::HuntCrossley(_)))
+        .count();
+    assert_eq!(hc, 13);
+    let knee = model.coordinate_id("knee_angle_r").unwrap();
+    assert_eq!(
+        model.coordinates[knee.0].motion_type,
+        MotionType::Rotational
+    );
+    assert_eq!(
+        model.coordinates[model.coordinate_id("pelvis_ty").unwrap().0].motion_type,
+        MotionType::Translational
+    );
+    assert!(!model.markers.is_empty());
+    let info = format_model_info(&model);
+    assert!(
+        info.contains("knee_angle_r") && info.contains("total mass: 72.170000 kg"),
+        "{info}"
+    );
+}
+
+/// 4.x PlanarJoint/PinJoint model with smooth contact and a CoordinateActuator.
+#[test]
+fn moco_2d_model_contents() {
+    let model = read_model(&data_dir().join("moco_2d_walking/2D_gait.osim")).unwrap();
+    assert_eq!(model.coordinates.len(), 10);
+    assert_eq!(model.joints[0].type_name, "PlanarJoint");
+    let kinds: Vec<MotionType> = model.joints[0]
+        .coordinates
+        .iter()
+        .map(|c| model.coordinates[c.0].motion_type)
+        .collect();
+    assert_eq!(
+        kinds,
+        [
+            MotionType::Rotational,
+            MotionType::Translational,
+            MotionType::Translational
+        ]
+    );
+    let smooth = model
+        .forces
+        .iter()
+        .filter(|f| matches!(f, ForceElement::SmoothSphereHalfSpace(_)))
+        .count();
+    assert_eq!(smooth, 4);
+    assert!(model
+        .forces
+        .iter()
+        .any(|f| matches!(f, ForceElement::CoordinateActuator(_))));
+}
+
+/// A `CoordinateCouplerConstraint` is read (function, coordinates) and reported by `model info`
+/// as not enforced by inverse dynamics.
+#[test]
+fn coupler_constraints_are_read_and_reported() {
+    let path = data_dir().join("gait10dof18musc_walking/subject01.osim");
+    let text = std::fs::read_to_string(path).unwrap();
+    let coupler = r#"<ConstraintSet name="constraintset">
+			<objects>
+				<CoordinateCouplerConstraint name="knee_couple">
+					<isEnforced>true</isEnforced>
+					<coupled_coordinates_function>
+						<LinearFunction name="function"><coefficients>0.5 0</coefficients></LinearFunction>
+					</coupled_coordinates_function>
+					<independent_coordinate_names>knee_angle_r</independent_coordinate_names>
+					<dependent_coordinate_name>knee_angle_l</dependent_coordinate_name>
+				</CoordinateCouplerConstraint>
+			</objects>"#;
+    let edited = text.replacen(
+        "<ConstraintSet name=\"constraintset\">\n\t\t\t<objects />",
+        coupler,
+        1,
+    );
+    assert_ne!(edited, text, "the test edit must apply");
+    let model = parse_model(&edited, Path::new("coupled.osim")).unwrap();
+    assert_eq!(model.constraints.len(), 1);
+    let model::multibody::Constraint::CoordinateCoupler {
+        independent,
+        dependent,
+        function,
+        enabled,
+        ..
+    } = &model.constraints[0];
+    assert!(*enabled);
+    assert_eq!(independent, &[model.coordinate_id("knee_angle_r").unwrap()]);
+    assert_eq!(*dependent, model.coordinate_id("knee_angle_l").unwrap());
+    assert_eq!(function.eval(0.8).0, 0.4);
+    assert!(format_model_info(&model).contains("knee_couple: knee_angle_l = f(knee_angle_r)"));
+}
+
+fn expect_invalid(text: &str, needle: &str) -> (u32, String) {
+    match parse_model(text, Path::new("bad.osim")) {
+        Err(ModelError::Invalid {
+            line,
+            what,
+            element,
+            ..
+        }) => {
+            assert!(what.contains(needle), "message `{what}` lacks `{needle}`");
+            (line, element)
+        }
+        other => panic!("expected an Invalid error, got {other:?}"),
+    }
+}
+
+/// Bad input gives errors naming the file, element and line; never a panic.
+#[test]
+fn bad_models_give_clear_errors() {
+    let path = data_dir().join("gait10dof18musc_walking/subject01.osim");
+    let text = std::fs::read_to_string(path).unwrap();
+
+    let truncated = &text[..text.len() / 2];
+    let e = parse_model(truncated, Path::new("truncated.osim")).unwrap_err();
+    assert!(matches!(e, ModelError::Xml { .. }), "{e}");
+    assert!(e.to_string().contains("truncated.osim"));
+
+    let open = text.find("<PinJoint name=\"hip_r\">").unwrap();
+    let close = open + text[open..].find("</PinJoint>").unwrap();
+    let unknown = format!(
+        "{}<GimbalJoint{}</GimbalJoint>{}",
+        &text[..open],
+        &text[open + "<PinJoint".len()..close],
+        &text[close + "</PinJoint>".len()..]
+    );
+    assert_ne!(unknown, text, "the test edit must apply");
+    let (line, element) = expect_invalid(&unknown, "unknown joint type `GimbalJoint`");
+    assert_eq!(element, "GimbalJoint");
+    let expected_line = unknown
+        .lines()
+        .position(|l| l.contains("<GimbalJoint"))
+        .unwrap() as u32
+        + 1;
+    assert_eq!(line, expected_line);
+
+    let missing = text.replacen(
+        "<socket_parent>/bodyset/femur_r</socket_parent>",
+        "<socket_parent>/bodyset/femur_x</socket_parent>",
+        1,
+    );
+    assert_ne!(missing, text);
+    expect_invalid(&missing, "femur_x");
+
+    let nan = text.replacen("<mass>", "<mass>nan ", 1);
+    let e = parse_model(&nan, Path::new("nan.osim")).unwrap_err();
+    assert!(
+        e.to_string().contains("nan.osim") && e.to_string().contains("mass"),
+        "{e}"
+    );
+
+    assert!(matches!(
+        read_model(Path::new("/nonexistent/m.osim")),
+        Err(ModelError::Read { .. })
+    ));
+}
