@@ -26,10 +26,6 @@ impl Shell {
         }
     }
 
-    pub fn verbosity(&self) -> Verbosity {
-        self.verbosity
-    }
-
     fn clear_progress(&mut self) {
         if self.progress_shown {
             eprint!("\r\x1b[2K");
@@ -71,14 +67,6 @@ impl Shell {
             let _ = std::io::stderr().flush();
         } else {
             eprintln!("{:>12} {message}", "Progress");
-        }
-    }
-
-    /// Verbose-only detail.
-    pub fn verbose(&mut self, message: impl std::fmt::Display) {
-        if self.verbosity == Verbosity::Verbose {
-            self.clear_progress();
-            eprintln!("{:>12} {message}", "");
         }
     }
 }

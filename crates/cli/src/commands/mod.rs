@@ -1,9 +1,11 @@
 //! The subcommands.
 
 mod convert;
+mod id;
 mod ik;
 mod model_info;
 mod muscles;
+mod run_tool;
 
 use crate::shell::Shell;
 use clap::Subcommand;
@@ -17,6 +19,10 @@ pub enum Command {
     },
     /// Convert a C3D trial to OpenSim's .trc (markers) and .mot (force plates).
     Convert(convert::Args),
+    /// Inverse dynamics: generalized forces from kinematics and external loads.
+    Id(id::Args),
+    /// Run an OpenSim InverseDynamicsTool or InverseKinematicsTool setup file unchanged.
+    RunTool(run_tool::Args),
     /// Inverse kinematics: weighted marker least squares with coordinate tasks and bounds.
     Ik(ik::Args),
     /// Muscle curves, muscle–tendon geometry and its polynomial approximation.
@@ -40,6 +46,8 @@ pub fn exec(command: Command, shell: &mut Shell) -> anyhow::Result<i32> {
         } => model_info::exec(args, shell),
         Command::Convert(args) => convert::exec(args, shell),
         Command::Ik(args) => ik::exec(args, shell),
+        Command::Id(args) => id::exec(args, shell),
+        Command::RunTool(args) => run_tool::exec(args, shell),
         Command::Muscles { command } => muscles::exec(command, shell),
     }
 }
