@@ -9,7 +9,11 @@ use clap::Parser;
 use shell::{Shell, Verbosity};
 
 #[derive(Parser)]
-#[command(name = "sprintsim", version, about = "Musculoskeletal optimal-control simulation of sprint running")]
+#[command(
+    name = "sprintsim",
+    version,
+    about = "Musculoskeletal optimal-control simulation of sprint running"
+)]
 struct Cli {
     /// Print nothing but results and errors.
     #[arg(short, long, global = true)]

@@ -23,8 +23,13 @@ pub struct Args {
 pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
     let rotation = LabRotation::parse(&args.rotate).context("bad --rotate")?;
     shell.status("Converting", args.input.display());
-    let s = osim::c3d::convert_c3d(&args.input, &args.markers, args.forces.as_deref(), &rotation)
-        .with_context(|| format!("failed to convert `{}`", args.input.display()))?;
+    let s = osim::c3d::convert_c3d(
+        &args.input,
+        &args.markers,
+        args.forces.as_deref(),
+        &rotation,
+    )
+    .with_context(|| format!("failed to convert `{}`", args.input.display()))?;
     shell.status(
         "Wrote",
         format!(
@@ -38,7 +43,12 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
     if let Some(f) = &args.forces {
         shell.status(
             "Wrote",
-            format!("{} ({} plates, {} samples)", f.display(), s.n_plates, s.n_analog_samples),
+            format!(
+                "{} ({} plates, {} samples)",
+                f.display(),
+                s.n_plates,
+                s.n_analog_samples
+            ),
         );
     }
     Ok(0)

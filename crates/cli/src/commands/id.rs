@@ -1,7 +1,7 @@
 use crate::shell::Shell;
 use analysis::inverse_dynamics::{
-    run_inverse_dynamics_files, run_inverse_dynamics_setup, InverseDynamicsResult, InverseDynamicsSettings,
-    KinematicsSource,
+    run_inverse_dynamics_files, run_inverse_dynamics_setup, InverseDynamicsResult,
+    InverseDynamicsSettings, KinematicsSource,
 };
 use anyhow::Context;
 use osim::setup::InverseDynamicsSetup;
@@ -52,7 +52,10 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
         time_range: args.time_range.as_ref().map(|r| (r[0], r[1])),
         forces_to_exclude: args.exclude_forces.clone(),
     };
-    shell.status("Solving", format!("inverse dynamics of `{}`", args.model.display()));
+    shell.status(
+        "Solving",
+        format!("inverse dynamics of `{}`", args.model.display()),
+    );
     let start = std::time::Instant::now();
     let result = run_inverse_dynamics_files(
         &args.model,
@@ -70,7 +73,8 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
 pub fn exec_setup(setup: &InverseDynamicsSetup, shell: &mut Shell) -> anyhow::Result<i32> {
     shell.status("Solving", "inverse dynamics (OpenSim setup)");
     let start = std::time::Instant::now();
-    let (result, output) = run_inverse_dynamics_setup(setup, None).context("inverse dynamics failed")?;
+    let (result, output) =
+        run_inverse_dynamics_setup(setup, None).context("inverse dynamics failed")?;
     report(&result, &output, start.elapsed().as_secs_f64(), shell);
     Ok(0)
 }
@@ -83,6 +87,10 @@ fn report(result: &InverseDynamicsResult, output: &Path, seconds: f64, shell: &m
     }
     shell.status(
         "Wrote",
-        format!("{} ({} rows, {seconds:.2} s)", output.display(), result.time.len()),
+        format!(
+            "{} ({} rows, {seconds:.2} s)",
+            output.display(),
+            result.time.len()
+        ),
     );
 }

@@ -35,10 +35,17 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
                 Some(args.output.clone()),
             )?,
             ToolSetup::InverseDynamics(_) => {
-                anyhow::bail!("`{}` is an inverse dynamics setup, not an IK setup", setup.display())
+                anyhow::bail!(
+                    "`{}` is an inverse dynamics setup, not an IK setup",
+                    setup.display()
+                )
             }
         },
-        None => IkRun::new(args.model.clone(), args.markers.clone(), args.output.clone()),
+        None => IkRun::new(
+            args.model.clone(),
+            args.markers.clone(),
+            args.output.clone(),
+        ),
     };
     if let Some(r) = &args.time_range {
         run.time_range = Some((r[0], r[1]));
@@ -48,20 +55,33 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
 
 /// Runs an IK job with progress, reports it, and returns the exit code.
 pub fn execute(run: &IkRun, shell: &mut Shell) -> anyhow::Result<i32> {
-    shell.status("Solving", format!("inverse kinematics of `{}`", run.marker_file.display()));
+    shell.status(
+        "Solving",
+        format!("inverse kinematics of `{}`", run.marker_file.display()),
+    );
     let start = std::time::Instant::now();
     let result = run_ik(run, &mut |done, total| {
         if done % 25 == 0 || done == total {
-            shell.progress(format!("frame {done}/{total}, {:.2} s", start.elapsed().as_secs_f64()));
+            shell.progress(format!(
+                "frame {done}/{total}, {:.2} s",
+                start.elapsed().as_secs_f64()
+            ));
         }
     })
-    .with_context(|| format!("inverse kinematics of `{}` failed", run.marker_file.display()))?;
+    .with_context(|| {
+        format!(
+            "inverse kinematics of `{}` failed",
+            run.marker_file.display()
+        )
+    })?;
     report(&result, run, start.elapsed().as_secs_f64(), shell)
 }
 
 fn report(result: &IkResult, run: &IkRun, seconds: f64, shell: &mut Shell) -> anyhow::Result<i32> {
     for t in &result.ignored_tasks {
-        shell.warn(format!("task marker `{t}` is not in the model; ignored (as OpenSim does)"));
+        shell.warn(format!(
+            "task marker `{t}` is not in the model; ignored (as OpenSim does)"
+        ));
     }
     shell.status(
         "Solved",

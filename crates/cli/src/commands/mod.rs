@@ -1,5 +1,6 @@
 //! The subcommands.
 
+mod bench;
 mod convert;
 mod id;
 mod ik;
@@ -19,6 +20,8 @@ pub enum Command {
     },
     /// Convert a C3D trial to OpenSim's .trc (markers) and .mot (force plates).
     Convert(convert::Args),
+    /// Speed figures of the kernels (inverse dynamics, Jacobians, paths, IK, collocation).
+    Bench(bench::Args),
     /// Inverse dynamics: generalized forces from kinematics and external loads.
     Id(id::Args),
     /// Run an OpenSim InverseDynamicsTool or InverseKinematicsTool setup file unchanged.
@@ -47,6 +50,7 @@ pub fn exec(command: Command, shell: &mut Shell) -> anyhow::Result<i32> {
         Command::Convert(args) => convert::exec(args, shell),
         Command::Ik(args) => ik::exec(args, shell),
         Command::Id(args) => id::exec(args, shell),
+        Command::Bench(args) => bench::exec(args, shell),
         Command::RunTool(args) => run_tool::exec(args, shell),
         Command::Muscles { command } => muscles::exec(command, shell),
     }

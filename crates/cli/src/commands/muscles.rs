@@ -3,7 +3,9 @@ use analysis::motion::CoordinateTrajectory;
 use anyhow::Context;
 use clap::Subcommand;
 use model::muscle::{curve_table, write_curve_csv, CurveConstants, CurveName};
-use model::path::polynomial::{fit_polynomials, ranges_covering_motion, PolynomialFitSettings, PolynomialSet};
+use model::path::polynomial::{
+    fit_polynomials, ranges_covering_motion, PolynomialFitSettings, PolynomialSet,
+};
 use model::path::{geometry_over_frames, write_geometry_csv, MusclePaths, PathOptions};
 use osim::table::write_atomic;
 use std::path::PathBuf;
@@ -96,14 +98,22 @@ fn curve(a: CurveArgs, shell: &mut Shell) -> anyhow::Result<i32> {
     let rows = curve_table(name, a.from, a.to, a.step, constants, a.tendon_stiffness)?;
     let mut bytes = Vec::new();
     write_curve_csv(&rows, &mut bytes)?;
-    write_atomic(&a.output, &bytes).with_context(|| format!("failed to write `{}`", a.output.display()))?;
-    shell.status("Wrote", format!("{} ({} rows)", a.output.display(), rows.len()));
+    write_atomic(&a.output, &bytes)
+        .with_context(|| format!("failed to write `{}`", a.output.display()))?;
+    shell.status(
+        "Wrote",
+        format!("{} ({} rows)", a.output.display(), rows.len()),
+    );
     Ok(0)
 }
 
-fn load_model(path: &std::path::Path, shell: &mut Shell) -> anyhow::Result<model::multibody::Model> {
+fn load_model(
+    path: &std::path::Path,
+    shell: &mut Shell,
+) -> anyhow::Result<model::multibody::Model> {
     shell.status("Loading", path.display());
-    osim::model_reader::read_model(path).with_context(|| format!("failed to load model `{}`", path.display()))
+    osim::model_reader::read_model(path)
+        .with_context(|| format!("failed to load model `{}`", path.display()))
 }
 
 fn load_paths(
@@ -140,10 +150,12 @@ fn geometry(a: GeometryArgs, shell: &mut Shell) -> anyhow::Result<i32> {
                     let keep: Vec<usize> = names
                         .iter()
                         .map(|n| {
-                            layout
-                                .iter()
-                                .position(|(m, _)| m == n)
-                                .ok_or_else(|| anyhow::anyhow!("no polynomial for muscle `{n}` in `{}`", file.display()))
+                            layout.iter().position(|(m, _)| m == n).ok_or_else(|| {
+                                anyhow::anyhow!(
+                                    "no polynomial for muscle `{n}` in `{}`",
+                                    file.display()
+                                )
+                            })
                         })
                         .collect::<anyhow::Result<_>>()?;
                     let pick = |g: &model::path::PathGeometry| model::path::PathGeometry {
@@ -164,8 +176,12 @@ fn geometry(a: GeometryArgs, shell: &mut Shell) -> anyhow::Result<i32> {
             write_geometry_csv(&model, &paths.layout(), &frames, &mut bytes)?;
         }
     }
-    write_atomic(&a.output, &bytes).with_context(|| format!("failed to write `{}`", a.output.display()))?;
-    shell.status("Wrote", format!("{} ({} frames)", a.output.display(), traj.time.len()));
+    write_atomic(&a.output, &bytes)
+        .with_context(|| format!("failed to write `{}`", a.output.display()))?;
+    shell.status(
+        "Wrote",
+        format!("{} ({} frames)", a.output.display(), traj.time.len()),
+    );
     Ok(0)
 }
 
@@ -176,8 +192,18 @@ fn fit(a: FitArgs, shell: &mut Shell) -> anyhow::Result<i32> {
     let traj = CoordinateTrajectory::from_table(&model, &table)?;
     let ranges = ranges_covering_motion(&model, &traj.q, a.margin);
     shell.status("Fitting", format!("{} muscle paths", paths.paths.len()));
-    let name = a.model.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let set = fit_polynomials(&model, &paths, &ranges, &PolynomialFitSettings::default(), &name)?;
+    let name = a
+        .model
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let set = fit_polynomials(
+        &model,
+        &paths,
+        &ranges,
+        &PolynomialFitSettings::default(),
+        &name,
+    )?;
     write_atomic(&a.output, set.to_json().as_bytes())
         .with_context(|| format!("failed to write `{}`", a.output.display()))?;
     print!("{}", set.fit_quality_table());

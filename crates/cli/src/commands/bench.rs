@@ -1,0 +1,215 @@
+//! `sprintsim bench`: speed figures of the kernels, on the 2022 paper's 37-DOF sprint model.
+//! Speed is measured here, never in tests.
+
+use crate::shell::Shell;
+use anyhow::Context;
+use std::path::PathBuf;
+
+const SPRINT_MODEL: &str =
+    "../shared/data/haralabidis2022_sprint/sprinter_hamner37dof_contact.osim";
+const SPRINT_MOTION: &str = "../shared/data/haralabidis2022_sprint/study2_p02_s_01_lowIK.mot";
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The 37-DOF model (default: the paper's sprinter in ../shared/data).
+    #[arg(long, default_value = SPRINT_MODEL)]
+    pub model: PathBuf,
+    /// A motion of that model for the IK benchmark (default: the 0–10 m sprint IK).
+    #[arg(long, default_value = SPRINT_MOTION)]
+    pub motion: PathBuf,
+    /// IPOPT iterations of the collocation benchmark (150 intervals × LGR-3, 92 muscles).
+    #[arg(long, default_value_t = 10)]
+    pub ocp_iterations: usize,
+    /// Skip the muscle polynomial fit and its benchmark (the fit takes ~20 s).
+    #[arg(long)]
+    pub skip_polynomials: bool,
+    /// Also write the figures as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+struct Figure {
+    name: &'static str,
+    value: f64,
+    unit: &'static str,
+    target: &'static str,
+}
+
+pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
+    shell.status("Loading", args.model.display());
+    let model = osim::model_reader::read_model(&args.model).with_context(|| {
+        format!(
+            "failed to load model `{}` (pass --model)",
+            args.model.display()
+        )
+    })?;
+    let mut figures = Vec::new();
+
+    shell.status("Timing", "inverse dynamics (RNEA, f64)");
+    let t = model::multibody::bench_inverse_dynamics(&model, 200_000);
+    figures.push(Figure {
+        name: "inverse dynamics f64 (best batch)",
+        value: t.best * 1e6,
+        unit: "µs",
+        target: "≤ 2 µs",
+    });
+    figures.push(Figure {
+        name: "inverse dynamics f64 (mean)",
+        value: t.mean * 1e6,
+        unit: "µs",
+        target: "",
+    });
+    shell.status("Timing", "Jacobian of inverse dynamics w.r.t. (q, q̇)");
+    let t = model::multibody::bench_inverse_dynamics_jacobian(&model, 2_000);
+    figures.push(Figure {
+        name: "ID Jacobian d(tau)/d(q, qdot) (best batch)",
+        value: t.best * 1e6,
+        unit: "µs",
+        target: "≤ 150 µs",
+    });
+    figures.push(Figure {
+        name: "ID Jacobian d(tau)/d(q, qdot) (mean)",
+        value: t.mean * 1e6,
+        unit: "µs",
+        target: "",
+    });
+
+    let paths = model::path::MusclePaths::new(
+        &model,
+        None,
+        &model::path::PathOptions {
+            skip_unsupported: true,
+        },
+    )?;
+    if !paths.paths.is_empty() {
+        shell.status(
+            "Timing",
+            format!("exact paths of {} muscles", paths.paths.len()),
+        );
+        let s = model::path::bench_path_geometry(&model, &paths, 2_000);
+        figures.push(Figure {
+            name: "exact muscle paths, all muscles",
+            value: s * 1e6,
+            unit: "µs",
+            target: "≤ 100 µs",
+        });
+    }
+    let motion = osim::table::read_table(&args.motion).ok();
+    if let (false, Some(motion), false) = (paths.paths.is_empty(), &motion, args.skip_polynomials) {
+        shell.status(
+            "Fitting",
+            "muscle polynomials over the motion's range (once)",
+        );
+        let traj = analysis::motion::CoordinateTrajectory::from_table(&model, motion)?;
+        let ranges = model::path::polynomial::ranges_covering_motion(&model, &traj.q, 0.1);
+        let set = model::path::polynomial::fit_polynomials(
+            &model,
+            &paths,
+            &ranges,
+            &model::path::polynomial::PolynomialFitSettings::default(),
+            "bench",
+        )?;
+        let muscles = model::muscle::degroote_muscles(
+            &model,
+            &model::muscle::DeGrooteSettings::haralabidis2022(),
+        )?;
+        let muscles: Vec<_> = set
+            .muscles
+            .iter()
+            .filter_map(|p| muscles.iter().find(|m| m.name == p.muscle).cloned())
+            .collect();
+        let s = model::path::polynomial::bench_polynomial_muscles(&model, &set, &muscles, 20_000);
+        figures.push(Figure {
+            name: "muscle polynomials + Hill residuals with derivatives, per point",
+            value: s * 1e6,
+            unit: "µs",
+            target: "≤ 50 µs",
+        });
+    }
+    if let Some(motion) = &motion {
+        shell.status("Timing", "inverse kinematics of 250 frames");
+        let b = analysis::ik::bench_ik(&model, motion, 250, &analysis::ik::IkSettings::default())?;
+        figures.push(Figure {
+            name: "IK, 1 s at 250 Hz, all model markers",
+            value: b.seconds,
+            unit: "s",
+            target: "< 1 s",
+        });
+    } else {
+        shell.warn(format!(
+            "no motion at `{}`: IK benchmark skipped",
+            args.motion.display()
+        ));
+    }
+
+    shell.status(
+        "Timing",
+        format!(
+            "collocation: 150 intervals × LGR-3, {} IPOPT iterations",
+            args.ocp_iterations
+        ),
+    );
+    let config = ocp::bench::BenchConfig {
+        iterations: args.ocp_iterations,
+        ..Default::default()
+    };
+    let mut sink = |info: &ocp::IterationInfo| {
+        shell.progress(format!(
+            "iter {:>4}  objective {:.6e}  inf_pr {:.2e}  inf_du {:.2e}  {:.1} s",
+            info.iteration,
+            info.objective,
+            info.primal_infeasibility,
+            info.dual_infeasibility,
+            info.elapsed_s
+        ))
+    };
+    let r = ocp::bench::run_benchmark(&config, &mut sink)?;
+    figures.push(Figure {
+        name: "OCP: variables",
+        value: r.variables as f64,
+        unit: "",
+        target: "",
+    });
+    figures.push(Figure {
+        name: "OCP: Jacobian nonzeros",
+        value: r.jacobian_nonzeros as f64,
+        unit: "",
+        target: "",
+    });
+    figures.push(Figure {
+        name: "OCP: derivative evaluation per iteration",
+        value: r.derivative_per_iteration_s,
+        unit: "s",
+        target: "< 0.1 s",
+    });
+    figures.push(Figure {
+        name: "OCP: IPOPT's own work per iteration",
+        value: r.ipopt_per_iteration_s,
+        unit: "s",
+        target: "",
+    });
+    figures.push(Figure {
+        name: "OCP: total per iteration",
+        value: r.per_iteration_s,
+        unit: "s",
+        target: "≤ 1.15 s (10× below 11.5 s)",
+    });
+
+    println!("{:<64} {:>12}  target", "benchmark", "figure");
+    for f in &figures {
+        println!("{:<64} {:>9.3} {:<3} {}", f.name, f.value, f.unit, f.target);
+    }
+    if let Some(path) = &args.json {
+        let map: serde_json::Map<String, serde_json::Value> = figures
+            .iter()
+            .map(|f| {
+                (
+                    f.name.to_string(),
+                    serde_json::json!({"value": f.value, "unit": f.unit}),
+                )
+            })
+            .collect();
+        osim::table::write_atomic(path, serde_json::to_string_pretty(&map)?.as_bytes())?;
+    }
+    Ok(0)
+}
