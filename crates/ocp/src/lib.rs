@@ -1,1 +1,147 @@
-//! placeholder
+//! Generic optimal control by direct collocation (knows nothing of biomechanics).
+//!
+//! An [`OcpProblem`] (variables, bounds in physical units, constraints, objective terms) plus
+//! user functions ([`OcpFunctions`], written once over [`spatial::Scalar`]) is transcribed
+//! ([`Transcribed`]: trapezoidal or flipped Legendre–Gauss–Radau of any degree) into a scaled,
+//! sparse NLP with exact derivatives from dual numbers, and solved by an [`NlpSolver`]
+//! ([`IpoptSolver`]). [`solve`] does all of it and returns a [`Solution`] with `.sto` tables
+//! and a JSON summary.
+//!
+//! ```no_run
+//! use ocp::{solve, Bounds, FinalTime, Guess, IpoptSolver, NoProgress, OcpFunctions,
+//!           OcpProblem, OcpSettings, Point, Endpoints, SolveControl, Transcription};
+//! use spatial::Scalar;
+//!
+//! /// Minimum-time double integrator: ẋ = v, v̇ = u, |u| ≤ 1, from rest at 0 to rest at 1.
+//! struct DoubleIntegrator;
+//! impl OcpFunctions for DoubleIntegrator {
+//!     fn dynamics<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+//!         out[0] = pt.x[1];
+//!         out[1] = pt.u[0];
+//!     }
+//!     fn mayer<T: Scalar>(&self, ends: &Endpoints<'_, T>, out: &mut [T]) {
+//!         out[0] = ends.tf;
+//!     }
+//! }
+//!
+//! let mut p = OcpProblem::new(0.0, FinalTime::Free { bounds: Bounds::new(0.1, 10.0), guess: 1.0 });
+//! p.add_state("x", Bounds::new(-10.0, 10.0), Bounds::fixed(0.0), Bounds::fixed(1.0));
+//! p.add_state("v", Bounds::new(-10.0, 10.0), Bounds::fixed(0.0), Bounds::fixed(0.0));
+//! p.add_control("u", Bounds::new(-1.0, 1.0));
+//! p.add_endpoint_term("final_time");
+//! let settings = OcpSettings { transcription: Transcription::Radau { degree: 3 }, intervals: 30, ..Default::default() };
+//! let mut progress = NoProgress;
+//! let control = SolveControl { progress: &mut progress, stop: Some(ocp::interrupt::sigint_flag()) };
+//! let solution = solve(&p, &DoubleIntegrator, &Guess::default(), &settings,
+//!                      &mut IpoptSolver::default(), control).expect("solved");
+//! assert!((solution.final_time - 2.0).abs() < 1e-3); // t_f = 2√(d/u_max)
+//! solution.write(std::path::Path::new("out"), "double_integrator").expect("written");
+//! ```
+//!
+//! Choices: Hessian by IPOPT's limited-memory quasi-Newton (the papers' choice; no exact
+//! Hessian); Hermite–Simpson is not provided; dynamics explicit, implicit or semi-implicit
+//! ([`DynamicsForm::Implicit`]'s `explicit` list: q̇ = v and first-order muscle dynamics need
+//! no ẋ variables, only q̈ do, as in the 2022 paper); path constraints at every node
+//! (trapezoidal) or at interval starts (Radau, as the paper); Radau controls are constant per
+//! interval (the paper's choice; it makes the scheme second order on controlled problems, fifth
+//! order on uncontrolled ones at degree 3, see the tests); derivatives by `Dual<16>` passes
+//! over coloured columns, each user function (dynamics, integrand, path, endpoint) coloured on
+//! its own. Ctrl-C through [`interrupt::sigint_flag`] (a `signal(2)` handler setting an atomic
+//! flag, no new dependency) or any caller-owned `AtomicBool` in [`SolveControl::stop`]. IPOPT
+//! solves in one process are serialised (Debian's sequential MUMPS is not reentrant).
+
+// Index loops over parallel arrays (rows, columns, lanes) read as the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
+pub mod bench;
+pub mod collocation;
+pub mod interrupt;
+mod ipopt;
+mod nlp;
+mod problem;
+mod solution;
+mod transcription;
+
+pub use ipopt::{IpoptSettings, IpoptSolver, IpoptValue};
+pub use nlp::{
+    IterationInfo, Nlp, NlpResult, NlpSolver, NoProgress, ProgressSink, SolveControl, SolveStatus,
+};
+pub use problem::{
+    Bounds, ConstraintInfo, DynamicsForm, Endpoints, FinalTime, Guess, OcpFunctions, OcpProblem,
+    Point, StateInfo, VariableInfo,
+};
+pub use solution::{write_atomic, Solution, SolveTiming, Table};
+pub use transcription::{EvalTiming, OcpSettings, Transcribed, Transcription, LANES};
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Errors of problem binding, transcription and solving.
+#[derive(Debug, thiserror::Error)]
+pub enum OcpError {
+    #[error("inconsistent bounds on {variable}: lower {lower} > upper {upper} (or NaN)")]
+    InconsistentBounds {
+        variable: String,
+        lower: f64,
+        upper: f64,
+    },
+    #[error("initial guess of {variable} at t = {time} is {value}, outside its bounds [{lower}, {upper}]")]
+    GuessOutsideBounds {
+        variable: String,
+        time: f64,
+        value: f64,
+        lower: f64,
+        upper: f64,
+    },
+    #[error("bad initial guess: {0}")]
+    BadGuess(String),
+    #[error("bad problem: {0}")]
+    BadProblem(String),
+    #[error("bad settings: {0}")]
+    BadSettings(String),
+    #[error("non-finite value {context}: {what}")]
+    NonFinite { what: String, context: String },
+    #[error("IPOPT rejected option `{name}` = {value}")]
+    IpoptOption { name: String, value: String },
+    #[error("IPOPT: {0}")]
+    Ipopt(String),
+    /// The solver stopped without converging; the partial solution (best iterate) is attached.
+    #[error("not solved: {status:?} after {} iterations (partial solution attached){}", partial.iterations,
+        partial.non_finite.as_ref().map(|w| format!("; last non-finite evaluation: {w}")).unwrap_or_default())]
+    NotSolved {
+        status: SolveStatus,
+        partial: Box<Solution>,
+    },
+    #[error("cannot write `{path}`: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Transcribes `problem` with `settings`, solves it with `solver` from `guess`, and returns the
+/// solution in physical units. A solver that stops without converging gives
+/// [`OcpError::NotSolved`] carrying the best iterate as a partial solution.
+pub fn solve<F: OcpFunctions>(
+    problem: &OcpProblem,
+    functions: &F,
+    guess: &Guess,
+    settings: &OcpSettings,
+    solver: &mut dyn NlpSolver,
+    control: SolveControl<'_>,
+) -> Result<Solution, OcpError> {
+    let start = Instant::now();
+    let mut tr = Transcribed::new(problem, functions, guess, settings)?;
+    let x0 = tr.initial_point().to_vec();
+    let result = solver.solve(&mut tr, &x0, control)?;
+    let solution = Solution::from_result(&mut tr, &result, start.elapsed().as_secs_f64());
+    if result.status.is_converged() {
+        Ok(solution)
+    } else {
+        Err(OcpError::NotSolved {
+            status: result.status,
+            partial: Box::new(solution),
+        })
+    }
+}

@@ -1,0 +1,567 @@
+//! Benchmark of the paper's problem shape (`sprintsim bench` calls [`run_benchmark`]).
+//!
+//! A synthetic, muscle-driven tracking problem with the dimensions of the 2022 paper: 37 degrees
+//! of freedom in a gait2392-like tree (pelvis 6, two legs of 7, lumbar 3, two arms of 7), implicit
+//! skeletal dynamics M(q) q̈ + c(q, q̇) + g(q) − τ = 0 with M coupling every dof to its ancestors
+//! and descendants (as a real mass matrix does), muscles with activation and tendon-force states
+//! (De Groote 2016's implicit first-order forms) spanning 1–3 joints of one branch, a Hill-type
+//! equilibrium path constraint at interval starts, contact-like forces depending on static
+//! parameters, and a tracking + effort + acceleration objective. Flipped Radau-3 on 150 intervals
+//! by default. IPOPT runs a fixed number of iterations; the report splits the time per iteration
+//! into derivative evaluation, value evaluation and IPOPT's own work.
+
+use crate::nlp::{IterationInfo, ProgressSink, SolveControl};
+use crate::problem::{
+    Bounds, ConstraintInfo, DynamicsForm, Endpoints, FinalTime, Guess, OcpFunctions, OcpProblem,
+    Point,
+};
+use crate::transcription::{OcpSettings, Transcribed, Transcription};
+use crate::{IpoptSettings, IpoptSolver, Nlp, NlpSolver, OcpError};
+use serde::Serialize;
+use spatial::Scalar;
+use std::time::Instant;
+
+const DOFS: usize = 37;
+/// First dof and length of each branch: right leg, left leg, lumbar, right arm, left arm.
+const BRANCHES: [(usize, usize); 5] = [(6, 7), (13, 7), (20, 3), (23, 7), (30, 7)];
+/// Muscle-to-branch assignment cycle (legs carry most muscles, as in gait2392).
+const MUSCLE_BRANCH: [usize; 7] = [0, 1, 0, 1, 2, 3, 4];
+const STRIDE_TIME: f64 = 0.7;
+
+/// Benchmark size (defaults: the 2022 paper's problem shape).
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchConfig {
+    pub muscles: usize,
+    /// Static parameters (contact-sphere-like), entering the pelvis and foot dofs.
+    pub parameters: usize,
+    pub intervals: usize,
+    pub degree: usize,
+    /// IPOPT iterations to run (the solve is stopped there); 0 times the evaluations only.
+    pub iterations: usize,
+    /// Threads for point evaluation (0: one per core).
+    pub threads: usize,
+    /// Semi-implicit dynamics (the paper's: q̈ are variables, q̇ = v, activation and tendon
+    /// dynamics explicit) instead of every ẋ a variable with a residual.
+    pub semi_implicit: bool,
+    /// IPOPT options (`max_iter` is set from `iterations`).
+    pub ipopt: IpoptSettings,
+}
+
+impl Default for BenchConfig {
+    fn default() -> Self {
+        Self {
+            muscles: 92,
+            parameters: 38,
+            intervals: 150,
+            degree: 3,
+            iterations: 20,
+            threads: 0,
+            semi_implicit: true,
+            ipopt: IpoptSettings::default(),
+        }
+    }
+}
+
+/// Benchmark figures (seconds).
+#[derive(Clone, Debug, Serialize)]
+pub struct BenchReport {
+    pub config: BenchConfig,
+    pub variables: usize,
+    pub constraints: usize,
+    pub jacobian_nonzeros: usize,
+    /// (kind, points, inputs, outputs, nonzeros, dual passes) per point kind.
+    pub point_kinds: Vec<(String, usize, usize, usize, usize, usize)>,
+    /// Transcription, sparsity detection and scaling.
+    pub setup_s: f64,
+    /// One full Jacobian + gradient evaluation, mean of 5 (wall time).
+    pub jacobian_evaluation_s: f64,
+    /// The same in CPU seconds summed over the evaluation threads.
+    pub jacobian_evaluation_cpu_s: f64,
+    /// One value evaluation (f and g), mean of 5.
+    pub function_evaluation_s: f64,
+    pub iterations: usize,
+    pub solve_s: f64,
+    pub per_iteration_s: f64,
+    pub derivative_per_iteration_s: f64,
+    pub function_per_iteration_s: f64,
+    pub ipopt_per_iteration_s: f64,
+    /// CPU seconds per iteration of the solving thread (IPOPT's own work; evaluations run on
+    /// the pool threads).
+    pub ipopt_cpu_per_iteration_s: f64,
+    pub status: String,
+}
+
+/// CPU seconds used by the process (all threads) and by the calling thread, from
+/// `getrusage(2)` (Linux; NaN elsewhere). The machine may be shared, so CPU time is reported
+/// beside wall time: it does not grow when other processes compete for the cores.
+fn cpu_times() -> (f64, f64) {
+    #[cfg(target_os = "linux")]
+    {
+        #[repr(C)]
+        struct Timeval {
+            sec: i64,
+            usec: i64,
+        }
+        #[repr(C)]
+        struct Rusage {
+            user: Timeval,
+            system: Timeval,
+            rest: [i64; 14],
+        }
+        extern "C" {
+            fn getrusage(who: std::ffi::c_int, usage: *mut Rusage) -> std::ffi::c_int;
+        }
+        const RUSAGE_SELF: std::ffi::c_int = 0;
+        const RUSAGE_THREAD: std::ffi::c_int = 1;
+        let read = |who| {
+            let mut u = Rusage {
+                user: Timeval { sec: 0, usec: 0 },
+                system: Timeval { sec: 0, usec: 0 },
+                rest: [0; 14],
+            };
+            // SAFETY: `u` is a valid, writable rusage of the Linux layout.
+            if unsafe { getrusage(who, &mut u) } != 0 {
+                return f64::NAN;
+            }
+            let t = |v: &Timeval| v.sec as f64 + v.usec as f64 * 1e-6;
+            t(&u.user) + t(&u.system)
+        };
+        (read(RUSAGE_SELF), read(RUSAGE_THREAD))
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        (f64::NAN, f64::NAN)
+    }
+}
+
+/// The synthetic musculoskeletal model.
+struct Chain {
+    parent: [usize; DOFS],
+    depth: [usize; DOFS],
+    /// Ancestors, self and descendants of each dof.
+    related: Vec<Vec<usize>>,
+    /// Per muscle: spanned dofs.
+    spans: Vec<Vec<usize>>,
+    /// Per dof: (muscle, index in its span).
+    muscles_of: Vec<Vec<(usize, usize)>>,
+    n_muscles: usize,
+    n_params: usize,
+    semi_implicit: bool,
+}
+
+impl Chain {
+    fn new(n_muscles: usize, n_params: usize, semi_implicit: bool) -> Self {
+        let mut parent = [usize::MAX; DOFS];
+        for (i, p) in parent.iter_mut().enumerate().take(6).skip(1) {
+            *p = i - 1;
+        }
+        for (b, &(start, len)) in BRANCHES.iter().enumerate() {
+            parent[start] = if b >= 3 { 22 } else { 5 };
+            for i in start + 1..start + len {
+                parent[i] = i - 1;
+            }
+        }
+        let mut depth = [0usize; DOFS];
+        for i in 1..DOFS {
+            depth[i] = depth[parent[i]] + 1;
+        }
+        let is_ancestor = |a: usize, mut d: usize| {
+            while d != usize::MAX {
+                if d == a {
+                    return true;
+                }
+                d = parent[d];
+            }
+            false
+        };
+        let related = (0..DOFS)
+            .map(|i| {
+                (0..DOFS)
+                    .filter(|&j| is_ancestor(i, j) || is_ancestor(j, i))
+                    .collect()
+            })
+            .collect();
+        let mut spans = Vec::new();
+        let mut muscles_of = vec![Vec::new(); DOFS];
+        for m in 0..n_muscles {
+            let (start, len) = BRANCHES[MUSCLE_BRANCH[m % MUSCLE_BRANCH.len()]];
+            let first = start + (m / MUSCLE_BRANCH.len()) % len;
+            let span: Vec<usize> = (first..(first + 1 + m % 3).min(start + len)).collect();
+            for (k, &d) in span.iter().enumerate() {
+                muscles_of[d].push((m, k));
+            }
+            spans.push(span);
+        }
+        Self {
+            parent,
+            depth,
+            related,
+            spans,
+            muscles_of,
+            n_muscles,
+            n_params,
+            semi_implicit,
+        }
+    }
+
+    /// ẋ of the explicit states: q̇ = v, activation dynamics (De Groote 2016-like, activation
+    /// and deactivation time constants through the excitation), tendon force driven by its
+    /// derivative control.
+    fn explicit_rates<T: Scalar>(&self, pt: &Point<'_, T>, k: usize) -> T {
+        let nm = self.n_muscles;
+        if k < DOFS {
+            pt.x[DOFS + k]
+        } else if k < 2 * DOFS + nm {
+            let m = k - 2 * DOFS;
+            let (exc, act) = (pt.u[m], pt.x[2 * DOFS + m]);
+            (exc - act) * (exc * 30.0 + 10.0)
+        } else {
+            pt.u[nm + k - 2 * DOFS - nm] * 10.0
+        }
+    }
+
+    fn reference(i: usize, t: f64) -> f64 {
+        0.3 * (2.0 * std::f64::consts::PI * t / STRIDE_TIME + 0.4 * i as f64).sin()
+    }
+
+    /// Muscle-tendon length (normalised) and lengthening velocity from the spanned coordinates.
+    fn muscle_length_velocity<T: Scalar>(&self, m: usize, q: &[T], qd: &[T]) -> (T, T) {
+        let mut l = T::from_f64(1.0);
+        let mut v = T::zero();
+        for (k, &d) in self.spans[m].iter().enumerate() {
+            let r = q[d].cos() * 0.01 + 0.04 + 0.005 * k as f64;
+            l += r * q[d];
+            v += r * qd[d];
+        }
+        (l, v)
+    }
+}
+
+/// Smooth max(0, x) (softplus with sharpness `k`).
+fn softplus<T: Scalar>(x: T, k: f64) -> T {
+    ((x * k).exp() + 1.0).ln() / k
+}
+
+impl OcpFunctions for Chain {
+    fn dynamics<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        let nm = self.n_muscles;
+        let (q, qd) = (&pt.x[..DOFS], &pt.x[DOFS..2 * DOFS]);
+        let force = &pt.x[2 * DOFS + nm..2 * DOFS + 2 * nm];
+        let qdd = &pt.xdot[DOFS..2 * DOFS];
+        let reserve = &pt.u[2 * nm..2 * nm + DOFS];
+        // Absolute segment angles along the tree (the gravity terms' argument).
+        let mut absolute = [T::zero(); DOFS];
+        for i in 0..DOFS {
+            absolute[i] = if self.parent[i] == usize::MAX {
+                q[i]
+            } else {
+                absolute[self.parent[i]] + q[i]
+            };
+        }
+        let mut contact = [T::zero(); 2];
+        for (k, &pk) in pt.p.iter().enumerate().take(self.n_params) {
+            let (start, len) = BRANCHES[k % 2];
+            let foot = absolute[start + len - 1];
+            let height = foot.cos() * (-0.5) + (foot + k as f64).cos() * 0.05 + 0.5;
+            contact[k % 2] += softplus(pk - height, 50.0) * 500.0;
+        }
+        // Residual layout: semi-implicit [ID (37)]; fully implicit [q̇ − v | ID | ȧ − f | Ḟ − f].
+        let id = if self.semi_implicit { 0 } else { DOFS };
+        for i in 0..DOFS {
+            let mut r = reserve[i] * (-1.0) + absolute[i].sin() * 4.9;
+            for &j in &self.related[i] {
+                if j == i {
+                    r += qdd[i] * (2.0 + 0.2 * self.depth[i] as f64);
+                } else {
+                    let dd = self.depth[i].abs_diff(self.depth[j]) as f64;
+                    let (s, c) = (q[i] - q[j]).sin_cos();
+                    r += c * qdd[j] * (0.3 / (1.0 + dd)) + s * qd[j].sq() * 0.05;
+                }
+            }
+            for &(m, k) in &self.muscles_of[i] {
+                let arm = q[i].cos() * 0.01 + 0.04 + 0.005 * k as f64;
+                r -= arm * force[m] * 1000.0;
+            }
+            out[id + i] = r;
+        }
+        out[id + 1] -= contact[0] + contact[1];
+        for (b, c) in contact.iter().enumerate() {
+            let (start, len) = BRANCHES[b];
+            out[id + start + len - 1] += *c * 0.1;
+        }
+        if !self.semi_implicit {
+            for i in 0..DOFS {
+                out[i] = pt.xdot[i] - self.explicit_rates(pt, i);
+            }
+            for k in 2 * DOFS..2 * DOFS + 2 * nm {
+                out[k] = pt.xdot[k] - self.explicit_rates(pt, k);
+            }
+        }
+    }
+
+    fn explicit_dynamics<T: Scalar>(&self, pt: &Point<'_, T>, xdot: &mut [T]) {
+        for i in 0..DOFS {
+            xdot[i] = self.explicit_rates(pt, i);
+        }
+        for k in 2 * DOFS..2 * DOFS + 2 * self.n_muscles {
+            xdot[k] = self.explicit_rates(pt, k);
+        }
+    }
+
+    fn path<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        let nm = self.n_muscles;
+        let (q, qd) = (&pt.x[..DOFS], &pt.x[DOFS..2 * DOFS]);
+        for m in 0..nm {
+            let (act, force) = (pt.x[2 * DOFS + m], pt.x[2 * DOFS + nm + m]);
+            let (l, v) = self.muscle_length_velocity(m, q, qd);
+            let active = (-(l - 1.0).sq() / 0.45).exp();
+            let velocity = (v * (-2.0)).tanh() * 0.5 + 1.0;
+            let passive = ((l - 1.0) * 5.0).exp() * 0.02;
+            out[m] = force - act * active * velocity - passive;
+        }
+    }
+
+    fn integrand<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        let nm = self.n_muscles;
+        let t = pt.t.re();
+        let mut tracking = T::zero();
+        let mut accel = T::zero();
+        for i in 0..DOFS {
+            tracking += (pt.x[i] - Self::reference(i, t)).sq();
+            accel += pt.x[DOFS + i].sq();
+        }
+        let effort: T = pt.u[..nm].iter().map(|e| e.sq() * e.sq()).sum();
+        let reserves: T = pt.u[2 * nm..2 * nm + DOFS].iter().map(|r| r.sq()).sum();
+        out[0] = tracking * 100.0 + effort + reserves * 1e-3 + accel * 1e-4;
+    }
+
+    fn mayer<T: Scalar>(&self, _ends: &Endpoints<'_, T>, _out: &mut [T]) {}
+}
+
+fn problem(chain: &Chain) -> OcpProblem {
+    let mut p = OcpProblem::new(0.0, FinalTime::Fixed(STRIDE_TIME));
+    for i in 0..DOFS {
+        p.add_state(
+            &format!("q{i}"),
+            Bounds::new(-1.5, 1.5),
+            Bounds::FREE,
+            Bounds::FREE,
+        );
+    }
+    for i in 0..DOFS {
+        p.add_state(
+            &format!("qd{i}"),
+            Bounds::new(-20.0, 20.0),
+            Bounds::FREE,
+            Bounds::FREE,
+        );
+    }
+    for m in 0..chain.n_muscles {
+        p.add_state(
+            &format!("activation{m}"),
+            Bounds::new(0.01, 1.0),
+            Bounds::FREE,
+            Bounds::FREE,
+        );
+    }
+    for m in 0..chain.n_muscles {
+        p.add_state(
+            &format!("tendon_force{m}"),
+            Bounds::new(0.0, 5.0),
+            Bounds::FREE,
+            Bounds::FREE,
+        );
+    }
+    for m in 0..chain.n_muscles {
+        p.add_control(&format!("excitation{m}"), Bounds::new(0.01, 1.0));
+    }
+    for m in 0..chain.n_muscles {
+        p.add_control(&format!("tendon_force_dot{m}"), Bounds::new(-10.0, 10.0));
+    }
+    for i in 0..DOFS {
+        p.add_control(&format!("reserve{i}"), Bounds::new(-150.0, 150.0));
+    }
+    for k in 0..chain.n_params {
+        p.add_parameter(&format!("contact{k}"), Bounds::new(-0.1, 0.1));
+    }
+    for m in 0..chain.n_muscles {
+        p.add_path_constraint(&format!("equilibrium{m}"), Bounds::fixed(0.0));
+    }
+    p.add_integral("tracking_effort");
+    let nx = p.states.len();
+    let mut derivative_bounds = vec![Bounds::new(-30.0, 30.0); DOFS];
+    derivative_bounds.extend(vec![Bounds::new(-500.0, 500.0); DOFS]);
+    derivative_bounds.extend(vec![Bounds::new(-100.0, 100.0); nx - 2 * DOFS]);
+    let n_res = if chain.semi_implicit { DOFS } else { nx };
+    let residuals = (0..n_res)
+        .map(|k| ConstraintInfo {
+            name: format!("residual{k}"),
+            bounds: Bounds::fixed(0.0),
+        })
+        .collect();
+    let explicit = if chain.semi_implicit {
+        (0..DOFS).chain(2 * DOFS..nx).collect()
+    } else {
+        vec![]
+    };
+    p.dynamics = DynamicsForm::Implicit {
+        state_derivative_bounds: derivative_bounds,
+        residuals,
+        explicit,
+    };
+    p
+}
+
+fn guess() -> Guess {
+    let mut g = Guess::default();
+    let rows = 71;
+    g.time = (0..rows)
+        .map(|k| STRIDE_TIME * k as f64 / (rows - 1) as f64)
+        .collect();
+    let w = 2.0 * std::f64::consts::PI / STRIDE_TIME;
+    for i in 0..DOFS {
+        g.columns.insert(
+            format!("q{i}"),
+            g.time.iter().map(|&t| Chain::reference(i, t)).collect(),
+        );
+        g.columns.insert(
+            format!("qd{i}"),
+            g.time
+                .iter()
+                .map(|&t| 0.3 * w * (w * t + 0.4 * i as f64).cos())
+                .collect(),
+        );
+    }
+    g
+}
+
+struct Forward<'a>(&'a mut dyn ProgressSink);
+impl ProgressSink for Forward<'_> {
+    fn iteration(&mut self, info: &IterationInfo) {
+        self.0.iteration(info)
+    }
+}
+
+/// Builds the benchmark problem, times single evaluations, then runs IPOPT for
+/// `config.iterations` iterations and splits the time per iteration.
+pub fn run_benchmark(
+    config: &BenchConfig,
+    progress: &mut dyn ProgressSink,
+) -> Result<BenchReport, OcpError> {
+    let chain = Chain::new(config.muscles, config.parameters, config.semi_implicit);
+    let p = problem(&chain);
+    let settings = OcpSettings {
+        transcription: Transcription::Radau {
+            degree: config.degree,
+        },
+        intervals: config.intervals,
+        threads: config.threads,
+        ..Default::default()
+    };
+    let start = Instant::now();
+    let mut tr = Transcribed::new(&p, &chain, &guess(), &settings)?;
+    let setup_s = start.elapsed().as_secs_f64();
+    let (n, m, nnz) = (
+        tr.num_variables(),
+        tr.num_constraints(),
+        tr.jacobian_structure().0.len(),
+    );
+    let x0 = tr.initial_point().to_vec();
+    let mut jac = vec![0.0; nnz];
+    let mut grad = vec![0.0; n];
+    let mut g = vec![0.0; m];
+    const REPEATS: usize = 5;
+    let (mut jac_s, mut fun_s, mut jac_cpu) = (0.0, 0.0, 0.0);
+    for r in 0..REPEATS {
+        // A fresh point each time so no cache is hit.
+        let x: Vec<f64> = x0
+            .iter()
+            .map(|v| v * (1.0 - 1e-6 * (r + 1) as f64))
+            .collect();
+        let t = Instant::now();
+        let cpu = cpu_times().0;
+        tr.eval_jac_g(&x, &mut jac);
+        tr.eval_grad_f(&x, &mut grad);
+        jac_s += t.elapsed().as_secs_f64();
+        jac_cpu += cpu_times().0 - cpu;
+        let x: Vec<f64> = x0
+            .iter()
+            .map(|v| v * (1.0 + 1e-6 * (r + 1) as f64))
+            .collect();
+        let t = Instant::now();
+        tr.eval_f(&x);
+        tr.eval_g(&x, &mut g);
+        fun_s += t.elapsed().as_secs_f64();
+    }
+    let evaluation_only = BenchReport {
+        config: config.clone(),
+        variables: n,
+        constraints: m,
+        jacobian_nonzeros: nnz,
+        point_kinds: tr.point_structure(),
+        setup_s,
+        jacobian_evaluation_s: jac_s / REPEATS as f64,
+        jacobian_evaluation_cpu_s: jac_cpu / REPEATS as f64,
+        function_evaluation_s: fun_s / REPEATS as f64,
+        iterations: 0,
+        solve_s: 0.0,
+        per_iteration_s: 0.0,
+        derivative_per_iteration_s: 0.0,
+        function_per_iteration_s: 0.0,
+        ipopt_per_iteration_s: 0.0,
+        ipopt_cpu_per_iteration_s: 0.0,
+        status: "not solved (iterations = 0)".into(),
+    };
+    if config.iterations == 0 {
+        return Ok(evaluation_only);
+    }
+    let before = tr.timing();
+    let mut ipopt = config.ipopt.clone();
+    ipopt.set_int("max_iter", config.iterations as i32);
+    let mut forward = Forward(progress);
+    let control = SolveControl {
+        progress: &mut forward,
+        stop: None,
+    };
+    let t = Instant::now();
+    let thread_cpu = cpu_times().1;
+    let result = IpoptSolver::new(ipopt).solve(&mut tr, &x0, control)?;
+    let solve_s = t.elapsed().as_secs_f64();
+    let thread_cpu = cpu_times().1 - thread_cpu;
+    let after = tr.timing();
+    let iterations = result.iterations.max(1);
+    let derivative = after.derivative_s - before.derivative_s;
+    let function = after.function_s - before.function_s;
+    let per = |v: f64| v / iterations as f64;
+    Ok(BenchReport {
+        iterations: result.iterations,
+        solve_s,
+        per_iteration_s: per(solve_s),
+        derivative_per_iteration_s: per(derivative),
+        function_per_iteration_s: per(function),
+        ipopt_per_iteration_s: per((solve_s - derivative - function).max(0.0)),
+        ipopt_cpu_per_iteration_s: per(thread_cpu),
+        status: format!("{:?}", result.status),
+        ..evaluation_only
+    })
+}
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The synthetic tree matches gait2392's layout: 37 dofs, the foot (last right-leg dof) has
+    /// the 6 pelvis dofs and 6 leg dofs as ancestors, and every muscle stays in one branch.
+    #[test]
+    fn chain_structure() {
+        let c = Chain::new(92, 38, true);
+        assert_eq!(c.depth[12], 12);
+        assert_eq!(c.related[12].len(), 13);
+        for span in &c.spans {
+            let b = BRANCHES
+                .iter()
+                .find(|(s, l)| (*s..s + l).contains(&span[0]))
+                .unwrap();
+            assert!(span.iter().all(|d| (b.0..b.0 + b.1).contains(d)) && !span.is_empty());
+        }
+    }
+}

@@ -1,0 +1,120 @@
+//! The nonlinear program seen by a solver, and the solver abstraction (Moco's problem/solver
+//! split): a transcription implements [`Nlp`], a back end such as [`crate::IpoptSolver`]
+//! implements [`NlpSolver`].
+
+use serde::Serialize;
+use std::sync::atomic::AtomicBool;
+
+/// A smooth NLP: minimise f(x) subject to g_l ≤ g(x) ≤ g_u, x_l ≤ x ≤ x_u, with a sparse
+/// constraint Jacobian whose structure is fixed. Evaluations return `false` when the point
+/// cannot be evaluated (a NaN from a user function); the solver then backtracks.
+pub trait Nlp {
+    fn num_variables(&self) -> usize;
+    fn num_constraints(&self) -> usize;
+    /// Variable bounds `(lower, upper)`, each of length `n`; infinite means unbounded.
+    fn variable_bounds(&self) -> (&[f64], &[f64]);
+    /// Constraint bounds `(lower, upper)`, each of length `m`.
+    fn constraint_bounds(&self) -> (&[f64], &[f64]);
+    /// The (row, column) pairs of the Jacobian nonzeros, no duplicates.
+    fn jacobian_structure(&self) -> (&[u32], &[u32]);
+    /// The factor the objective was multiplied by (so progress reports physical units).
+    fn objective_scale(&self) -> f64 {
+        1.0
+    }
+    fn eval_f(&mut self, x: &[f64]) -> Option<f64>;
+    fn eval_grad_f(&mut self, x: &[f64], grad: &mut [f64]) -> bool;
+    fn eval_g(&mut self, x: &[f64], g: &mut [f64]) -> bool;
+    /// Jacobian values in the order of [`Nlp::jacobian_structure`].
+    fn eval_jac_g(&mut self, x: &[f64], values: &mut [f64]) -> bool;
+}
+
+/// Solver outcome in words (IPOPT's `ApplicationReturnStatus`, Clarabel-style tiers).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum SolveStatus {
+    Solved,
+    SolvedToAcceptableLevel,
+    Infeasible,
+    SearchDirectionTooSmall,
+    Diverging,
+    UserRequestedStop,
+    FeasiblePointFound,
+    MaxIterations,
+    MaxTime,
+    RestorationFailed,
+    ErrorInStepComputation,
+    NotEnoughDegreesOfFreedom,
+    InvalidProblemDefinition,
+    InvalidOption,
+    InvalidNumberDetected,
+    InternalError,
+}
+
+impl SolveStatus {
+    /// `true` for the converged tiers (solved, or solved to IPOPT's acceptable tolerances).
+    pub fn is_converged(self) -> bool {
+        matches!(self, Self::Solved | Self::SolvedToAcceptableLevel)
+    }
+}
+
+/// One solver iteration, streamed to a [`ProgressSink`].
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct IterationInfo {
+    pub iteration: usize,
+    /// Objective in physical units (unscaled).
+    pub objective: f64,
+    /// Primal infeasibility (of the scaled NLP, as IPOPT reports it).
+    pub primal_infeasibility: f64,
+    pub dual_infeasibility: f64,
+    /// Barrier parameter μ.
+    pub mu: f64,
+    /// `true` inside IPOPT's restoration phase.
+    pub restoration: bool,
+    /// Wall time since the solve started, seconds.
+    pub elapsed_s: f64,
+}
+
+/// Receives progress; the library never prints. Closures `FnMut(&IterationInfo)` are sinks.
+pub trait ProgressSink {
+    fn iteration(&mut self, info: &IterationInfo);
+}
+
+impl<F: FnMut(&IterationInfo)> ProgressSink for F {
+    fn iteration(&mut self, info: &IterationInfo) {
+        self(info)
+    }
+}
+
+/// A sink that discards everything.
+pub struct NoProgress;
+impl ProgressSink for NoProgress {
+    fn iteration(&mut self, _: &IterationInfo) {}
+}
+
+/// What a solver returns: the final iterate and multipliers, whatever the status.
+#[derive(Clone, Debug)]
+pub struct NlpResult {
+    pub status: SolveStatus,
+    pub x: Vec<f64>,
+    /// Constraint multipliers (IPOPT's sign convention: L = f + λᵀg).
+    pub lambda: Vec<f64>,
+    pub objective: f64,
+    pub iterations: usize,
+}
+
+/// Per-solve controls passed by the caller: where progress goes and a stop flag (set by a
+/// Ctrl-C handler, see [`crate::interrupt`], or by any other thread).
+pub struct SolveControl<'a> {
+    pub progress: &'a mut dyn ProgressSink,
+    pub stop: Option<&'a AtomicBool>,
+}
+
+/// A back end that solves an [`Nlp`] from a starting point.
+pub trait NlpSolver {
+    /// Error for problems the back end rejects before iterating (bad option, setup failure).
+    fn solve(
+        &mut self,
+        nlp: &mut dyn Nlp,
+        x0: &[f64],
+        control: SolveControl<'_>,
+    ) -> Result<NlpResult, crate::OcpError>;
+}

@@ -1,0 +1,369 @@
+//! Solutions: tables over time in physical units, the `.sto` writer (OpenSim's storage format,
+//! version 1) and the JSON summary. Files are written atomically (temp file + rename).
+
+use crate::nlp::{NlpResult, SolveStatus};
+use crate::problem::{DynamicsForm, OcpFunctions};
+use crate::transcription::{EvalTiming, RowGroup, Transcribed};
+use crate::OcpError;
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// A table over time: a time column and named data columns (row-major).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Table {
+    pub labels: Vec<String>,
+    pub time: Vec<f64>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Table {
+    /// Column `name`, if present.
+    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
+        let k = self.labels.iter().position(|l| l == name)?;
+        Some(self.rows.iter().map(|r| r[k]).collect())
+    }
+    /// The `.sto` text: `name`, `version=1`, `nRows`, `nColumns` (time included),
+    /// `inDegrees=no`, `endheader`, then a tab-separated label row and data.
+    pub fn to_sto(&self, name: &str) -> String {
+        let mut s = String::new();
+        s.push_str(&format!(
+            "{name}\nversion=1\nnRows={}\nnColumns={}\ninDegrees=no\nendheader\ntime",
+            self.time.len(),
+            self.labels.len() + 1
+        ));
+        for l in &self.labels {
+            s.push('\t');
+            s.push_str(l);
+        }
+        s.push('\n');
+        for (t, row) in self.time.iter().zip(&self.rows) {
+            s.push_str(&format!("{t:.17e}"));
+            for v in row {
+                s.push_str(&format!("\t{v:.17e}"));
+            }
+            s.push('\n');
+        }
+        s
+    }
+}
+
+/// Writes `contents` to `path` through a temporary file in the same directory and a rename.
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), OcpError> {
+    let io = |source| OcpError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file_name = path
+        .file_name()
+        .map(|f| f.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let tmp: PathBuf = path.with_file_name(format!(".{file_name}.tmp{}", std::process::id()));
+    {
+        let mut f = std::fs::File::create(&tmp).map_err(io)?;
+        f.write_all(contents).map_err(io)?;
+        f.sync_all().map_err(io)?;
+    }
+    std::fs::rename(&tmp, path).map_err(io)
+}
+
+/// The solution of an optimal control problem, in physical units.
+#[derive(Clone, Debug, Serialize)]
+pub struct Solution {
+    pub status: SolveStatus,
+    /// `true` unless the solver converged: the tables then hold the best iterate seen (lowest
+    /// constraint violation, then objective), not an optimum.
+    pub partial: bool,
+    pub iterations: usize,
+    pub objective: f64,
+    /// (name, value) of each integral then each endpoint term, unweighted sums of the objective.
+    pub objective_terms: Vec<(String, f64)>,
+    pub final_time: f64,
+    /// States at the state nodes.
+    pub states: Table,
+    /// Controls: at the nodes (trapezoidal) or at interval starts, constant until the next row
+    /// (Radau).
+    pub controls: Table,
+    /// ẋ variables at the collocation points (implicit problems).
+    pub state_derivatives: Option<Table>,
+    pub parameters: Vec<(String, f64)>,
+    /// Multipliers of the defects (at interval starts for trapezoidal, at collocation points for
+    /// Radau), of implicit residuals and of path constraints, in physical units (L = J + λᵀg).
+    pub defect_multipliers: Table,
+    pub residual_multipliers: Option<Table>,
+    pub path_multipliers: Option<Table>,
+    pub boundary_multipliers: Vec<(String, f64)>,
+    pub timing: SolveTiming,
+    /// A description of the last non-finite evaluation, if any happened during the solve.
+    pub non_finite: Option<String>,
+}
+
+/// Where the time went, seconds.
+#[derive(Clone, Copy, Debug, Default, Serialize)]
+pub struct SolveTiming {
+    pub total_s: f64,
+    /// Value evaluations (f, g).
+    pub function_s: f64,
+    /// Derivative evaluations (∇f, Jacobian; these include the values at the same point).
+    pub derivative_s: f64,
+    /// Everything else: IPOPT's own work (linear algebra, line search, L-BFGS).
+    pub solver_s: f64,
+    pub function_evaluations: usize,
+    pub derivative_evaluations: usize,
+}
+
+impl SolveTiming {
+    pub fn from_eval(eval: EvalTiming, total_s: f64) -> Self {
+        Self {
+            total_s,
+            function_s: eval.function_s,
+            derivative_s: eval.derivative_s,
+            solver_s: (total_s - eval.function_s - eval.derivative_s).max(0.0),
+            function_evaluations: eval.function_evaluations,
+            derivative_evaluations: eval.derivative_evaluations,
+        }
+    }
+}
+
+impl Solution {
+    /// Builds the solution tables from the solver's result (the best iterate when not converged).
+    pub(crate) fn from_result<F: OcpFunctions>(
+        tr: &mut Transcribed<'_, F>,
+        result: &NlpResult,
+        total_s: f64,
+    ) -> Solution {
+        let converged = result.status.is_converged();
+        let x_scaled: Vec<f64> = match (converged, tr.best_iterate()) {
+            (false, Some(best)) => best.to_vec(),
+            _ => result.x.clone(),
+        };
+        let timing = SolveTiming::from_eval(tr.timing(), total_s);
+        let terms = tr.objective_terms(&x_scaled);
+        let x = tr.physical(&x_scaled);
+        let lambda = tr.physical_multipliers(&result.lambda);
+        let problem = tr.problem().clone();
+        let lay = tr.layout();
+        let t0 = problem.initial_time;
+        let tf = match lay.tf_var {
+            Some(j) => x[j],
+            None => match problem.final_time {
+                crate::FinalTime::Fixed(tf) => tf,
+                crate::FinalTime::Free { guess, .. } => guess,
+            },
+        };
+        let at = |tau: f64| t0 + tau * (tf - t0);
+        let nx = problem.states.len();
+        let nu = problem.controls.len();
+        let state_names: Vec<String> = problem.states.iter().map(|s| s.name.clone()).collect();
+        let states = Table {
+            labels: state_names.clone(),
+            time: tr.node_tau.iter().map(|&t| at(t)).collect(),
+            rows: lay
+                .x_node
+                .iter()
+                .map(|&j| x[j as usize..j as usize + nx].to_vec())
+                .collect(),
+        };
+        let controls = Table {
+            labels: problem.controls.iter().map(|c| c.name.clone()).collect(),
+            time: tr.control_tau.iter().map(|&t| at(t)).collect(),
+            rows: lay
+                .u_at
+                .iter()
+                .map(|&j| x[j as usize..j as usize + nu].to_vec())
+                .collect(),
+        };
+        let implicit_states: Vec<usize> = match &problem.dynamics {
+            DynamicsForm::Implicit { explicit, .. } => {
+                (0..nx).filter(|s| !explicit.contains(s)).collect()
+            }
+            DynamicsForm::Explicit => vec![],
+        };
+        let nxd = implicit_states.len();
+        let state_derivatives = (nxd > 0).then(|| Table {
+            labels: implicit_states
+                .iter()
+                .map(|&s| crate::Guess::derivative_column(&state_names[s]))
+                .collect(),
+            time: tr.dyn_tau.iter().map(|&t| at(t)).collect(),
+            rows: lay
+                .xd_at
+                .iter()
+                .map(|&j| x[j as usize..j as usize + nxd].to_vec())
+                .collect(),
+        });
+        let parameters = problem
+            .parameters
+            .iter()
+            .enumerate()
+            .map(|(k, p)| (p.name.clone(), x[lay.p_start + k]))
+            .collect();
+        let mut defect = vec![vec![0.0; nx]; tr.defect_tau.len()];
+        let (nres, res_names) = match &problem.dynamics {
+            DynamicsForm::Implicit { residuals, .. } => (
+                residuals.len(),
+                residuals.iter().map(|r| r.name.clone()).collect(),
+            ),
+            DynamicsForm::Explicit => (0, vec![]),
+        };
+        let mut residual = vec![vec![0.0; nres]; tr.dyn_tau.len()];
+        let mut path = vec![
+            vec![0.0; problem.path.len()];
+            if tr.path_tau.is_empty() {
+                tr.dyn_tau.len()
+            } else {
+                tr.path_tau.len()
+            }
+        ];
+        let mut boundary = vec![0.0; problem.boundary.len()];
+        for (r, &l) in lambda.iter().enumerate() {
+            match lay.row_group(r) {
+                RowGroup::Defect { state, at } => defect[at][state] = l,
+                RowGroup::Residual { residual: k, point } => residual[point][k] = l,
+                RowGroup::Path { constraint, point } => path[point][constraint] = l,
+                RowGroup::Boundary(b) => boundary[b] = l,
+            }
+        }
+        let path_time: Vec<f64> = if tr.path_tau.is_empty() {
+            tr.dyn_tau.clone()
+        } else {
+            tr.path_tau.clone()
+        };
+        let mut objective_terms: Vec<(String, f64)> = problem
+            .integrals
+            .iter()
+            .chain(&problem.endpoint_terms)
+            .cloned()
+            .zip(terms.clone().unwrap_or_default())
+            .collect();
+        if terms.is_none() {
+            objective_terms.clear();
+        }
+        let objective = terms.map(|t| t.iter().sum()).unwrap_or(f64::NAN);
+        Solution {
+            status: result.status,
+            partial: !converged,
+            iterations: result.iterations,
+            objective,
+            objective_terms,
+            final_time: tf,
+            states,
+            controls,
+            state_derivatives,
+            parameters,
+            defect_multipliers: Table {
+                labels: state_names
+                    .iter()
+                    .map(|n| format!("lambda_defect_{n}"))
+                    .collect(),
+                time: tr.defect_tau.iter().map(|&t| at(t)).collect(),
+                rows: defect,
+            },
+            residual_multipliers: (nres > 0).then(|| Table {
+                labels: res_names
+                    .iter()
+                    .map(|n: &String| format!("lambda_{n}"))
+                    .collect(),
+                time: tr.dyn_tau.iter().map(|&t| at(t)).collect(),
+                rows: residual,
+            }),
+            path_multipliers: (!problem.path.is_empty()).then(|| Table {
+                labels: problem
+                    .path
+                    .iter()
+                    .map(|c| format!("lambda_{}", c.name))
+                    .collect(),
+                time: path_time.iter().map(|&t| at(t)).collect(),
+                rows: path,
+            }),
+            boundary_multipliers: problem
+                .boundary
+                .iter()
+                .map(|b| b.name.clone())
+                .zip(boundary)
+                .collect(),
+            timing,
+            non_finite: tr.last_non_finite.clone(),
+        }
+    }
+
+    /// The JSON summary: status, partial flag, iterations, objective and its terms, final time,
+    /// parameters, boundary multipliers, timing.
+    pub fn summary_json(&self) -> String {
+        #[derive(Serialize)]
+        struct Summary<'a> {
+            status: SolveStatus,
+            partial: bool,
+            iterations: usize,
+            objective: f64,
+            objective_terms: &'a [(String, f64)],
+            final_time: f64,
+            parameters: &'a [(String, f64)],
+            boundary_multipliers: &'a [(String, f64)],
+            timing: SolveTiming,
+            non_finite: &'a Option<String>,
+        }
+        let s = Summary {
+            status: self.status,
+            partial: self.partial,
+            iterations: self.iterations,
+            objective: self.objective,
+            objective_terms: &self.objective_terms,
+            final_time: self.final_time,
+            parameters: &self.parameters,
+            boundary_multipliers: &self.boundary_multipliers,
+            timing: self.timing,
+            non_finite: &self.non_finite,
+        };
+        serde_json::to_string_pretty(&s).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    }
+
+    /// Writes `<prefix>_states.sto`, `_controls.sto`, `_parameters.sto`, the multiplier tables
+    /// (`_multipliers_defects.sto`, `_multipliers_residuals.sto`, `_multipliers_path.sto` as
+    /// applicable), `_state_derivatives.sto` (implicit) and `_summary.json` into `dir`; returns
+    /// the paths. Partial solutions say so in each table's name line and in the summary.
+    pub fn write(&self, dir: &Path, prefix: &str) -> Result<Vec<PathBuf>, OcpError> {
+        std::fs::create_dir_all(dir).map_err(|source| OcpError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        let tag = if self.partial {
+            " (partial: not converged)"
+        } else {
+            ""
+        };
+        let params = Table {
+            labels: self.parameters.iter().map(|(n, _)| n.clone()).collect(),
+            time: vec![self.states.time.first().copied().unwrap_or(0.0)],
+            rows: vec![self.parameters.iter().map(|(_, v)| *v).collect()],
+        };
+        let mut tables: Vec<(&str, &Table)> = vec![
+            ("states", &self.states),
+            ("controls", &self.controls),
+            ("parameters", &params),
+            ("multipliers_defects", &self.defect_multipliers),
+        ];
+        if let Some(t) = &self.state_derivatives {
+            tables.push(("state_derivatives", t));
+        }
+        if let Some(t) = &self.residual_multipliers {
+            tables.push(("multipliers_residuals", t));
+        }
+        if let Some(t) = &self.path_multipliers {
+            tables.push(("multipliers_path", t));
+        }
+        let mut paths = Vec::new();
+        for (name, table) in tables {
+            let path = dir.join(format!("{prefix}_{name}.sto"));
+            write_atomic(
+                &path,
+                table.to_sto(&format!("{prefix}_{name}{tag}")).as_bytes(),
+            )?;
+            paths.push(path);
+        }
+        let path = dir.join(format!("{prefix}_summary.json"));
+        write_atomic(&path, self.summary_json().as_bytes())?;
+        paths.push(path);
+        Ok(paths)
+    }
+}
