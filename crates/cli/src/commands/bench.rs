@@ -23,6 +23,16 @@ pub struct Args {
     /// Skip the muscle polynomial fit and its benchmark (the fit takes ~20 s).
     #[arg(long)]
     pub skip_polynomials: bool,
+    /// IPOPT options for the collocation benchmark, `NAME=VALUE` (integer, number or text),
+    /// e.g. `--ipopt mumps_pivot_order=5`.
+    #[arg(long, value_name = "NAME=VALUE")]
+    pub ipopt: Vec<String>,
+    /// Interval count of the collocation benchmark.
+    #[arg(long, default_value_t = 150)]
+    pub intervals: usize,
+    /// Muscles in the collocation benchmark (0: the torque-driven shape).
+    #[arg(long, default_value_t = 92)]
+    pub muscles: usize,
     /// Also write the figures as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -145,14 +155,19 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
     shell.status(
         "Timing",
         format!(
-            "collocation: 150 intervals × LGR-3, {} IPOPT iterations",
-            args.ocp_iterations
+            "collocation: {} intervals × LGR-3, {} muscles, {} IPOPT iterations",
+            args.intervals, args.muscles, args.ocp_iterations
         ),
     );
-    let config = ocp::bench::BenchConfig {
+    let mut config = ocp::bench::BenchConfig {
         iterations: args.ocp_iterations,
+        intervals: args.intervals,
+        muscles: args.muscles,
         ..Default::default()
     };
+    for option in &args.ipopt {
+        set_ipopt_option(&mut config.ipopt, option)?;
+    }
     let mut sink = |info: &ocp::IterationInfo| {
         shell.progress(format!(
             "iter {:>4}  objective {:.6e}  inf_pr {:.2e}  inf_du {:.2e}  {:.1} s",
@@ -212,4 +227,20 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
         osim::table::write_atomic(path, serde_json::to_string_pretty(&map)?.as_bytes())?;
     }
     Ok(0)
+}
+
+/// `NAME=VALUE` → an IPOPT option: an integer, else a number, else text.
+pub fn set_ipopt_option(settings: &mut ocp::IpoptSettings, option: &str) -> anyhow::Result<()> {
+    let (name, value) = option
+        .split_once('=')
+        .ok_or_else(|| anyhow::anyhow!("IPOPT option `{option}` is not NAME=VALUE"))?;
+    let (name, value) = (name.trim(), value.trim());
+    if let Ok(i) = value.parse::<i32>() {
+        settings.set_int(name, i);
+    } else if let Ok(x) = value.parse::<f64>() {
+        settings.set_num(name, x);
+    } else {
+        settings.set_str(name, value);
+    }
+    Ok(())
 }
