@@ -1,5 +1,7 @@
-//! placeholder
+//! Analyses of measured motion: inverse kinematics, inverse dynamics, coordinate trajectories
+//! from motion files, and stance detection with per-foot GRF assembly.
+
 pub mod events;
 pub mod ik;
-pub mod motion;
 pub mod inverse_dynamics;
+pub mod motion;

@@ -73,11 +73,12 @@ impl CoordinateTrajectory {
         let to_rad = std::f64::consts::PI / 180.0;
         let mut q = vec![vec![0.0; model.nq()]; n];
         for (i, coord) in model.coordinates.iter().enumerate() {
-            let scale = if table.in_degrees == Some(true) && coord.motion_type == MotionType::Rotational {
-                to_rad
-            } else {
-                1.0
-            };
+            let scale =
+                if table.in_degrees == Some(true) && coord.motion_type == MotionType::Rotational {
+                    to_rad
+                } else {
+                    1.0
+                };
             for (r, row) in table.data.iter().enumerate() {
                 q[r][i] = match column_of[i] {
                     Some(k) => {
@@ -103,10 +104,12 @@ impl CoordinateTrajectory {
             }
             let y: Vec<f64> = q.iter().map(|row| row[i]).collect();
             let degree = if n >= 4 { 3 } else { 1 };
-            let spline = BSpline::interpolate(&table.time, &y, degree).map_err(|source| MotionError::Spline {
-                table: table.name.clone(),
-                coordinate: coord.name.clone(),
-                source,
+            let spline = BSpline::interpolate(&table.time, &y, degree).map_err(|source| {
+                MotionError::Spline {
+                    table: table.name.clone(),
+                    coordinate: coord.name.clone(),
+                    source,
+                }
             })?;
             for (r, &t) in table.time.iter().enumerate() {
                 qdot[r][i] = spline.derivative(1, t);
@@ -126,7 +129,9 @@ mod tests {
     use std::path::Path;
 
     fn data(p: &str) -> std::path::PathBuf {
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data").join(p)
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../shared/data")
+            .join(p)
     }
 
     /// Degrees become radians for rotational coordinates only, and the spline speed of a motion
@@ -134,8 +139,10 @@ mod tests {
     /// two agree to a few percent of the speed's range).
     #[test]
     fn ik_motion_maps_to_si_with_speeds() {
-        let model = osim::model_reader::read_model(&data("gait10dof18musc_walking/subject01.osim")).unwrap();
-        let table = osim::table::read_table(&data("gait10dof18musc_walking/subject01_walk_IK.mot")).unwrap();
+        let model = osim::model_reader::read_model(&data("gait10dof18musc_walking/subject01.osim"))
+            .unwrap();
+        let table = osim::table::read_table(&data("gait10dof18musc_walking/subject01_walk_IK.mot"))
+            .unwrap();
         let traj = CoordinateTrajectory::from_table(&model, &table).unwrap();
         let knee = model.coordinate_id("knee_angle_r").unwrap().0;
         let tx = model.coordinate_id("pelvis_tx").unwrap().0;
@@ -145,23 +152,29 @@ mod tests {
         assert_eq!(traj.q[10][tx], table.data[10][ctx]);
         let range = traj.qdot.iter().map(|r| r[knee].abs()).fold(0.0, f64::max);
         for r in 1..traj.time.len() - 1 {
-            let fd = (traj.q[r + 1][knee] - traj.q[r - 1][knee]) / (traj.time[r + 1] - traj.time[r - 1]);
+            let fd =
+                (traj.q[r + 1][knee] - traj.q[r - 1][knee]) / (traj.time[r + 1] - traj.time[r - 1]);
             assert!((traj.qdot[r][knee] - fd).abs() < 0.05 * range, "row {r}");
         }
     }
 
     #[test]
     fn a_column_the_model_lacks_is_named() {
-        let model = osim::model_reader::read_model(&data("gait10dof18musc_walking/subject01.osim")).unwrap();
+        let model = osim::model_reader::read_model(&data("gait10dof18musc_walking/subject01.osim"))
+            .unwrap();
         let mut table = Table::new("m.mot", vec!["knee_angle_r".into(), "elbow_flex_r".into()]);
         table.push_row(0.0, vec![0.0, 0.0]).unwrap();
         table.push_row(0.1, vec![0.1, 0.0]).unwrap();
-        let e = CoordinateTrajectory::from_table(&model, &table).unwrap_err().to_string();
+        let e = CoordinateTrajectory::from_table(&model, &table)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("elbow_flex_r"), "{e}");
         let mut bad = Table::new("m.mot", vec!["knee_angle_r".into()]);
         bad.time = vec![0.0, 0.1];
         bad.data = vec![vec![0.0], vec![f64::NAN]];
-        let e = CoordinateTrajectory::from_table(&model, &bad).unwrap_err().to_string();
+        let e = CoordinateTrajectory::from_table(&model, &bad)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("row 2") && e.contains("knee_angle_r"), "{e}");
     }
 }
