@@ -5,22 +5,33 @@
 //! r_c = −∂l/∂q_c, exact via dual numbers.
 //!
 //! The length is the polyline through the active points, each expressed in ground by forward
-//! kinematics (OpenSim `GeometryPath` without wrapping). Wrap objects are not modelled: a path
-//! that uses an active one is rejected with an error naming the muscle, or, when the caller asks
-//! ([`PathOptions::skip_unsupported`]), listed in [`MusclePaths::unsupported`] and left out.
-//! The sprint model of the 2022 paper has no wrap objects.
+//! kinematics, with the segments that meet a wrap object (`WrapCylinder`, `WrapSphere`,
+//! `WrapEllipsoid`, `WrapTorus`, [`wrap`]) replaced by tangent lines and the arc on the object,
+//! chosen as OpenSim's `GeometryPath::applyWrapObjects` does: within each `PathWrap`'s `range`
+//! the first segment that crosses the object, else the wrap that lengthens the path least;
+//! with several wraps up to 8 passes until the length changes by less than 0.5 mm. A wrap
+//! object of a kind the reader does not model is rejected with an error naming the muscle, or,
+//! when the caller asks ([`PathOptions::skip_unsupported`]), listed in
+//! [`MusclePaths::unsupported`] and left out. The sprint model of the 2022 paper has no wrap
+//! objects.
 //!
-//! Moment arms equal OpenSim's `computeMomentArm` when no constraint couples coordinates (the
-//! sprint model has none); speeds assume u = q̇ (true for every `CustomJoint`).
+//! Moment arms are −∂l/∂q of this length by dual numbers, exact on each smooth piece of the
+//! wrapped path. They equal OpenSim's `computeMomentArm` (tension-1 generalized forces with the
+//! tangent points frozen on the wrap body) when the wrapped path is a geodesic (sphere, planar
+//! cylinder wraps) and no constraint couples coordinates; for OpenSim's approximate ellipsoid
+//! and helical-cylinder paths they are the derivative of OpenSim's own length instead (see
+//! `tests/wrap.rs` for the measured differences). Speeds assume u = q̇.
 
 pub mod polynomial;
+pub mod wrap;
 
 use crate::multibody::{
     forward_kinematics_position, station_position, BodyId, CoordId, Data, ForceElement, Model,
-    PathPoint,
+    PathPoint, WrapShape,
 };
-use spatial::{Dual, Scalar, Vec3};
+use spatial::{Dual, Mat3, Scalar, Transform, Vec3};
 use std::io::Write;
+use wrap::{Quadrant, WrapAction, WrapContact, WrapMethod};
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PathError {
@@ -42,7 +53,13 @@ pub enum PathError {
     UnsupportedWrap {
         muscle: String,
         wrap: String,
-        kind: &'static str,
+        kind: String,
+    },
+    #[error("muscle `{muscle}`: wrap `{wrap}`: {what}")]
+    BadWrap {
+        muscle: String,
+        wrap: String,
+        what: String,
     },
     #[error("muscle `{muscle}`: a path needs at least 2 points, it has {points}")]
     TooFewPoints { muscle: String, points: usize },
@@ -71,9 +88,30 @@ pub struct MusclePath {
     /// OpenSim name (`glut_med1_r`).
     pub name: String,
     pub points: Vec<PathPoint>,
+    /// The path's `PathWrap`s in file order.
+    pub wraps: Vec<PathWrapSpec>,
     /// The coordinates the length can depend on (sorted): those of the joints between the
-    /// path's bodies, and those driving conditional or moving points.
+    /// path's and its wrap objects' bodies, and those driving conditional or moving points.
     pub coordinates: Vec<CoordId>,
+}
+
+/// A `PathWrap` resolved against the model's wrap objects.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathWrapSpec {
+    /// The wrap object's name.
+    pub wrap_object: String,
+    /// The body the wrap object is fixed on.
+    pub body: BodyId,
+    /// The wrap object's frame in its body (`translation`, `xyz_body_rotation`).
+    pub body_from_wrap: Transform<f64>,
+    pub shape: WrapShape,
+    pub quadrant: Quadrant,
+    pub method: WrapMethod,
+    /// `range` as in the file: 1-based first and last path points the wrap may act between,
+    /// values below 1 meaning the path's first / last point.
+    pub range: [i32; 2],
+    /// The object's `active` flag; inactive objects are skipped as in OpenSim.
+    pub active: bool,
 }
 
 /// The checked paths of a model's muscles.
@@ -81,16 +119,6 @@ pub struct MusclePath {
 pub struct MusclePaths {
     pub paths: Vec<MusclePath>,
     pub unsupported: Vec<UnsupportedPath>,
-}
-
-fn shape_kind(shape: &crate::multibody::WrapShape) -> &'static str {
-    use crate::multibody::WrapShape::*;
-    match shape {
-        Cylinder { .. } => "WrapCylinder",
-        Sphere { .. } => "WrapSphere",
-        Ellipsoid { .. } => "WrapEllipsoid",
-        Torus { .. } => "WrapTorus",
-    }
 }
 
 fn point_name(p: &PathPoint) -> &str {
@@ -206,29 +234,67 @@ impl MusclePaths {
                 coordinates.push(c);
             }
         }
+        let mut wraps = Vec::with_capacity(spec.path_wraps.len());
         for w in &spec.path_wraps {
-            let obj = model
-                .wrap_objects
-                .iter()
-                .find(|o| o.name == w.wrap_object)
-                .ok_or_else(|| PathError::MissingWrapObject {
-                    muscle: muscle.clone(),
-                    wrap: w.wrap_object.clone(),
-                })?;
-            if obj.active {
-                return Err(PathError::UnsupportedWrap {
+            let Some(obj) = model.wrap_objects.iter().find(|o| o.name == w.wrap_object) else {
+                // The reader lists wrap objects of kinds it does not model as unsupported.
+                return Err(
+                    match model.unsupported.iter().find(|u| u.name == w.wrap_object) {
+                        Some(u) => PathError::UnsupportedWrap {
+                            muscle: muscle.clone(),
+                            wrap: u.name.clone(),
+                            kind: u.type_name.clone(),
+                        },
+                        None => PathError::MissingWrapObject {
+                            muscle: muscle.clone(),
+                            wrap: w.wrap_object.clone(),
+                        },
+                    },
+                );
+            };
+            if obj.body.0 >= model.bodies.len() {
+                return Err(PathError::BadWrap {
                     muscle: muscle.clone(),
                     wrap: obj.name.clone(),
-                    kind: shape_kind(&obj.shape),
+                    what: format!("its body #{} is not in the model", obj.body.0),
                 });
             }
+            let (quadrant, method) =
+                wrap::check_settings(muscle, &obj.name, &obj.quadrant, &w.method, &obj.shape)?;
+            let points = spec.path_points.len() as i32;
+            if w.range.iter().any(|&r| r > points) {
+                return Err(PathError::BadWrap {
+                    muscle: muscle.clone(),
+                    wrap: obj.name.clone(),
+                    what: format!(
+                        "range [{}, {}] goes past the path's {points} points",
+                        w.range[0], w.range[1]
+                    ),
+                });
+            }
+            let r = obj.xyz_body_rotation;
+            wraps.push(PathWrapSpec {
+                wrap_object: obj.name.clone(),
+                body: obj.body,
+                body_from_wrap: Transform::new(
+                    Mat3::from_body_fixed_xyz(r.x, r.y, r.z),
+                    obj.translation,
+                ),
+                shape: obj.shape.clone(),
+                quadrant,
+                method,
+                range: w.range,
+                active: obj.active,
+            });
         }
-        // Joints between any two of the path's bodies: the union of their ground chains minus
-        // the joints common to all chains.
+        // Joints between any two of the bodies of the path and its active wrap objects: the
+        // union of their ground chains minus the joints common to all chains.
         let chains: Vec<Vec<usize>> = spec
             .path_points
             .iter()
-            .map(|p| chain(model, point_body(p)))
+            .map(point_body)
+            .chain(wraps.iter().filter(|w| w.active).map(|w| w.body))
+            .map(|b| chain(model, b))
             .collect();
         let mut joints: Vec<usize> = chains.iter().flatten().copied().collect();
         joints.sort_unstable();
@@ -249,6 +315,7 @@ impl MusclePaths {
         Ok(MusclePath {
             name: muscle.clone(),
             points: spec.path_points.clone(),
+            wraps,
             coordinates,
         })
     }
@@ -261,22 +328,29 @@ impl MusclePaths {
 /// OpenSim's `ConditionalPathPoint::isActive` widens the range by 1e-5 on both sides.
 pub const CONDITIONAL_RANGE_TOLERANCE: f64 = 1e-5;
 
+/// Whether a path point is in the current path (`isActive`: conditional points inside their
+/// widened range).
+#[inline]
+fn point_is_active<T: Scalar>(p: &PathPoint, q: &[T]) -> bool {
+    match p {
+        PathPoint::Conditional {
+            coordinate, range, ..
+        } => {
+            let v = q[coordinate.0].re();
+            v >= range[0] - CONDITIONAL_RANGE_TOLERANCE
+                && v <= range[1] + CONDITIONAL_RANGE_TOLERANCE
+        }
+        _ => true,
+    }
+}
+
 /// Location of a path point in its body, `None` when a conditional point is inactive.
 #[inline]
 fn point_location<T: Scalar>(p: &PathPoint, q: &[T]) -> Option<(BodyId, Vec3<T>)> {
     match p {
         PathPoint::Fixed { body, location, .. } => Some((*body, Vec3::from_f64(*location))),
-        PathPoint::Conditional {
-            body,
-            location,
-            coordinate,
-            range,
-            ..
-        } => {
-            let v = q[coordinate.0].re();
-            (v >= range[0] - CONDITIONAL_RANGE_TOLERANCE
-                && v <= range[1] + CONDITIONAL_RANGE_TOLERANCE)
-                .then(|| (*body, Vec3::from_f64(*location)))
+        PathPoint::Conditional { body, location, .. } => {
+            point_is_active(p, q).then(|| (*body, Vec3::from_f64(*location)))
         }
         PathPoint::Moving {
             body,
@@ -302,10 +376,21 @@ fn point_location<T: Scalar>(p: &PathPoint, q: &[T]) -> Option<(BodyId, Vec3<T>)
     }
 }
 
-/// Muscle–tendon length (m): the polyline through the active points, after
-/// [`forward_kinematics_position`] has filled `data` for the same `q`.
+/// Muscle–tendon length (m) after [`forward_kinematics_position`] has filled `data` for the
+/// same `q`: the polyline through the active points, wrapped over the path's wrap objects.
+/// Allocates a scratch for wrapped paths; [`path_length`] reuses one.
 #[inline]
 pub fn muscle_tendon_length<T: Scalar>(path: &MusclePath, data: &Data<T>, q: &[T]) -> T {
+    if path.wraps.is_empty() {
+        polyline_length(path, data, q)
+    } else {
+        path_length(path, data, q, &mut PathScratch::default())
+    }
+}
+
+/// The length of a path without wrap objects: the polyline through its active points.
+#[inline]
+fn polyline_length<T: Scalar>(path: &MusclePath, data: &Data<T>, q: &[T]) -> T {
     let mut length = T::zero();
     let mut previous: Option<Vec3<T>> = None;
     for p in &path.points {
@@ -320,6 +405,212 @@ pub fn muscle_tendon_length<T: Scalar>(path: &MusclePath, data: &Data<T>, q: &[T
     length
 }
 
+/// Which point of the current path a node is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum NodeKind {
+    /// `path.points[i]`.
+    Point(usize),
+    /// The first or second tangent point of `path.wraps[wrap]`.
+    Wrap { wrap: usize, second: bool },
+}
+
+/// A point of the current path, in ground.
+#[derive(Clone, Copy, Debug)]
+struct Node<T> {
+    kind: NodeKind,
+    position: Vec3<T>,
+    /// On a second tangent point: the length over the object from the first.
+    wrap_length: T,
+}
+
+/// Scratch of [`path_length`] (OpenSim's `current_path`), reused between calls.
+#[derive(Clone, Debug, Default)]
+pub struct PathScratch<T> {
+    nodes: Vec<Node<T>>,
+    order: Vec<usize>,
+    result: Vec<WrapAction>,
+}
+
+/// Length of the current path (`calcPathLength`): a segment between the two tangent points of
+/// one wrap counts its length over the object.
+fn current_length<T: Scalar>(nodes: &[Node<T>]) -> T {
+    let mut length = T::zero();
+    for w in nodes.windows(2) {
+        match (w[0].kind, w[1].kind) {
+            (
+                NodeKind::Wrap { wrap: a, .. },
+                NodeKind::Wrap {
+                    wrap: b,
+                    second: true,
+                },
+            ) if a == b => length += w[1].wrap_length,
+            _ => length += (w[1].position - w[0].position).norm(),
+        }
+    }
+    length
+}
+
+fn remove_wrap_points<T>(nodes: &mut Vec<Node<T>>, wrap: usize) {
+    if let Some(j) = nodes.iter().position(|n| {
+        n.kind
+            == NodeKind::Wrap {
+                wrap,
+                second: false,
+            }
+    }) {
+        nodes.drain(j..j + 2);
+    }
+}
+
+/// Muscle–tendon length (m) as [`muscle_tendon_length`], with a reusable scratch.
+pub fn path_length<T: Scalar>(
+    path: &MusclePath,
+    data: &Data<T>,
+    q: &[T],
+    scratch: &mut PathScratch<T>,
+) -> T {
+    if path.wraps.is_empty() {
+        return polyline_length(path, data, q);
+    }
+    scratch.nodes.clear();
+    for (i, p) in path.points.iter().enumerate() {
+        if let Some((body, loc)) = point_location(p, q) {
+            scratch.nodes.push(Node {
+                kind: NodeKind::Point(i),
+                position: station_position(data, body, &loc),
+                wrap_length: T::zero(),
+            });
+        }
+    }
+    apply_wraps(path, data, q, scratch);
+    current_length(&scratch.nodes)
+}
+
+/// OpenSim's `GeometryPath::applyWrapObjects` on the current path in `scratch`.
+fn apply_wraps<T: Scalar>(
+    path: &MusclePath,
+    data: &Data<T>,
+    q: &[T],
+    scratch: &mut PathScratch<T>,
+) {
+    let n = path.wraps.len();
+    let points = path.points.len();
+    let several = n > 1;
+    scratch.order.clear();
+    scratch.order.extend(0..n);
+    scratch.result.clear();
+    scratch.result.resize(n, WrapAction::NoWrap);
+    let max_iterations = if n < 2 { 1 } else { 8 };
+    let mut last_length = f64::INFINITY;
+    for kk in 0..max_iterations {
+        for i in 0..n {
+            scratch.result[i] = WrapAction::NoWrap;
+            let w = scratch.order[i];
+            let spec = &path.wraps[w];
+            remove_wrap_points(&mut scratch.nodes, w);
+            if !spec.active {
+                continue;
+            }
+            let first = if spec.range[0] < 1 {
+                0
+            } else {
+                spec.range[0] as usize - 1
+            };
+            let last = if spec.range[1] < 1 {
+                points - 1
+            } else {
+                spec.range[1] as usize - 1
+            };
+            let active = |j: &usize| point_is_active(&path.points[*j], q);
+            let (Some(jfwd), Some(jrev)) = (
+                (first..=last).find(active),
+                (first..=last).rev().find(active),
+            ) else {
+                return;
+            };
+            let nodes = &scratch.nodes;
+            let (Some(start), Some(end)) = (
+                nodes.iter().position(|nd| nd.kind == NodeKind::Point(jfwd)),
+                nodes.iter().position(|nd| nd.kind == NodeKind::Point(jrev)),
+            ) else {
+                return;
+            };
+            let world_from_wrap =
+                data.world_from_body[spec.body.0].compose_f64(&spec.body_from_wrap);
+            let mut best: Option<(usize, WrapContact<T>)> = None;
+            let mut min_change = f64::INFINITY;
+            for pt1 in start..end {
+                let (a, b) = (nodes[pt1], nodes[pt1 + 1]);
+                if let (NodeKind::Wrap { wrap: wa, .. }, NodeKind::Wrap { wrap: wb, .. }) =
+                    (a.kind, b.kind)
+                {
+                    if wa == wb {
+                        continue;
+                    }
+                }
+                let (action, contact) = wrap::wrap_line(
+                    &spec.shape,
+                    spec.quadrant,
+                    spec.method,
+                    several,
+                    world_from_wrap.inverse_apply_point(&a.position),
+                    world_from_wrap.inverse_apply_point(&b.position),
+                );
+                scratch.result[i] = action;
+                let Some(c) = contact else { continue };
+                let c = WrapContact {
+                    r1: world_from_wrap.apply_point(&c.r1),
+                    r2: world_from_wrap.apply_point(&c.r2),
+                    length: c.length,
+                };
+                match action {
+                    WrapAction::Mandatory => {
+                        best = Some((pt1 + 1, c));
+                        break;
+                    }
+                    WrapAction::Wrapped => {
+                        let change =
+                            ((a.position - c.r1).norm() + c.length + (c.r2 - b.position).norm()
+                                - (b.position - a.position).norm())
+                            .re();
+                        if change < min_change {
+                            best = Some((pt1 + 1, c));
+                            min_change = change;
+                        }
+                    }
+                    _ => {}
+                }
+            }
+            if let Some((at, c)) = best {
+                let node = |second, position, wrap_length| Node {
+                    kind: NodeKind::Wrap { wrap: w, second },
+                    position,
+                    wrap_length,
+                };
+                scratch.nodes.insert(at, node(false, c.r1, T::zero()));
+                scratch.nodes.insert(at + 1, node(true, c.r2, c.length));
+            }
+        }
+        let length = current_length(&scratch.nodes).re();
+        if (length - last_length).abs() < WRAP_LENGTH_TOLERANCE {
+            break;
+        }
+        last_length = length;
+        if kk == 0
+            && n > 1
+            && scratch.result[0] == WrapAction::NoWrap
+            && scratch.result[1] == WrapAction::InsideRadius
+        {
+            // The second object rejected a point inside it: try the first two the other way.
+            scratch.order.swap(0, 1);
+            remove_wrap_points(&mut scratch.nodes, 0);
+        }
+    }
+}
+
+/// Convergence of OpenSim's passes over several wrap objects (m).
+const WRAP_LENGTH_TOLERANCE: f64 = 0.0005;
+
 /// Dual width of [`path_geometry`]: coordinates are seeded 8 at a time.
 pub const PATH_DUAL_WIDTH: usize = 8;
 
@@ -328,6 +619,7 @@ pub const PATH_DUAL_WIDTH: usize = 8;
 pub struct PathWorkspace {
     data: Data<Dual<PATH_DUAL_WIDTH>>,
     q: Vec<Dual<PATH_DUAL_WIDTH>>,
+    scratch: PathScratch<Dual<PATH_DUAL_WIDTH>>,
     /// The coordinates any path spans, in chunks of [`PATH_DUAL_WIDTH`].
     chunks: Vec<Vec<CoordId>>,
     /// For each chunk, the paths that span one of its coordinates.
@@ -355,6 +647,7 @@ impl PathWorkspace {
         Self {
             data: Data::new(model),
             q: vec![Dual::constant(0.0); model.nq()],
+            scratch: PathScratch::default(),
             chunks,
             chunk_paths,
         }
@@ -417,7 +710,7 @@ pub fn path_geometry(
         forward_kinematics_position(model, &mut ws.data, &ws.q);
         for &m in &ws.chunk_paths[ci] {
             let path = &paths.paths[m];
-            let l = muscle_tendon_length(path, &ws.data, &ws.q);
+            let l = path_length(path, &ws.data, &ws.q, &mut ws.scratch);
             out.length[m] = l.re;
             for (j, c) in path.coordinates.iter().enumerate() {
                 if let Some(k) = chunk.iter().position(|x| x == c) {
@@ -514,14 +807,18 @@ pub fn geometry_over_frames(
 /// Time one exact evaluation of all paths (lengths, speeds, moment arms) at the model's default
 /// pose: returns seconds per call averaged over `calls` (for `sprintsim bench`).
 pub fn bench_path_geometry(model: &Model, paths: &MusclePaths, calls: usize) -> f64 {
+    bench_path_geometry_at(model, paths, &model.default_q(), calls)
+}
+
+/// [`bench_path_geometry`] at the pose `q` (dim `nq`), e.g. one where paths wrap.
+pub fn bench_path_geometry_at(model: &Model, paths: &MusclePaths, q: &[f64], calls: usize) -> f64 {
     let mut ws = PathWorkspace::new(model, paths);
     let mut g = PathGeometry::new(paths);
-    let q = model.default_q();
     let qdot = vec![0.1; model.nq()];
     let calls = calls.max(1);
     let start = std::time::Instant::now();
     for _ in 0..calls {
-        path_geometry(model, paths, &mut ws, &q, &qdot, &mut g);
+        path_geometry(model, paths, &mut ws, q, &qdot, &mut g);
     }
     std::hint::black_box(&g);
     start.elapsed().as_secs_f64() / calls as f64
@@ -692,18 +989,19 @@ mod tests {
         assert!(e.to_string().contains("bad_r"), "{e}");
         model.forces.pop();
         let femur = model.body_id("femur").unwrap();
-        model.wrap_objects.push(WrapObject {
+        let cylinder = WrapObject {
             name: "KnThighCyl".into(),
             body: femur,
             translation: Vec3::zero(),
             xyz_body_rotation: Vec3::zero(),
-            quadrant: "all".into(),
+            quadrant: "+q".into(),
             active: true,
             shape: WrapShape::Cylinder {
                 radius: 0.03,
                 length: 0.1,
             },
-        });
+        };
+        model.wrap_objects.push(cylinder.clone());
         if let Some(ForceElement::Muscle(m)) = model.forces.last_mut() {
             m.path_wraps.push(PathWrap {
                 wrap_object: "KnThighCyl".into(),
@@ -713,7 +1011,45 @@ mod tests {
         }
         let e = MusclePaths::new(&model, None, &PathOptions::default()).unwrap_err();
         assert!(
-            e.to_string().contains("bifem_r") && e.to_string().contains("WrapCylinder"),
+            e.to_string().contains("bifem_r") && e.to_string().contains("quadrant `+q`"),
+            "{e}"
+        );
+        model.wrap_objects[0].quadrant = "-y".into();
+        model.wrap_objects[0].shape = WrapShape::Cylinder {
+            radius: -0.03,
+            length: 0.1,
+        };
+        let e = MusclePaths::new(&model, None, &PathOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("radius -0.03"), "{e}");
+        model.wrap_objects[0] = WrapObject {
+            quadrant: "-y".into(),
+            ..cylinder
+        };
+        let p = MusclePaths::new(&model, None, &PathOptions::default()).unwrap();
+        assert_eq!(
+            p.paths[1].wraps[0].quadrant,
+            Quadrant::Half { axis: 1, sign: -1 }
+        );
+        if let Some(ForceElement::Muscle(m)) = model.forces.last_mut() {
+            m.path_wraps[0].range = [1, 3];
+        }
+        let e = MusclePaths::new(&model, None, &PathOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("range [1, 3]"), "{e}");
+        if let Some(ForceElement::Muscle(m)) = model.forces.last_mut() {
+            m.path_wraps[0].range = [-1, -1];
+        }
+        // A kind the reader lists as unsupported.
+        model.wrap_objects.clear();
+        model
+            .unsupported
+            .push(crate::multibody::UnsupportedElement {
+                name: "KnThighCyl".into(),
+                type_name: "WrapDoubleCylinderObst".into(),
+                set: "WrapObjectSet of `femur`".into(),
+            });
+        let e = MusclePaths::new(&model, None, &PathOptions::default()).unwrap_err();
+        assert!(
+            e.to_string().contains("bifem_r") && e.to_string().contains("WrapDoubleCylinderObst"),
             "{e}"
         );
         let p = MusclePaths::new(

@@ -3,12 +3,17 @@
 Builds small two-link models (ground -> `upper` by PinJoint `shoulder`, `upper` -> `lower` by
 PinJoint `elbow` 0.3 m below; both pins about z), one per wrap kind, each with several
 Thelen2003Muscle paths from `upper` to `lower` over a wrap object near the elbow:
-WrapCylinder (quadrants all / +x / -y, a tilted one with out-of-plane points), WrapSphere,
-WrapEllipsoid (methods hybrid / midpoint / axial, quadrant all and +y), WrapTorus, and a
-three-point path over two cylinders with `range`s. Writes `wrap_<kind>.osim` and
+WrapCylinder (quadrants all / +x / -y, a tilted one with out-of-plane points, a short one
+the path always misses), WrapSphere (all, +x, and -x forcing far-side wraps), WrapEllipsoid (methods hybrid / midpoint /
+axial, and a rotated one with quadrant +x), WrapTorus (the path through the ring), and in
+`wrap_multi` a three-point path from ground over two cylinders with `range`s plus one whose
+`range` excludes the wrapping segment. Writes `wrap_<kind>.osim` and
 `wrap_<kind>.csv` beside this script: one row per pose, `shoulder_flexion`, `elbow_flexion`
 (rad), their speeds, then per muscle `<muscle>_length` (m, getLength), `<muscle>_speed` (m/s,
-getLengtheningSpeed) and `<muscle>_moment_arm_<coord>` (m, computeMomentArm).
+getLengtheningSpeed), `<muscle>_moment_arm_<coord>` (m, computeMomentArm) and
+`<muscle>_fd_moment_arm_<coord>` (m, −(l(q + h) − l(q − h))/2h of getLength, h = 1e-6 rad):
+computeMomentArm freezes the tangent points on the wrap body, which equals −∂l/∂q only where
+OpenSim's wrapped path is a shortest path, so both are kept.
 The elbow sweep covers poses where the path misses the object and where it wraps.
 Run `python3 opensim_wrap.py`.
 """
@@ -103,6 +108,7 @@ def sphere_model():
     objs = [
         wrap_object("WrapSphere", "sph_all", (0, -0.3, 0), radius=0.03),
         wrap_object("WrapSphere", "sph_px", (0.0, -0.3, 0.005), quadrant="+x", radius=0.03),
+        wrap_object("WrapSphere", "sph_mx", (0.0, -0.3, 0.0), quadrant="-x", radius=0.03),
     ]
     for o in objs:
         upper.addWrapObject(o)
@@ -111,6 +117,8 @@ def sphere_model():
                [(objs[0], "hybrid", None)])
     add_muscle(model, "sph_px_m", [(upper, V(0.04, -0.12, 0.0)), (lower, V(0.03, -0.15, 0.01))],
                [(objs[1], "hybrid", None)])
+    add_muscle(model, "sph_mx_m", [(upper, V(0.035, -0.1, 0.01)), (lower, V(0.035, -0.12, -0.01))],
+               [(objs[2], "hybrid", None)])
     return model
 
 
@@ -155,7 +163,8 @@ def multi_model():
     for o in objs:
         upper.addWrapObject(o)
     V = osim.Vec3
-    pts = [(upper, V(-0.01, -0.05, 0)), (upper, V(-0.03, -0.15, 0)), (lower, V(0.035, -0.12, 0))]
+    pts = [(model.getGround(), V(-0.01, -0.05, 0)), (upper, V(-0.03, -0.15, 0)),
+           (lower, V(0.035, -0.12, 0))]
     add_muscle(model, "multi_m", pts, [(objs[0], "hybrid", [2, 3]), (objs[1], "hybrid", [1, 2])])
     add_muscle(model, "ranged_m", [(upper, V(0.035, -0.1, 0)), (upper, V(0.036, -0.2, 0)),
                                    (lower, V(0.035, -0.12, 0))],
@@ -175,20 +184,37 @@ def sweep(model, stem):
     header = COORDS + [c + "_speed" for c in COORDS]
     for m in names:
         header += [m + "_length", m + "_speed"] + [f"{m}_moment_arm_{c}" for c in COORDS]
+        header += [f"{m}_fd_moment_arm_{c}" for c in COORDS]
+    h = 1e-6
+
+    def set_state(q, qdot):
+        for c, v, u in zip(COORDS, q, qdot):
+            coords.get(c).setValue(state, v, False)
+            coords.get(c).setSpeedValue(state, u)
+        model.realizeVelocity(state)
+
     rows = []
     for shoulder in (0.0, 0.35):
         for elbow in np.linspace(-1.2, 1.2, 25):
             q = [shoulder, elbow]
             qdot = [0.7, -1.3]
-            for c, v, u in zip(COORDS, q, qdot):
-                coords.get(c).setValue(state, v, False)
-                coords.get(c).setSpeedValue(state, u)
-            model.realizeVelocity(state)
+            fd = {}
+            for k, c in enumerate(COORDS):
+                lengths = []
+                for sign in (1.0, -1.0):
+                    qq = list(q)
+                    qq[k] += sign * h
+                    set_state(qq, qdot)
+                    lengths.append([muscles.get(m).getLength(state) for m in names])
+                for j, m in enumerate(names):
+                    fd[(m, c)] = -(lengths[0][j] - lengths[1][j]) / (2 * h)
+            set_state(q, qdot)
             row = q + qdot
             for m in names:
                 mus = muscles.get(m)
                 row += [mus.getLength(state), mus.getLengtheningSpeed(state)]
                 row += [mus.computeMomentArm(state, coords.get(c)) for c in COORDS]
+                row += [fd[(m, c)] for c in COORDS]
             rows.append(row)
     with open(os.path.join(HERE, stem + ".csv"), "w", newline="") as f:
         w = csv.writer(f)
@@ -198,6 +224,7 @@ def sweep(model, stem):
 
 
 def main():
+    osim.Logger.removeFileSink()
     sweep(cylinder_model(), "wrap_cylinder")
     sweep(sphere_model(), "wrap_sphere")
     sweep(ellipsoid_model(), "wrap_ellipsoid")
