@@ -7,6 +7,7 @@ mod ik;
 mod model_info;
 mod muscles;
 mod run_tool;
+mod track;
 
 use crate::shell::Shell;
 use clap::Subcommand;
@@ -20,6 +21,12 @@ pub enum Command {
     },
     /// Convert a C3D trial to OpenSim's .trc (markers) and .mot (force plates).
     Convert(convert::Args),
+    /// Data-tracking simulation of a study (TOML): torque-driven stance tracking with contact
+    /// calibration (2018 abstract), or OpenSim Moco's 2D walking tracking example.
+    Track(track::TrackArgs),
+    /// The built-in example: a generated sprinter tracks a synthetic stance and recovers its
+    /// known contact parameters.
+    Demo(track::DemoArgs),
     /// Speed figures of the kernels (inverse dynamics, Jacobians, paths, IK, collocation).
     Bench(bench::Args),
     /// Inverse dynamics: generalized forces from kinematics and external loads.
@@ -51,6 +58,8 @@ pub fn exec(command: Command, shell: &mut Shell) -> anyhow::Result<i32> {
         Command::Ik(args) => ik::exec(args, shell),
         Command::Id(args) => id::exec(args, shell),
         Command::Bench(args) => bench::exec(args, shell),
+        Command::Track(args) => track::exec_track(args, shell),
+        Command::Demo(args) => track::exec_demo(args, shell),
         Command::RunTool(args) => run_tool::exec(args, shell),
         Command::Muscles { command } => muscles::exec(command, shell),
     }

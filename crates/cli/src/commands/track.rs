@@ -1,0 +1,138 @@
+//! `sprintsim track STUDY.toml --output DIR` and `sprintsim demo --output DIR`.
+
+use crate::shell::Shell;
+use anyhow::Context;
+use sprint::report::RmseTable;
+use sprint::study::Study;
+use sprint::StudyProgress;
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args)]
+pub struct TrackArgs {
+    /// The study definition (TOML). `kind = "moco-2d-walking"` selects OpenSim Moco's 2D walking
+    /// tracking problem; otherwise it is the torque-driven stance tracking of the 2018 abstract.
+    pub study: PathBuf,
+    /// Directory for every output (created if missing).
+    #[arg(long)]
+    pub output: PathBuf,
+}
+
+#[derive(clap::Args)]
+pub struct DemoArgs {
+    /// Directory for every output (created if missing).
+    #[arg(long, default_value = "out/demo")]
+    pub output: PathBuf,
+}
+
+/// Progress of a study on the shell: status lines and one line per IPOPT iteration.
+struct ShellProgress<'a>(&'a mut Shell);
+
+impl StudyProgress for ShellProgress<'_> {
+    fn status(&mut self, stage: &str, message: &str) {
+        self.0.status(stage, message);
+    }
+    fn iteration(&mut self, info: &ocp::IterationInfo) {
+        self.0.progress(iteration_line(info));
+    }
+}
+
+fn iteration_line(info: &ocp::IterationInfo) -> String {
+    format!(
+        "iter {:>4}  objective {:.6e}  inf_pr {:.2e}  inf_du {:.2e}  mu {:.1e}{}  {:.1} s",
+        info.iteration,
+        info.objective,
+        info.primal_infeasibility,
+        info.dual_infeasibility,
+        info.mu,
+        if info.restoration {
+            " (restoration)"
+        } else {
+            ""
+        },
+        info.elapsed_s
+    )
+}
+
+fn study_kind(path: &Path) -> anyhow::Result<Option<String>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("failed to read `{}`", path.display()))?;
+    let value: toml::Table = text
+        .parse()
+        .with_context(|| format!("`{}` is not valid TOML", path.display()))?;
+    Ok(value
+        .get("kind")
+        .and_then(|k| k.as_str())
+        .map(str::to_string))
+}
+
+pub fn exec_track(args: TrackArgs, shell: &mut Shell) -> anyhow::Result<i32> {
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("cannot create `{}`", args.output.display()))?;
+    let stop = ocp::interrupt::sigint_flag();
+    match study_kind(&args.study)?.as_deref() {
+        Some("moco-2d-walking") => {
+            let mut sink = |info: &ocp::IterationInfo| shell.progress(iteration_line(info));
+            let outcome = sprint::moco2d::run_moco2d(&args.study, &args.output, &mut sink, Some(stop))?;
+            shell.status(
+                "Finished",
+                format!(
+                    "{}: {} iterations, objective {:.6}, {:.1} s",
+                    outcome.status, outcome.iterations, outcome.objective, outcome.wall_time_s
+                ),
+            );
+            Ok(if outcome.converged { 0 } else { 1 })
+        }
+        None | Some("torque-driven-stance") => {
+            let study = Study::load(&args.study)?;
+            let outcome = sprint::run_tracking(&study, &args.output, &mut ShellProgress(shell), Some(stop))?;
+            print!("{}", outcome.rmse.format(Some(&RmseTable::ABSTRACT_2018)));
+            finish(&outcome.solver, &args.output, shell)
+        }
+        Some(other) => anyhow::bail!(
+            "`{}`: unknown study kind `{other}` (expected `torque-driven-stance` or `moco-2d-walking`)",
+            args.study.display()
+        ),
+    }
+}
+
+fn finish(
+    solver: &sprint::tracking::SolverSummary,
+    dir: &Path,
+    shell: &mut Shell,
+) -> anyhow::Result<i32> {
+    shell.status(
+        "Finished",
+        format!(
+            "{} in {} iterations, {:.1} s (derivatives {:.1} s, IPOPT {:.1} s); results in {}",
+            solver.status,
+            solver.iterations,
+            solver.wall_time_s,
+            solver.derivative_time_s,
+            solver.solver_time_s,
+            dir.display()
+        ),
+    );
+    Ok(if solver.converged { 0 } else { 1 })
+}
+
+pub fn exec_demo(args: DemoArgs, shell: &mut Shell) -> anyhow::Result<i32> {
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("cannot create `{}`", args.output.display()))?;
+    let stop = ocp::interrupt::sigint_flag();
+    let outcome = sprint::demo::run_demo(&args.output, &mut ShellProgress(shell), Some(stop))?;
+    print!("{}", outcome.tracking.rmse.format(None));
+    let r = &outcome.recovery;
+    println!(
+        "contact recovery: stiffness {:.0} (known {:.0}, start {:.0}, error {:.2} %), dissipation {:.4} (known {:.4}, start {:.4}, error {:.2} %), sphere centres within {:.2} mm",
+        r.stiffness_recovered,
+        r.stiffness_known,
+        r.stiffness_initial,
+        100.0 * r.stiffness_relative_error,
+        r.dissipation_recovered,
+        r.dissipation_known,
+        r.dissipation_initial,
+        100.0 * r.dissipation_relative_error,
+        1e3 * r.max_sphere_error_m
+    );
+    finish(&outcome.tracking.solver, &args.output, shell)
+}
