@@ -166,7 +166,7 @@ impl Kinematics {
     /// `InverseDynamicsTool` does ([`signal::id_tool_kinematics`]: pad, optional low-pass IIR at
     /// `lowpass_hz`, degrees → radians for rotational coordinates when `inDegrees=yes`,
     /// interpolating quintic GCV splines whose derivatives give u and u̇), evaluated at the
-    /// processed times inside `time_range`. Model coordinates the file lacks stay at their
+    /// processed times inside `time_range` (default: the motion's span). Model coordinates the file lacks stay at their
     /// default value with zero speed, as in OpenSim; a column the model lacks is an error.
     pub fn from_coordinates(
         model: &Model,
@@ -211,7 +211,12 @@ impl Kinematics {
                 table: table.name.clone(),
                 source,
             })?;
-        let (t0, t1) = time_range.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
+        // Without a time range OpenSim solves over the motion's own span, never the padding.
+        let span = (
+            table.time.first().copied().unwrap_or(0.0),
+            table.time.last().copied().unwrap_or(0.0),
+        );
+        let (t0, t1) = time_range.unwrap_or(span);
         let time = splines.output_times(t0, t1);
         let default_q = model.default_q();
         let mut out = Kinematics {
