@@ -192,23 +192,43 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
         target: "",
     });
     figures.push(Figure {
-        name: "OCP: derivative evaluation per iteration",
-        value: r.derivative_per_iteration_s,
+        name: "OCP: one Jacobian + gradient evaluation (wall)",
+        value: r.jacobian_evaluation_s,
         unit: "s",
         target: "< 0.1 s",
     });
     figures.push(Figure {
-        name: "OCP: IPOPT's own work per iteration",
-        value: r.ipopt_per_iteration_s,
+        name: "OCP: one Jacobian + gradient evaluation (CPU, all threads)",
+        value: r.jacobian_evaluation_cpu_s,
         unit: "s",
         target: "",
     });
-    figures.push(Figure {
-        name: "OCP: total per iteration",
-        value: r.per_iteration_s,
-        unit: "s",
-        target: "≤ 1.15 s (10× below 11.5 s)",
-    });
+    if r.iterations > 0 {
+        figures.push(Figure {
+            name: "OCP: derivative evaluation per iteration",
+            value: r.derivative_per_iteration_s,
+            unit: "s",
+            target: "< 0.1 s",
+        });
+        figures.push(Figure {
+            name: "OCP: IPOPT's own work per iteration (wall)",
+            value: r.ipopt_per_iteration_s,
+            unit: "s",
+            target: "",
+        });
+        figures.push(Figure {
+            name: "OCP: IPOPT's own work per iteration (CPU, solving thread)",
+            value: r.ipopt_cpu_per_iteration_s,
+            unit: "s",
+            target: "",
+        });
+        figures.push(Figure {
+            name: "OCP: total per iteration (wall)",
+            value: r.per_iteration_s,
+            unit: "s",
+            target: "≤ 1.15 s (10× below 11.5 s)",
+        });
+    }
 
     println!("{:<64} {:>12}  target", "benchmark", "figure");
     for f in &figures {
