@@ -708,7 +708,9 @@ impl<'m> IkProblem<'m> {
                     ws.system[a * nf + a] += lambda * (ws.hessian[i * nx + i] + 1e-6);
                     ws.rhs[a] = -ws.gradient[i];
                 }
-                if !cholesky_solve(&mut ws.system[..nf * nf], nf, &mut ws.rhs[..nf]) {
+                if spatial::linalg::cholesky_solve(&mut ws.system[..nf * nf], nf, &mut ws.rhs[..nf])
+                    .is_err()
+                {
                     lambda *= 10.0;
                     if lambda > 1e12 {
                         return (iterations, false);
@@ -979,44 +981,6 @@ fn coordinate_goal(
         weight: task.weight,
         target,
     })
-}
-
-/// In-place Cholesky solve of the symmetric positive-definite `a` (n×n, row-major): `b ← a⁻¹b`.
-/// Returns `false` on a non-positive pivot.
-fn cholesky_solve(a: &mut [f64], n: usize, b: &mut [f64]) -> bool {
-    for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= a[j * n + k] * a[j * n + k];
-        }
-        if d.is_nan() || d <= 0.0 {
-            return false;
-        }
-        let d = d.sqrt();
-        a[j * n + j] = d;
-        for i in j + 1..n {
-            let mut s = a[i * n + j];
-            for k in 0..j {
-                s -= a[i * n + k] * a[j * n + k];
-            }
-            a[i * n + j] = s / d;
-        }
-    }
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= a[i * n + k] * b[k];
-        }
-        b[i] = s / a[i * n + i];
-    }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= a[k * n + i] * b[k];
-        }
-        b[i] = s / a[i * n + i];
-    }
-    true
 }
 
 /// Frames of `markers` inside `range` as OpenSim picks them: from the row nearest the start to

@@ -10,6 +10,7 @@
 //!
 //! Everything is generic over [`Scalar`], implemented for `f64` and for [`Dual<N>`].
 
+pub mod linalg;
 mod mat3;
 mod scalar;
 mod spatial_vec;

@@ -213,47 +213,15 @@ pub fn forward_dynamics<'d, T: Scalar>(
         *a = *t - *bias;
     }
     crba_from_kinematics(model, data);
-    // Cholesky M = L Lᵀ of a copy (lower triangle), then two triangular solves.
-    let m = &mut data.factor;
-    m.copy_from_slice(&data.mass_matrix);
-    for j in 0..nv {
-        let mut d = m[j * nv + j];
-        for k in 0..j {
-            d -= m[j * nv + k] * m[j * nv + k];
-        }
-        // A NaN pivot is rejected too.
-        if d.re().is_nan() || d.re() <= 0.0 {
-            return Err(DynamicsError::NonPositivePivot {
-                index: j,
-                coordinate: model.coordinates[j].name.clone(),
-                pivot: d.re(),
-            });
-        }
-        let l = d.sqrt();
-        m[j * nv + j] = l;
-        for i in j + 1..nv {
-            let mut s = m[i * nv + j];
-            for k in 0..j {
-                s -= m[i * nv + k] * m[j * nv + k];
-            }
-            m[i * nv + j] = s / l;
-        }
-    }
-    let x = &mut data.udot;
-    for i in 0..nv {
-        let mut s = x[i];
-        for k in 0..i {
-            s -= m[i * nv + k] * x[k];
-        }
-        x[i] = s / m[i * nv + i];
-    }
-    for i in (0..nv).rev() {
-        let mut s = x[i];
-        for k in i + 1..nv {
-            s -= m[k * nv + i] * x[k];
-        }
-        x[i] = s / m[i * nv + i];
-    }
+    // Cholesky M = L Lᵀ of a copy, then two triangular solves for u̇.
+    data.factor.copy_from_slice(&data.mass_matrix);
+    spatial::linalg::cholesky_solve(&mut data.factor, nv, &mut data.udot).map_err(
+        |(index, pivot)| DynamicsError::NonPositivePivot {
+            index,
+            coordinate: model.coordinates[index].name.clone(),
+            pivot,
+        },
+    )?;
     Ok(&data.udot)
 }
 
