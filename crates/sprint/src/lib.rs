@@ -1,6 +1,15 @@
 //! The studies of the papers: the sprinter model generated from anthropometry
-//! ([`anthropometry`]), the study-definition file ([`study`]), and atomic output ([`output`]).
+//! ([`anthropometry`]), the study-definition file ([`study`]), torque-driven data tracking with
+//! contact calibration ([`tracking`], the 2018 abstract), its RMSE table ([`report`]) and plots
+//! ([`plot`]), the built-in demo ([`demo`]), and atomic output ([`output`]).
 
 pub mod anthropometry;
+pub mod demo;
+pub mod moco2d;
 pub mod output;
+pub mod plot;
+pub mod report;
 pub mod study;
+pub mod tracking;
+
+pub use tracking::{run_tracking, QuietProgress, StudyProgress, TrackingError, TrackingOutcome};

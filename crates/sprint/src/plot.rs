@@ -1,0 +1,379 @@
+//! Line plots of the results, written by hand: SVG (polylines, axes, labels) and PNG (the same
+//! panels rasterised into an indexed-colour image, encoded with stored deflate blocks, so no
+//! image dependency). The PNG carries no text; the SVG has the titles, labels and legend.
+
+/// One line: experimental data solid red, simulation dashed blue (the abstract's Fig. 1).
+#[derive(Clone, Debug)]
+pub struct Series {
+    pub label: String,
+    pub time: Vec<f64>,
+    pub values: Vec<f64>,
+    pub dashed: bool,
+}
+
+impl Series {
+    pub fn solid(label: &str, time: &[f64], values: Vec<f64>) -> Self {
+        Series {
+            label: label.into(),
+            time: time.to_vec(),
+            values,
+            dashed: false,
+        }
+    }
+    pub fn dashed(label: &str, time: &[f64], values: Vec<f64>) -> Self {
+        Series {
+            dashed: true,
+            ..Series::solid(label, time, values)
+        }
+    }
+}
+
+/// A grid of panels, each with a title and its series.
+#[derive(Clone, Debug)]
+pub struct Figure {
+    pub title: String,
+    pub panels: Vec<(String, Vec<Series>)>,
+}
+
+const PANEL_W: f64 = 260.0;
+const PANEL_H: f64 = 170.0;
+const MARGIN_L: f64 = 50.0;
+const MARGIN_B: f64 = 28.0;
+const MARGIN_T: f64 = 22.0;
+const MARGIN_R: f64 = 12.0;
+const HEADER: f64 = 34.0;
+
+/// Panel geometry: (columns, rows).
+fn grid(n: usize) -> (usize, usize) {
+    let cols = if n <= 3 {
+        n.max(1)
+    } else {
+        4.min(n).max(((n as f64).sqrt()).ceil() as usize)
+    };
+    (cols, n.div_ceil(cols).max(1))
+}
+
+/// Data limits of a panel with 5 % padding (a flat series gets ±1).
+fn limits(series: &[Series]) -> (f64, f64, f64, f64) {
+    let (mut t0, mut t1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for s in series {
+        for (&t, &v) in s.time.iter().zip(&s.values) {
+            if t.is_finite() && v.is_finite() {
+                t0 = t0.min(t);
+                t1 = t1.max(t);
+                y0 = y0.min(v);
+                y1 = y1.max(v);
+            }
+        }
+    }
+    if t1.is_nan() || t0.is_nan() || t1 <= t0 {
+        t1 = t0 + 1.0;
+    }
+    if !t0.is_finite() {
+        (t0, t1) = (0.0, 1.0);
+    }
+    if y1.is_nan() || y0.is_nan() || y1 <= y0 {
+        let c = if y0.is_finite() { y0 } else { 0.0 };
+        (y0, y1) = (c - 1.0, c + 1.0);
+    }
+    let pad = 0.05 * (y1 - y0);
+    (t0, t1, y0 - pad, y1 + pad)
+}
+
+impl Figure {
+    pub fn new(title: &str, panels: Vec<(String, Vec<Series>)>) -> Self {
+        Figure {
+            title: title.into(),
+            panels,
+        }
+    }
+
+    fn size(&self) -> (f64, f64, usize) {
+        let (cols, rows) = grid(self.panels.len());
+        (cols as f64 * PANEL_W, HEADER + rows as f64 * PANEL_H, cols)
+    }
+
+    /// Plot-area rectangle of panel `k`: (x, y, width, height) in pixels.
+    fn area(&self, k: usize) -> (f64, f64, f64, f64) {
+        let (_, _, cols) = self.size();
+        let (c, r) = ((k % cols) as f64, (k / cols) as f64);
+        (
+            c * PANEL_W + MARGIN_L,
+            HEADER + r * PANEL_H + MARGIN_T,
+            PANEL_W - MARGIN_L - MARGIN_R,
+            PANEL_H - MARGIN_T - MARGIN_B,
+        )
+    }
+
+    /// Pixel polyline of a series in panel `k`.
+    fn points(&self, k: usize, s: &Series, lim: (f64, f64, f64, f64)) -> Vec<(f64, f64)> {
+        let (x, y, w, h) = self.area(k);
+        let (t0, t1, y0, y1) = lim;
+        s.time
+            .iter()
+            .zip(&s.values)
+            .filter(|(t, v)| t.is_finite() && v.is_finite())
+            .map(|(&t, &v)| {
+                (
+                    x + (t - t0) / (t1 - t0) * w,
+                    y + h - (v - y0) / (y1 - y0) * h,
+                )
+            })
+            .collect()
+    }
+
+    /// The figure as SVG text.
+    pub fn to_svg(&self) -> String {
+        let (width, height, _) = self.size();
+        let mut s = format!(
+            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"{height}\" \
+             viewBox=\"0 0 {width} {height}\" font-family=\"sans-serif\">\n\
+             <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
+             <text x=\"10\" y=\"22\" font-size=\"16\">{}</text>\n",
+            escape(&self.title)
+        );
+        let mut legend: Vec<(String, bool)> = Vec::new();
+        for (k, (title, series)) in self.panels.iter().enumerate() {
+            let (x, y, w, h) = self.area(k);
+            let lim = limits(series);
+            s.push_str(&format!(
+                "<rect x=\"{x}\" y=\"{y}\" width=\"{w}\" height=\"{h}\" fill=\"none\" stroke=\"black\"/>\n\
+                 <text x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"middle\">{}</text>\n\
+                 <text x=\"{}\" y=\"{}\" font-size=\"9\" text-anchor=\"end\">{}</text>\n\
+                 <text x=\"{}\" y=\"{}\" font-size=\"9\" text-anchor=\"end\">{}</text>\n\
+                 <text x=\"{x}\" y=\"{}\" font-size=\"9\">{}</text>\n\
+                 <text x=\"{}\" y=\"{}\" font-size=\"9\" text-anchor=\"end\">{} s</text>\n",
+                x + w / 2.0,
+                y - 6.0,
+                escape(title),
+                x - 3.0,
+                y + 8.0,
+                tick(lim.3),
+                x - 3.0,
+                y + h,
+                tick(lim.2),
+                y + h + 12.0,
+                tick(lim.0),
+                x + w,
+                y + h + 12.0,
+                tick(lim.1),
+            ));
+            if lim.2 < 0.0 && lim.3 > 0.0 {
+                let zy = y + h - (0.0 - lim.2) / (lim.3 - lim.2) * h;
+                s.push_str(&format!(
+                    "<line x1=\"{x}\" y1=\"{zy}\" x2=\"{}\" y2=\"{zy}\" stroke=\"#bbbbbb\"/>\n",
+                    x + w
+                ));
+            }
+            for ser in series {
+                let pts: Vec<String> = self
+                    .points(k, ser, lim)
+                    .iter()
+                    .map(|(px, py)| format!("{px:.1},{py:.1}"))
+                    .collect();
+                let (colour, dash) = if ser.dashed {
+                    ("#1f4fd8", " stroke-dasharray=\"5,3\"")
+                } else {
+                    ("#d62728", "")
+                };
+                s.push_str(&format!(
+                    "<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"{dash} points=\"{}\"/>\n",
+                    pts.join(" ")
+                ));
+                if !legend.iter().any(|(l, _)| *l == ser.label) {
+                    legend.push((ser.label.clone(), ser.dashed));
+                }
+            }
+        }
+        let mut lx = width - 10.0;
+        for (label, dashed) in legend.iter().rev() {
+            let (colour, dash) = if *dashed {
+                ("#1f4fd8", " stroke-dasharray=\"5,3\"")
+            } else {
+                ("#d62728", "")
+            };
+            lx -= 8.0 * label.len() as f64 + 40.0;
+            s.push_str(&format!(
+                "<line x1=\"{lx}\" y1=\"18\" x2=\"{}\" y2=\"18\" stroke=\"{colour}\" stroke-width=\"2\"{dash}/>\
+                 <text x=\"{}\" y=\"22\" font-size=\"12\">{}</text>\n",
+                lx + 25.0,
+                lx + 30.0,
+                escape(label)
+            ));
+        }
+        s.push_str("</svg>\n");
+        s
+    }
+
+    /// The figure as a PNG file (indexed colour: white, black, grey, red, blue).
+    pub fn to_png(&self) -> Vec<u8> {
+        let (width, height, _) = self.size();
+        let (w, h) = (width as usize, height as usize);
+        let mut img = Canvas {
+            w,
+            h,
+            pixels: vec![0u8; w * h],
+        };
+        for (k, (_, series)) in self.panels.iter().enumerate() {
+            let (x, y, pw, ph) = self.area(k);
+            let lim = limits(series);
+            if lim.2 < 0.0 && lim.3 > 0.0 {
+                let zy = y + ph - (0.0 - lim.2) / (lim.3 - lim.2) * ph;
+                img.line((x, zy), (x + pw, zy), 2, false);
+            }
+            for (a, b) in [
+                ((x, y), (x + pw, y)),
+                ((x + pw, y), (x + pw, y + ph)),
+                ((x + pw, y + ph), (x, y + ph)),
+                ((x, y + ph), (x, y)),
+            ] {
+                img.line(a, b, 1, false);
+            }
+            for ser in series {
+                let colour = if ser.dashed { 4 } else { 3 };
+                for seg in self.points(k, ser, lim).windows(2) {
+                    img.line(seg[0], seg[1], colour, ser.dashed);
+                }
+            }
+        }
+        let palette = [
+            255, 255, 255, 0, 0, 0, 187, 187, 187, 214, 39, 40, 31, 79, 216,
+        ];
+        encode_png_indexed(w, h, &img.pixels, &palette)
+    }
+}
+
+fn tick(v: f64) -> String {
+    if v.abs() >= 1000.0 || (v != 0.0 && v.abs() < 0.01) {
+        format!("{v:.2e}")
+    } else {
+        format!("{v:.2}")
+    }
+}
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+struct Canvas {
+    w: usize,
+    h: usize,
+    pixels: Vec<u8>,
+}
+
+impl Canvas {
+    /// A line by uniform sampling (half-pixel steps), dashed as 5-on 3-off pixels.
+    fn line(&mut self, a: (f64, f64), b: (f64, f64), colour: u8, dashed: bool) {
+        let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
+        let steps = (2.0 * len).ceil().max(1.0) as usize;
+        for i in 0..=steps {
+            let s = i as f64 / steps as f64;
+            if dashed && ((s * len) as usize) % 8 >= 5 {
+                continue;
+            }
+            let (x, y) = (a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1));
+            let (xi, yi) = (x.round() as i64, y.round() as i64);
+            if xi >= 0 && yi >= 0 && (xi as usize) < self.w && (yi as usize) < self.h {
+                self.pixels[yi as usize * self.w + xi as usize] = colour;
+            }
+        }
+    }
+}
+
+fn crc32(data: &[u8]) -> u32 {
+    let mut crc = 0xffff_ffffu32;
+    for &b in data {
+        crc ^= b as u32;
+        for _ in 0..8 {
+            crc = if crc & 1 != 0 {
+                (crc >> 1) ^ 0xedb8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
+}
+
+fn adler32(data: &[u8]) -> u32 {
+    let (mut a, mut b) = (1u32, 0u32);
+    for &x in data {
+        a = (a + x as u32) % 65521;
+        b = (b + a) % 65521;
+    }
+    (b << 16) | a
+}
+
+fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
+    out.extend_from_slice(&(data.len() as u32).to_be_bytes());
+    let mut body = kind.to_vec();
+    body.extend_from_slice(data);
+    out.extend_from_slice(&body);
+    out.extend_from_slice(&crc32(&body).to_be_bytes());
+}
+
+/// PNG (colour type 3, 8 bits) with the image data in stored (uncompressed) deflate blocks.
+pub fn encode_png_indexed(w: usize, h: usize, pixels: &[u8], palette: &[u8]) -> Vec<u8> {
+    let mut raw = Vec::with_capacity(h * (w + 1));
+    for row in pixels.chunks(w) {
+        raw.push(0);
+        raw.extend_from_slice(row);
+    }
+    let mut z = vec![0x78, 0x01];
+    let blocks: Vec<&[u8]> = raw.chunks(65535).collect();
+    for (i, block) in blocks.iter().enumerate() {
+        z.push(u8::from(i + 1 == blocks.len()));
+        let n = block.len() as u16;
+        z.extend_from_slice(&n.to_le_bytes());
+        z.extend_from_slice(&(!n).to_le_bytes());
+        z.extend_from_slice(block);
+    }
+    z.extend_from_slice(&adler32(&raw).to_be_bytes());
+    let mut out = vec![0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
+    let mut ihdr = Vec::new();
+    ihdr.extend_from_slice(&(w as u32).to_be_bytes());
+    ihdr.extend_from_slice(&(h as u32).to_be_bytes());
+    ihdr.extend_from_slice(&[8, 3, 0, 0, 0]);
+    chunk(&mut out, b"IHDR", &ihdr);
+    chunk(&mut out, b"PLTE", palette);
+    chunk(&mut out, b"IDAT", &z);
+    chunk(&mut out, b"IEND", &[]);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn checksums_match_their_standard_check_values() {
+        // CRC-32 (IEEE) and Adler-32 of "123456789": the check values of both standards.
+        assert_eq!(crc32(b"123456789"), 0xcbf4_3926);
+        assert_eq!(adler32(b"123456789"), 0x091e_01de);
+    }
+
+    #[test]
+    fn png_has_signature_header_and_sizes() {
+        let fig = Figure::new(
+            "t",
+            vec![(
+                "p".into(),
+                vec![Series::solid("a", &[0.0, 1.0], vec![0.0, 1.0])],
+            )],
+        );
+        let png = fig.to_png();
+        assert_eq!(&png[..8], &[0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a]);
+        assert_eq!(&png[12..16], b"IHDR");
+        let w = u32::from_be_bytes(png[16..20].try_into().unwrap());
+        assert_eq!(w as f64, PANEL_W);
+        let svg = fig.to_svg();
+        assert!(svg.contains("<polyline") && svg.ends_with("</svg>\n"));
+    }
+}

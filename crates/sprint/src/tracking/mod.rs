@@ -1,0 +1,781 @@
+//! Torque-driven data tracking of a sprint stance with contact calibration (the 2018 abstract):
+//! `sprintsim track STUDY.toml --output DIR`.
+//!
+//! [`run_tracking`] loads and checks every input ([`Experiment::load`]: window from the force
+//! plates, 4th-order 20 Hz zero-lag filtering, B-splines), builds the problem
+//! ([`problem`]), solves it with IPOPT through `ocp`, and writes the results
+//! ([`write_outputs`]): OpenSim tables, calibrated contact parameters (JSON and `.osim`), the RMSE
+//! table of Table 1, plots and `summary.json`.
+//!
+//! **Result on the public trial** (`examples/haralabidis2022_stance.toml`: right stance of the
+//! 0–10 m trial of p02, 0.3416–0.5209 s, 100 nodes, trapezoidal, implicit dynamics, 12 spheres,
+//! all contact parameters free; the abstract's own trial is not public). RMSE as defined in
+//! [`crate::report`], Table 1 of the 2018 abstract beside it:
+//!
+//! | row | sprintsim | Table 1 |
+//! |---|---|---|
+//! | pelvis orientation | 0.10° | 2° |
+//! | pelvis translation | 0.028 cm | 0.81 cm |
+//! | joint angle | 0.67° | 1° |
+//! | pelvis orientation velocity | 6.7°/s | 23°/s |
+//! | pelvis translation velocity | 0.035 m/s | 0.24 m/s |
+//! | joint angular velocity | 73°/s (`ankle_angle_r`; next `mtp_angle_r` 28°/s) | 25°/s |
+//! | anterior–posterior GRF | 0.0064 BW | 0.07 BW |
+//! | vertical GRF | 0.0040 BW | 0.14 BW |
+//! | medio-lateral GRF | 0.0014 BW | 0.01 BW |
+//!
+//! IPOPT: solved in 198 iterations, 140 s wall on the shared 2-core machine under a load of
+//! ~6 (0.71 s per iteration: 14 s derivatives, 0.7 s values, 125 s IPOPT's own work).
+//! The joint-angular-velocity row misses Table 1: the stance ankle's fast dorsiflexion after
+//! touchdown in the splined IK is not reproduced together with the plate forces.
+
+pub mod experiment;
+pub mod osim_update;
+pub mod problem;
+
+pub use experiment::{ContactSetup, Experiment, StudySphere};
+pub use problem::{build_problem, FreeContact, TrackingFunctions};
+
+use crate::output::{write_atomic, WriteError};
+use crate::plot::{Figure, Series};
+use crate::report::{rmse_table, RmseInput, RmseTable};
+use crate::study::{DynamicsForm, IpoptValue, Scheme, Study, StudyError};
+use experiment::{foot_word, is_rotational};
+use ocp::{
+    IpoptSettings, IpoptSolver, IterationInfo, OcpError, OcpSettings, Solution, SolveControl,
+};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+/// Errors of a tracking study; each names the file (and row, column or coordinate) at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum TrackingError {
+    #[error(transparent)]
+    Study(#[from] StudyError),
+    #[error("model `{path}`: {message}")]
+    Model { path: PathBuf, message: String },
+    #[error("`{file}`: {message}")]
+    Input { file: PathBuf, message: String },
+    #[error("`{file}`: {message}")]
+    NoContact { file: PathBuf, message: String },
+    #[error("setting up the optimal control problem: {0}")]
+    Problem(OcpError),
+    #[error("solving: {0}")]
+    Solve(OcpError),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+    #[error("writing `{path}`: {message}")]
+    Output { path: PathBuf, message: String },
+}
+
+/// Where a study reports what it is doing: a status word and message per stage (`Loading`,
+/// `Solving`, `Writing`) and every solver iteration. The library never prints.
+pub trait StudyProgress {
+    fn status(&mut self, stage: &str, message: &str);
+    fn iteration(&mut self, info: &IterationInfo);
+}
+
+/// A sink that discards everything (`--quiet`, tests).
+pub struct QuietProgress;
+impl StudyProgress for QuietProgress {
+    fn status(&mut self, _: &str, _: &str) {}
+    fn iteration(&mut self, _: &IterationInfo) {}
+}
+
+struct IterationAdapter<'a>(&'a mut dyn StudyProgress);
+impl ocp::ProgressSink for IterationAdapter<'_> {
+    fn iteration(&mut self, info: &IterationInfo) {
+        self.0.iteration(info)
+    }
+}
+
+/// Solver figures of `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct SolverSummary {
+    pub status: String,
+    pub converged: bool,
+    pub iterations: usize,
+    pub wall_time_s: f64,
+    /// Derivative evaluations (objective gradient and constraint Jacobian by dual numbers).
+    pub derivative_time_s: f64,
+    /// Value evaluations (objective and constraints).
+    pub function_time_s: f64,
+    /// IPOPT's own work: linear algebra, line search, L-BFGS updates.
+    pub solver_time_s: f64,
+    pub time_per_iteration_s: f64,
+    pub objective: f64,
+    pub variables: usize,
+    pub nodes: usize,
+    pub dynamics: String,
+}
+
+/// Contact parameters before and after calibration.
+#[derive(Clone, Debug, Serialize)]
+pub struct CalibratedContact {
+    pub floor_height_m: f64,
+    pub stiffness: f64,
+    pub dissipation: f64,
+    pub initial_stiffness: f64,
+    pub initial_dissipation: f64,
+    pub spheres: Vec<CalibratedSphere>,
+    pub free: FreeSummary,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct FreeSummary {
+    pub positions: bool,
+    pub stiffness: bool,
+    pub dissipation: bool,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct CalibratedSphere {
+    pub name: String,
+    pub body: String,
+    pub radius: f64,
+    pub location: [f64; 3],
+    pub initial_location: [f64; 3],
+}
+
+/// What a tracking run produced.
+#[derive(Clone, Debug)]
+pub struct TrackingOutcome {
+    /// `true` only when IPOPT converged (exit status 0 of `sprintsim track`).
+    pub converged: bool,
+    pub rmse: RmseTable,
+    pub solver: SolverSummary,
+    pub contact: CalibratedContact,
+    pub window: (f64, f64),
+    /// Files written, in order.
+    pub files: Vec<PathBuf>,
+    /// The RMSE table as printed (with Table 1 beside it).
+    pub rmse_text: String,
+}
+
+/// Runs the study: load and check inputs, solve, write everything into `output_dir`.
+/// A solve that stops without converging still writes its (best-iterate) results and returns
+/// `Ok` with `converged == false`.
+pub fn run_tracking(
+    study: &Study,
+    output_dir: &Path,
+    progress: &mut dyn StudyProgress,
+    stop: Option<&AtomicBool>,
+) -> Result<TrackingOutcome, TrackingError> {
+    progress.status("Loading", &format!("study `{}`", study.source.display()));
+    let exp = Experiment::load(study)?;
+    progress.status(
+        "Window",
+        &format!(
+            "{} stance {:.4}–{:.4} s ({} nodes, {} spheres)",
+            foot_word(exp.stance_foot),
+            exp.window.0,
+            exp.window.1,
+            exp.node_times.len(),
+            exp.contact.spheres.len()
+        ),
+    );
+    track_experiment(study, &exp, output_dir, progress, stop)
+}
+
+/// The IPOPT settings of the study: sprintsim's defaults, then the study's `[ipopt]` table.
+pub fn ipopt_settings(study: &Study) -> IpoptSettings {
+    const INTEGER_OPTIONS: [&str; 8] = [
+        "max_iter",
+        "print_level",
+        "limited_memory_max_history",
+        "acceptable_iter",
+        "max_soc",
+        "file_print_level",
+        "max_refinement_steps",
+        "watchdog_shortened_iter_trigger",
+    ];
+    let mut s = IpoptSettings::default();
+    s.set_num("tol", 1e-4);
+    for (name, value) in &study.ipopt {
+        match value {
+            IpoptValue::Integer(n) if INTEGER_OPTIONS.contains(&name.as_str()) => {
+                s.set_int(name, (*n).clamp(i32::MIN as i64, i32::MAX as i64) as i32)
+            }
+            IpoptValue::Integer(n) => s.set_num(name, *n as f64),
+            IpoptValue::Number(x) => s.set_num(name, *x),
+            IpoptValue::Text(t) => s.set_str(name, t),
+        };
+    }
+    s
+}
+
+/// Points at which `ocp` detects the per-node sparsity (its default is 3).
+const SPARSITY_SAMPLES: usize = 5;
+
+/// Solves the tracking problem of an already loaded experiment and writes the outputs.
+pub fn track_experiment(
+    study: &Study,
+    exp: &Experiment,
+    output_dir: &Path,
+    progress: &mut dyn StudyProgress,
+    stop: Option<&AtomicBool>,
+) -> Result<TrackingOutcome, TrackingError> {
+    let functions = TrackingFunctions::new(exp, study);
+    let (problem, guess) = build_problem(&functions, study);
+    let settings = OcpSettings {
+        transcription: match study.transcription.scheme {
+            Scheme::Trapezoidal => ocp::Transcription::Trapezoidal,
+            Scheme::LegendreGaussRadau => ocp::Transcription::Radau {
+                degree: study.transcription.degree,
+            },
+        },
+        intervals: study.transcription.nodes - 1,
+        sparsity_samples: SPARSITY_SAMPLES,
+        ..Default::default()
+    };
+    std::fs::create_dir_all(output_dir).map_err(|e| TrackingError::Output {
+        path: output_dir.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    progress.status(
+        "Solving",
+        &format!(
+            "{} states, {} controls, {} parameters, {} dynamics, IPOPT",
+            problem.states.len(),
+            problem.controls.len(),
+            problem.parameters.len(),
+            match study.transcription.dynamics {
+                DynamicsForm::Implicit => "implicit",
+                DynamicsForm::Explicit => "explicit",
+            }
+        ),
+    );
+    let mut solver = IpoptSolver::new(ipopt_settings(study));
+    let mut sink = IterationAdapter(progress);
+    let control = SolveControl {
+        progress: &mut sink,
+        stop,
+    };
+    let solution = match ocp::solve(
+        &problem,
+        &functions,
+        &guess,
+        &settings,
+        &mut solver,
+        control,
+    ) {
+        Ok(s) => s,
+        Err(OcpError::NotSolved { partial, .. }) => *partial,
+        Err(
+            e @ (OcpError::InconsistentBounds { .. }
+            | OcpError::GuessOutsideBounds { .. }
+            | OcpError::BadGuess(_)
+            | OcpError::BadProblem(_)
+            | OcpError::BadSettings(_)
+            | OcpError::NonFinite { .. }),
+        ) => return Err(TrackingError::Problem(e)),
+        Err(e) => return Err(TrackingError::Solve(e)),
+    };
+    let n_variables = problem.states.len() * exp.node_times.len()
+        + problem.controls.len() * solution.controls.time.len()
+        + problem.parameters.len();
+    progress.status(
+        "Writing",
+        &format!(
+            "{:?} after {} iterations → `{}`",
+            solution.status,
+            solution.iterations,
+            output_dir.display()
+        ),
+    );
+    write_outputs(study, exp, &functions, &solution, n_variables, output_dir)
+}
+
+/// The solution at the nodes: q, q̇ (node-major), torques, parameter vector.
+struct Solved {
+    time: Vec<f64>,
+    q: Vec<Vec<f64>>,
+    qdot: Vec<Vec<f64>>,
+    tau: Vec<Vec<f64>>,
+    tau_time: Vec<f64>,
+    p: Vec<f64>,
+}
+
+fn unpack(exp: &Experiment, solution: &Solution) -> Solved {
+    let nq = exp.nq();
+    Solved {
+        time: solution.states.time.clone(),
+        q: solution
+            .states
+            .rows
+            .iter()
+            .map(|r| r[..nq].to_vec())
+            .collect(),
+        qdot: solution
+            .states
+            .rows
+            .iter()
+            .map(|r| r[nq..2 * nq].to_vec())
+            .collect(),
+        tau: solution
+            .controls
+            .rows
+            .iter()
+            .map(|r| r[..nq].to_vec())
+            .collect(),
+        tau_time: solution.controls.time.clone(),
+        p: solution.parameters.iter().map(|(_, v)| *v).collect(),
+    }
+}
+
+fn table(
+    name: &str,
+    labels: Vec<String>,
+    time: &[f64],
+    rows: Vec<Vec<f64>>,
+    degrees: bool,
+) -> osim::table::Table {
+    osim::table::Table {
+        name: name.to_string(),
+        column_labels: labels,
+        time: time.to_vec(),
+        data: rows,
+        in_degrees: Some(degrees),
+        metadata: Vec::new(),
+    }
+}
+
+fn write_table(
+    path: &Path,
+    t: &osim::table::Table,
+    files: &mut Vec<PathBuf>,
+) -> Result<(), TrackingError> {
+    osim::table::write_sto(path, t).map_err(|e| TrackingError::Output {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    files.push(path.to_path_buf());
+    Ok(())
+}
+
+/// A foot's resultant: force, centre of pressure on the floor, free moment (ground frame).
+type FootWrench = ([f64; 3], [f64; 3], [f64; 3]);
+
+/// Per-foot resultant (force, centre of pressure on the floor, free moment about +y).
+fn foot_wrench(
+    sphere_forces: &[([f64; 3], [f64; 3])],
+    feet_of_spheres: &[usize],
+    n_feet: usize,
+    floor_y: f64,
+) -> Vec<FootWrench> {
+    let mut out = Vec::new();
+    for f in 0..n_feet {
+        let (mut force, mut moment) = ([0.0; 3], [0.0; 3]);
+        for ((fc, pt), &foot) in sphere_forces.iter().zip(feet_of_spheres) {
+            if foot != f {
+                continue;
+            }
+            let r = [pt[0], pt[1] - floor_y, pt[2]];
+            for k in 0..3 {
+                force[k] += fc[k];
+            }
+            moment[0] += r[1] * fc[2] - r[2] * fc[1];
+            moment[1] += r[2] * fc[0] - r[0] * fc[2];
+            moment[2] += r[0] * fc[1] - r[1] * fc[0];
+        }
+        // r = n × M / (n·F) with n = +y; free moment τ = (M − r × F)·n.
+        let (cop, torque) = if force[1] > 1e-6 {
+            let (rx, rz) = (moment[2] / force[1], -moment[0] / force[1]);
+            let ty = moment[1] - (rz * force[0] - rx * force[2]);
+            ([rx, floor_y, rz], [0.0, ty, 0.0])
+        } else {
+            ([0.0, floor_y, 0.0], [0.0; 3])
+        };
+        out.push((force, cop, torque));
+    }
+    out
+}
+
+/// Writes every output of a solved (or partial) study and returns the outcome.
+fn write_outputs(
+    study: &Study,
+    exp: &Experiment,
+    f: &TrackingFunctions<'_>,
+    solution: &Solution,
+    n_variables: usize,
+    dir: &Path,
+) -> Result<TrackingOutcome, TrackingError> {
+    let nq = exp.nq();
+    let model = &exp.model;
+    let s = unpack(exp, solution);
+    let name = if study.name.is_empty() {
+        "tracking"
+    } else {
+        study.name.as_str()
+    };
+    let mut files = Vec::new();
+    let coords: Vec<&str> = model.coordinates.iter().map(|c| c.name.as_str()).collect();
+    let deg = 180.0 / std::f64::consts::PI;
+
+    // States with OpenSim state paths (SI), and the motion in degrees for the GUI.
+    let mut labels = Vec::new();
+    for suffix in ["value", "speed"] {
+        for c in &model.coordinates {
+            let joint = &model.joints[c.joint.0].name;
+            labels.push(format!("/jointset/{joint}/{}/{suffix}", c.name));
+        }
+    }
+    let rows: Vec<Vec<f64>> =
+        s.q.iter()
+            .zip(&s.qdot)
+            .map(|(q, qd)| q.iter().chain(qd).copied().collect())
+            .collect();
+    write_table(
+        &dir.join(format!("{name}_states.sto")),
+        &table("states", labels, &s.time, rows, false),
+        &mut files,
+    )?;
+    let to_deg = |row: &[f64]| -> Vec<f64> {
+        row.iter()
+            .enumerate()
+            .map(|(i, v)| if is_rotational(model, i) { v * deg } else { *v })
+            .collect()
+    };
+    let labels: Vec<String> = coords.iter().map(|c| c.to_string()).collect();
+    write_table(
+        &dir.join(format!("{name}_motion.mot")),
+        &table(
+            "motion",
+            labels.clone(),
+            &s.time,
+            s.q.iter().map(|r| to_deg(r)).collect(),
+            true,
+        ),
+        &mut files,
+    )?;
+    let exp_q: Vec<Vec<f64>> = s
+        .time
+        .iter()
+        .map(|&t| exp.targets_at(t)[..nq].to_vec())
+        .collect();
+    let exp_qdot: Vec<Vec<f64>> = s
+        .time
+        .iter()
+        .map(|&t| exp.targets_at(t)[nq..2 * nq].to_vec())
+        .collect();
+    write_table(
+        &dir.join(format!("{name}_tracked_motion.mot")),
+        &table(
+            "tracked_motion",
+            labels.clone(),
+            &s.time,
+            exp_q.iter().map(|r| to_deg(r)).collect(),
+            true,
+        ),
+        &mut files,
+    )?;
+    let tau_labels: Vec<String> = (0..nq).map(|i| problem::torque_label(exp, i)).collect();
+    write_table(
+        &dir.join(format!("{name}_torques.sto")),
+        &table(
+            "torques",
+            tau_labels.clone(),
+            &s.tau_time,
+            s.tau.clone(),
+            false,
+        ),
+        &mut files,
+    )?;
+
+    // GRF per foot from the contact model at the solution, OpenSim ExternalLoads layout:
+    // first foot (right) unprefixed, second `1_`.
+    let feet_of_spheres: Vec<usize> = exp
+        .contact
+        .spheres
+        .iter()
+        .map(|sp| exp.feet.iter().position(|f| *f == sp.foot).unwrap_or(0))
+        .collect();
+    let wrenches: Vec<Vec<FootWrench>> =
+        s.q.iter()
+            .zip(&s.qdot)
+            .map(|(q, qd)| {
+                foot_wrench(
+                    &f.sphere_forces(q, qd, &s.p),
+                    &feet_of_spheres,
+                    exp.feet.len(),
+                    exp.contact.floor_height_m,
+                )
+            })
+            .collect();
+    let mut grf_labels = Vec::new();
+    for (fi, _) in exp.feet.iter().enumerate() {
+        let prefix = if fi == 0 {
+            String::new()
+        } else {
+            format!("{fi}_")
+        };
+        for kind in ["ground_force_v", "ground_force_p", "ground_torque_"] {
+            for axis in ["x", "y", "z"] {
+                grf_labels.push(format!("{prefix}{kind}{axis}"));
+            }
+        }
+    }
+    let grf_rows: Vec<Vec<f64>> = wrenches
+        .iter()
+        .map(|w| {
+            w.iter()
+                .flat_map(|(force, cop, torque)| force.iter().chain(cop).chain(torque).copied())
+                .collect()
+        })
+        .collect();
+    write_table(
+        &dir.join(format!("{name}_grf.mot")),
+        &table("grf", grf_labels, &s.time, grf_rows, false),
+        &mut files,
+    )?;
+    let stance = exp.feet.iter().position(|f| *f == exp.stance_foot);
+    let exp_grf_all: Vec<Vec<f64>> = s
+        .time
+        .iter()
+        .map(|&t| exp.targets_at(t)[3 * nq..].to_vec())
+        .collect();
+    let exp_labels: Vec<String> = exp
+        .feet
+        .iter()
+        .flat_map(|foot| {
+            (0..3).map(move |a| {
+                format!(
+                    "{}_{}",
+                    foot_word(*foot),
+                    ["ground_force_vx", "ground_force_vy", "ground_force_vz"][a]
+                )
+            })
+        })
+        .collect();
+    write_table(
+        &dir.join(format!("{name}_tracked_grf.sto")),
+        &table(
+            "tracked_grf",
+            exp_labels,
+            &s.time,
+            exp_grf_all.clone(),
+            false,
+        ),
+        &mut files,
+    )?;
+
+    // RMSE (Table 1).
+    let sim_grf: Vec<[f64; 3]> = wrenches
+        .iter()
+        .map(|w| stance.map(|k| w[k].0).unwrap_or([0.0; 3]))
+        .collect();
+    let exp_grf: Vec<[f64; 3]> = exp_grf_all
+        .iter()
+        .map(|r| {
+            stance
+                .map(|k| [r[3 * k], r[3 * k + 1], r[3 * k + 2]])
+                .unwrap_or([0.0; 3])
+        })
+        .collect();
+    let rmse = rmse_table(
+        model,
+        &RmseInput {
+            sim_q: &s.q,
+            sim_qdot: &s.qdot,
+            exp_q: &exp_q,
+            exp_qdot: &exp_qdot,
+            sim_grf: &sim_grf,
+            exp_grf: &exp_grf,
+            body_weight_n: exp.body_weight_n,
+        },
+    );
+    let rmse_text = rmse.format(Some(&RmseTable::ABSTRACT_2018));
+    let path = dir.join("rmse.txt");
+    write_atomic(&path, rmse_text.as_bytes())?;
+    files.push(path);
+
+    // Calibrated contact: JSON and the updated model.
+    let params = f.contact_parameters(&s.p);
+    let contact = CalibratedContact {
+        floor_height_m: exp.contact.floor_height_m,
+        stiffness: params.stiffness,
+        dissipation: params.dissipation,
+        initial_stiffness: exp.contact.parameters.stiffness,
+        initial_dissipation: exp.contact.parameters.dissipation,
+        spheres: exp
+            .contact
+            .spheres
+            .iter()
+            .enumerate()
+            .map(|(k, sp)| CalibratedSphere {
+                name: sp.name.clone(),
+                body: sp.body_name.clone(),
+                radius: sp.radius,
+                location: f.sphere_location(k, &s.p).to_array(),
+                initial_location: sp.location,
+            })
+            .collect(),
+        free: FreeSummary {
+            positions: f.free.positions,
+            stiffness: f.free.stiffness,
+            dissipation: f.free.dissipation,
+        },
+    };
+    let path = dir.join("contact_parameters.json");
+    write_atomic(&path, to_json(&contact).as_bytes())?;
+    files.push(path);
+    let path = dir.join(format!("{name}_calibrated.osim"));
+    let text = std::fs::read_to_string(&exp.model_path).map_err(|e| TrackingError::Output {
+        path: exp.model_path.clone(),
+        message: format!("cannot re-read the model to update it: {e}"),
+    })?;
+    let updated =
+        osim_update::update_contact(&text, &contact).map_err(|message| TrackingError::Output {
+            path: path.clone(),
+            message,
+        })?;
+    write_atomic(&path, updated.as_bytes())?;
+    files.push(path);
+
+    // Plots.
+    let mut figures = Vec::new();
+    if let Some(k) = stance {
+        let bw = exp.body_weight_n;
+        let panels: Vec<(String, Vec<Series>)> =
+            ["anterior-posterior", "vertical", "medio-lateral"]
+                .iter()
+                .enumerate()
+                .map(|(a, label)| {
+                    (
+                        format!("{label} GRF (BW)"),
+                        vec![
+                            Series::solid(
+                                "experimental",
+                                &s.time,
+                                exp_grf.iter().map(|g| g[a] / bw).collect(),
+                            ),
+                            Series::dashed(
+                                "simulated",
+                                &s.time,
+                                wrenches.iter().map(|w| w[k].0[a] / bw).collect(),
+                            ),
+                        ],
+                    )
+                })
+                .collect();
+        figures.push(("grf", Figure::new("Ground reaction forces", panels)));
+    }
+    let joint_panels: Vec<(String, Vec<Series>)> = (0..nq)
+        .filter(|&i| model.joints[model.coordinates[i].joint.0].parent.0 != 0)
+        .map(|i| {
+            (
+                format!("{} (deg)", coords[i]),
+                vec![
+                    Series::solid(
+                        "experimental",
+                        &s.time,
+                        exp_q.iter().map(|r| r[i] * deg).collect(),
+                    ),
+                    Series::dashed(
+                        "simulated",
+                        &s.time,
+                        s.q.iter().map(|r| r[i] * deg).collect(),
+                    ),
+                ],
+            )
+        })
+        .collect();
+    figures.push(("joint_angles", Figure::new("Joint angles", joint_panels)));
+    let torque_panels: Vec<(String, Vec<Series>)> = (0..nq)
+        .map(|i| {
+            let unit = if is_rotational(model, i) { "N·m" } else { "N" };
+            (
+                format!("{} ({unit})", tau_labels[i]),
+                vec![Series::solid(
+                    "simulated",
+                    &s.tau_time,
+                    s.tau.iter().map(|r| r[i]).collect(),
+                )],
+            )
+        })
+        .collect();
+    figures.push((
+        "torques",
+        Figure::new("Joint torques and pelvis residuals", torque_panels),
+    ));
+    for (stem, fig) in &figures {
+        let path = dir.join(format!("{stem}.svg"));
+        write_atomic(&path, fig.to_svg().as_bytes())?;
+        files.push(path);
+        let path = dir.join(format!("{stem}.png"));
+        write_atomic(&path, &fig.to_png())?;
+        files.push(path);
+    }
+
+    // Solver figures and the summary.
+    let t = solution.timing;
+    let solver = SolverSummary {
+        status: format!("{:?}", solution.status),
+        converged: solution.status.is_converged(),
+        iterations: solution.iterations,
+        wall_time_s: t.total_s,
+        derivative_time_s: t.derivative_s,
+        function_time_s: t.function_s,
+        solver_time_s: t.solver_s,
+        time_per_iteration_s: t.total_s / solution.iterations.max(1) as f64,
+        objective: solution.objective,
+        variables: n_variables,
+        nodes: exp.node_times.len(),
+        dynamics: match f.form {
+            DynamicsForm::Implicit => "implicit".into(),
+            DynamicsForm::Explicit => "explicit".into(),
+        },
+    };
+    let ocp_dir = dir.join("ocp");
+    files.extend(
+        solution
+            .write(&ocp_dir, name)
+            .map_err(|e| TrackingError::Output {
+                path: ocp_dir.clone(),
+                message: e.to_string(),
+            })?,
+    );
+    #[derive(Serialize)]
+    struct Summary<'a> {
+        study: &'a str,
+        rmse: &'a RmseTable,
+        rmse_table1_2018: &'a RmseTable,
+        solver: &'a SolverSummary,
+        contact: &'a CalibratedContact,
+        window_s: [f64; 2],
+        stance_foot: &'a str,
+        body_weight_n: f64,
+        files: Vec<String>,
+    }
+    let path = dir.join("summary.json");
+    let summary = Summary {
+        study: name,
+        rmse: &rmse,
+        rmse_table1_2018: &RmseTable::ABSTRACT_2018,
+        solver: &solver,
+        contact: &contact,
+        window_s: [exp.window.0, exp.window.1],
+        stance_foot: foot_word(exp.stance_foot),
+        body_weight_n: exp.body_weight_n,
+        files: files
+            .iter()
+            .filter_map(|p| p.strip_prefix(dir).ok().map(|p| p.display().to_string()))
+            .collect(),
+    };
+    write_atomic(&path, to_json(&summary).as_bytes())?;
+    files.push(path);
+    Ok(TrackingOutcome {
+        converged: solver.converged,
+        rmse,
+        solver,
+        contact,
+        window: exp.window,
+        files,
+        rmse_text,
+    })
+}
+
+fn to_json<T: Serialize>(value: &T) -> String {
+    serde_json::to_string_pretty(value).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}

@@ -1,0 +1,266 @@
+//! The tracking study end to end on the committed synthetic stance (no shared data needed):
+//! RMSE against a hand computation, bad input rejected before solving, a solve whose every
+//! output opens with the project's own readers, and the twin experiment.
+
+use sprint::anthropometry::{generate_sprinter, Anthropometry};
+use sprint::demo::{demo_study, run_demo_with, DEMO_GRF, DEMO_MOTION, DEMO_PERTURBATION};
+use sprint::report::{rmse, rmse_table, RmseInput};
+use sprint::study::{Study, TimeWindow};
+use sprint::tracking::{run_tracking, Experiment, QuietProgress, TrackingError};
+use std::path::{Path, PathBuf};
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sprint_tracking_{tag}_{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("data")).unwrap();
+    dir
+}
+
+/// The demo's files in `dir` and its study (the known contact parameters as the model's).
+fn demo_files(dir: &Path) -> Study {
+    std::fs::write(
+        dir.join("sprinter_perturbed_contact.osim"),
+        generate_sprinter(&Anthropometry::default()),
+    )
+    .unwrap();
+    std::fs::write(dir.join("data/demo_stance_ik.mot"), DEMO_MOTION).unwrap();
+    std::fs::write(dir.join("data/demo_stance_grf.mot"), DEMO_GRF).unwrap();
+    demo_study(dir)
+}
+
+fn model() -> model::Model {
+    osim::model_reader::parse_model(
+        &generate_sprinter(&Anthropometry::default()),
+        Path::new("sprinter.osim"),
+    )
+    .unwrap()
+}
+
+#[test]
+fn rmse_table_matches_a_hand_computation() {
+    let model = model();
+    let nq = model.nq();
+    let id = |n: &str| model.coordinate_id(n).unwrap().0;
+    let nodes = 4;
+    let exp_q = vec![vec![0.1; nq]; nodes];
+    let exp_qdot = vec![vec![1.0; nq]; nodes];
+    let mut sim_q = exp_q.clone();
+    let mut sim_qdot = exp_qdot.clone();
+    for (k, (q, qd)) in sim_q.iter_mut().zip(&mut sim_qdot).enumerate() {
+        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+        q[id("pelvis_tilt")] += 0.01; // RMSE 0.01 rad
+        q[id("pelvis_list")] += 0.02 * sign; // RMSE 0.02 rad: the pelvis-orientation maximum
+        q[id("pelvis_ty")] += 0.005 * sign; // RMSE 0.5 cm
+        q[id("knee_angle_r")] += if k < 2 { 0.0 } else { 0.04 }; // RMSE 0.04/√2 rad
+        q[id("hip_flexion_l")] += 0.01;
+        qd[id("pelvis_tx")] += 0.3 * sign; // RMSE 0.3 m/s
+        qd[id("ankle_angle_r")] += 2.0; // RMSE 2 rad/s
+        qd[id("pelvis_rotation")] -= 0.5; // RMSE 0.5 rad/s
+    }
+    let exp_grf = vec![[100.0, 1000.0, 0.0]; nodes];
+    let sim_grf: Vec<[f64; 3]> = (0..nodes)
+        .map(|k| {
+            if k % 2 == 0 {
+                [150.0, 900.0, 10.0]
+            } else {
+                [50.0, 1100.0, -10.0]
+            }
+        })
+        .collect();
+    let bw = 700.0;
+    let t = rmse_table(
+        &model,
+        &RmseInput {
+            sim_q: &sim_q,
+            sim_qdot: &sim_qdot,
+            exp_q: &exp_q,
+            exp_qdot: &exp_qdot,
+            sim_grf: &sim_grf,
+            exp_grf: &exp_grf,
+            body_weight_n: bw,
+        },
+    );
+    let deg = 180.0 / std::f64::consts::PI;
+    // Sums of a few squares: agreement to rounding (1e-12 relative).
+    let close = |a: f64, b: f64| assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{a} vs {b}");
+    close(t.pelvis_orientation_deg, 0.02 * deg);
+    close(t.pelvis_translation_cm, 0.5);
+    close(t.joint_angle_deg, 0.04 / 2f64.sqrt() * deg);
+    close(t.pelvis_orientation_velocity_deg_s, 0.5 * deg);
+    close(t.pelvis_translation_velocity_m_s, 0.3);
+    close(t.joint_angular_velocity_deg_s, 2.0 * deg);
+    close(t.grf_ap_bw, 50.0 / bw);
+    close(t.grf_vertical_bw, 100.0 / bw);
+    close(t.grf_ml_bw, 10.0 / bw);
+    close(
+        rmse(&[1.0, 2.0, 3.0], &[1.0, 0.0, 3.0]),
+        (4.0f64 / 3.0).sqrt(),
+    );
+}
+
+#[test]
+fn bad_input_is_rejected_before_solving() {
+    let dir = temp_dir("bad_input");
+    let base = demo_files(&dir);
+
+    // A window in which the foot is off the plates (the demo's vertical GRF < 20 N there).
+    let mut study = base.clone();
+    study.window.time = TimeWindow::Explicit { t0: 0.094, t1: 0.1 };
+    let err = Experiment::load(&study).unwrap_err();
+    assert!(matches!(err, TrackingError::NoContact { .. }), "{err}");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("no force-plate contact") && msg.contains("demo_stance_grf.mot"),
+        "{msg}"
+    );
+
+    // A GRF file that stops before the motion does.
+    let text: String = DEMO_GRF
+        .lines()
+        .filter(|l| {
+            match l
+                .split('\t')
+                .next()
+                .and_then(|t| t.trim().parse::<f64>().ok())
+            {
+                Some(t) => t <= 0.06 + 1e-9,
+                None => !l.starts_with("nRows"),
+            }
+        })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let short = dir.join("data/short_grf.mot");
+    std::fs::write(&short, text).unwrap();
+    let mut study = base.clone();
+    study.grf.file = short;
+    let msg = Experiment::load(&study).unwrap_err().to_string();
+    assert!(
+        msg.contains("does not cover") && msg.contains("short_grf.mot"),
+        "{msg}"
+    );
+
+    // Contact bounds that exclude the model's (initial) stiffness.
+    let mut study = base.clone();
+    study.contact.free.stiffness_bounds = [2.0e6, 5.0e6];
+    let msg = Experiment::load(&study).unwrap_err().to_string();
+    assert!(
+        msg.contains("contact.stiffness") && msg.contains("outside its bounds"),
+        "{msg}"
+    );
+
+    // The same through run_tracking: nothing is solved or written.
+    let out = dir.join("never");
+    assert!(run_tracking(&study, &out, &mut QuietProgress, None).is_err());
+    assert!(!out.exists());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn twin_experiment_recovers_contact_and_motion_and_every_output_opens() {
+    let dir = temp_dir("twin");
+    let out = dir.join("out");
+    // The demo itself: the committed twin data tracked from stiffness ×1.3 and dissipation ×1.5
+    // with all 14 contact parameters free (6 centres in x, y within ±1 cm, stiffness,
+    // dissipation). Measured: stiffness within 3.1 %, dissipation within 2.4 %, centres within
+    // 8.7 mm (they are weakly identifiable), GRF within 0.003 BW, joint angles within 0.14°.
+    let demo = run_demo_with(&out, &DEMO_PERTURBATION, &mut QuietProgress, None).unwrap();
+    let outcome = &demo.tracking;
+    assert!(outcome.converged, "{}", outcome.solver.status);
+    let r = &demo.recovery;
+    assert!(r.stiffness_relative_error < 0.1, "{r:?}");
+    assert!(r.dissipation_relative_error < 0.1, "{r:?}");
+    assert!(r.max_sphere_error_m < 0.01, "{r:?}");
+    let t = &outcome.rmse;
+    for (row, value, limit) in [
+        ("joint angle (deg)", t.joint_angle_deg, 0.5),
+        ("pelvis translation (cm)", t.pelvis_translation_cm, 0.2),
+        ("AP GRF (BW)", t.grf_ap_bw, 0.01),
+        ("vertical GRF (BW)", t.grf_vertical_bw, 0.01),
+        ("ML GRF (BW)", t.grf_ml_bw, 0.01),
+    ] {
+        assert!(
+            value < limit,
+            "{row}: {value} >= {limit}\n{}",
+            outcome.rmse_text
+        );
+    }
+
+    // Every output opens with the project's readers.
+    let model = model();
+    for f in &outcome.files {
+        let name = f.file_name().unwrap().to_string_lossy().to_string();
+        match f.extension().and_then(|e| e.to_str()) {
+            Some("sto") | Some("mot") => {
+                let t = osim::table::read_table(f).unwrap_or_else(|e| panic!("{name}: {e}"));
+                assert!(t.n_rows() > 0, "{name}");
+            }
+            Some("json") => {
+                let v: serde_json::Value =
+                    serde_json::from_str(&std::fs::read_to_string(f).unwrap()).unwrap();
+                assert!(v.is_object(), "{name}");
+            }
+            Some("osim") => {
+                let m = osim::model_reader::read_model(f).unwrap();
+                assert_eq!(m.nq(), model.nq());
+                let s = m
+                    .contact_geometry
+                    .iter()
+                    .find(|g| g.name == "right_3")
+                    .unwrap();
+                let c = outcome
+                    .contact
+                    .spheres
+                    .iter()
+                    .find(|s| s.name == "right_3")
+                    .unwrap();
+                assert_eq!(
+                    [s.location.x, s.location.y, s.location.z],
+                    c.location,
+                    "{name}"
+                );
+            }
+            Some("png") => assert_eq!(&std::fs::read(f).unwrap()[1..4], b"PNG", "{name}"),
+            Some("svg") => assert!(std::fs::read_to_string(f).unwrap().contains("<polyline")),
+            Some("txt") => assert!(std::fs::read_to_string(f).unwrap().contains("Vertical GRF")),
+            Some("toml") => assert!(Study::load(f).is_ok(), "{name}"),
+            other => panic!("unexpected output {name} ({other:?})"),
+        }
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "pelvis_orientation_deg",
+        "pelvis_translation_cm",
+        "joint_angle_deg",
+        "pelvis_orientation_velocity_deg_s",
+        "pelvis_translation_velocity_m_s",
+        "joint_angular_velocity_deg_s",
+        "grf_ap_bw",
+        "grf_vertical_bw",
+        "grf_ml_bw",
+    ] {
+        assert!(summary["rmse"][key].is_f64(), "rmse.{key}");
+    }
+    for key in [
+        "status",
+        "iterations",
+        "wall_time_s",
+        "derivative_time_s",
+        "solver_time_s",
+    ] {
+        assert!(!summary["solver"][key].is_null(), "solver.{key}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Regenerates the committed demo data: `SPRINT_BLESS=1 cargo test -p sprint --profile ci
+/// --test tracking regenerate_demo_data -- --ignored`.
+#[test]
+#[ignore = "regenerates crates/sprint/data/demo (SPRINT_BLESS=1)"]
+fn regenerate_demo_data() {
+    if std::env::var("SPRINT_BLESS").as_deref() != Ok("1") {
+        return;
+    }
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo");
+    let truth = sprint::demo::synthesise_demo_data(&dir, &mut QuietProgress).unwrap();
+    assert_eq!(truth.spheres.len(), 6);
+}
