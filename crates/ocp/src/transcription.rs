@@ -1182,7 +1182,11 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
 
     /// Dense dual Jacobians of each kind at `sparsity_samples` random points (inputs drawn in
     /// the variables' bounds, or around the guess when unbounded); a nonzero anywhere is a
-    /// structural nonzero. Then greedy column colouring.
+    /// structural nonzero. The derivative lanes are seeded with NaN rather than 1: NaN survives
+    /// multiplication by zero, so a dependence whose derivative happens to vanish at the sample
+    /// (a contact force that underflows to exactly 0 far above the ground, a saturated smooth
+    /// step) is still seen; only value-based branches can hide one. Then greedy column
+    /// colouring.
     fn detect_sparsity(&mut self, xl: &[f64], xu: &[f64], x0: &[f64]) {
         let mut rng = SplitMix(0x5EED);
         let dims = &self.dims;
@@ -1214,7 +1218,7 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
                     for (i, zi) in z.iter_mut().enumerate() {
                         *zi = D::constant(vals[i]);
                         if i / LANES == chunk {
-                            zi.eps[i % LANES] = 1.0;
+                            zi.eps[i % LANES] = f64::NAN;
                         }
                     }
                     eval_point(
@@ -1229,6 +1233,7 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
                     for (o, od) in out.iter().enumerate() {
                         for lane in 0..LANES {
                             let col = chunk * LANES + lane;
+                            // NaN compares unequal to 0: a propagated seed is a nonzero.
                             if col < n_in && od.eps[lane] != 0.0 {
                                 nonzero[o * n_in + col] = true;
                             }

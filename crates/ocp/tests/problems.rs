@@ -977,3 +977,76 @@ fn solution_files() {
     }
     std::fs::remove_dir(&dir).unwrap();
 }
+
+// ------------------------------------------------------- dependences that vanish where sampled
+
+/// ẋ = u with a path constraint `exp(−10⁴ (x − 1))`, x ∈ [1, 2]: at almost every sampled point
+/// the constraint and its derivative underflow to exactly 0 (like a contact force far above the
+/// ground), yet at x = 1 its derivative is −10⁴. The pattern must still hold that entry.
+struct Vanishing;
+impl OcpFunctions for Vanishing {
+    fn dynamics<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        out[0] = pt.u[0];
+    }
+    fn path<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        out[0] = ((pt.x[0] - 1.0) * -1e4).exp();
+    }
+    fn integrand<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        out[0] = pt.u[0].sq();
+    }
+}
+
+#[test]
+fn dependences_that_vanish_at_the_samples_stay_in_the_pattern() {
+    let mut p = OcpProblem::new(0.0, FinalTime::Fixed(1.0));
+    p.add_state("x", Bounds::new(1.0, 2.0), Bounds::FREE, Bounds::FREE);
+    p.add_control("u", Bounds::new(-1.0, 1.0));
+    p.add_path_constraint("vanishing", Bounds::new(0.0, 2.0));
+    p.add_integral("effort");
+    for t in [Transcription::Trapezoidal, RADAU3] {
+        let mut nlp = Transcribed::new(&p, &Vanishing, &Guess::default(), &settings(t, 4)).unwrap();
+        let n = nlp.num_variables();
+        let (rows, cols) = {
+            let (r, c) = nlp.jacobian_structure();
+            (r.to_vec(), c.to_vec())
+        };
+        // Every state at its lower bound x = 1, where d(path)/dx = −10⁴ (scaled by the NLP's
+        // variable and constraint scaling, so compare with central differences of g).
+        let (xl, _) = nlp.variable_bounds();
+        let x: Vec<f64> = xl
+            .iter()
+            .map(|&l| if l.is_finite() { l } else { 0.0 })
+            .collect();
+        let mut vals = vec![0.0; rows.len()];
+        assert!(nlp.eval_jac_g(&x, &mut vals));
+        let m = nlp.num_constraints();
+        let mut dense = vec![0.0; m * n];
+        for k in 0..rows.len() {
+            dense[rows[k] as usize * n + cols[k] as usize] += vals[k];
+        }
+        let h = 1e-9;
+        let (mut gp, mut gm) = (vec![0.0; m], vec![0.0; m]);
+        let mut checked = 0;
+        for j in 0..n {
+            let (mut xp, mut xm) = (x.clone(), x.clone());
+            xp[j] += h;
+            xm[j] -= h;
+            assert!(nlp.eval_g(&xp, &mut gp) && nlp.eval_g(&xm, &mut gm));
+            for r in 0..m {
+                let fd = (gp[r] - gm[r]) / (2.0 * h);
+                if nlp.constraint_name(r).contains("vanishing") && fd.abs() > 1.0 {
+                    let an = dense[r * n + j];
+                    assert!(
+                        (an - fd).abs() < 1e-3 * fd.abs(),
+                        "{t:?}: entry missing or wrong: {an} vs {fd}"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+        assert!(
+            checked >= 4,
+            "{t:?}: only {checked} path-constraint entries checked"
+        );
+    }
+}

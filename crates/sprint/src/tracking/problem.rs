@@ -67,9 +67,6 @@ pub struct TrackingFunctions<'e> {
     p_dissipation: usize,
 }
 
-/// Weight of the structural-dependence term of the contact forces (see `contact`).
-const STRUCTURAL_EPS: f64 = 1e-300;
-
 static NEXT_ID: AtomicU64 = AtomicU64::new(0);
 
 /// Per-thread evaluation workspace (Data and the contact wrenches), one per scalar type.
@@ -254,21 +251,7 @@ impl<'e> TrackingFunctions<'e> {
                 angular_velocity_in_world: ws.data.angular_velocity[sphere.body.0],
                 radius: T::from_f64(sphere.radius),
             };
-            let mut force = smooth_sphere_half_space_force(&params, &kin, &floor);
-            // Far from the floor tanh saturates and the exact derivative is 0.0, which `ocp`'s
-            // sparsity detection (at random points) would read as structural zeros; this term
-            // keeps the dependence on the sphere's kinematics and parameters visible while
-            // changing the force by less than 1e-290 N.
-            let probe = (kin.centre_in_world.x
-                + kin.centre_in_world.y
-                + kin.centre_in_world.z
-                + kin.centre_velocity_in_world.x
-                + kin.centre_velocity_in_world.y
-                + kin.centre_velocity_in_world.z
-                + params.stiffness
-                + params.dissipation)
-                * STRUCTURAL_EPS;
-            force.force_in_world += Vec3::new(probe, probe, probe);
+            let force = smooth_sphere_half_space_force(&params, &kin, &floor);
             let foot = self
                 .exp
                 .feet
