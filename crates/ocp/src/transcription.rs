@@ -1693,13 +1693,18 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
         }
     }
 
-    fn ensure_values(&mut self, x: &[f64]) -> bool {
+    /// Forget cached values and Jacobian when IPOPT asks at a new point.
+    fn note_point(&mut self, x: &[f64]) {
         if self.cached_x.as_slice() != x {
             self.cached_x.clear();
             self.cached_x.extend_from_slice(x);
             self.values_ok = None;
             self.jac_ok = None;
         }
+    }
+
+    fn ensure_values(&mut self, x: &[f64]) -> bool {
+        self.note_point(x);
         if let Some(ok) = self.values_ok {
             return ok;
         }
@@ -1717,12 +1722,7 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
     }
 
     fn ensure_jacobian(&mut self, x: &[f64]) -> bool {
-        if self.cached_x.as_slice() != x {
-            self.cached_x.clear();
-            self.cached_x.extend_from_slice(x);
-            self.values_ok = None;
-            self.jac_ok = None;
-        }
+        self.note_point(x);
         if let Some(ok) = self.jac_ok {
             return ok;
         }
