@@ -1402,25 +1402,7 @@ mod tests {
     /// optionally a Ball-jointed "arm" (u ≠ q̇: the dual-number Jacobian path). Three or four
     /// markers per segment.
     fn leg(with_ball: bool) -> Model {
-        let mut m = Model {
-            name: "leg".into(),
-            gravity: v(0.0, -9.80665, 0.0),
-            bodies: vec![Body {
-                name: "ground".into(),
-                mass: 0.0,
-                mass_center: Vec3::zero(),
-                inertia: Mat3::zero(),
-                joint: None,
-            }],
-            joints: vec![],
-            coordinates: vec![],
-            markers: vec![],
-            contact_geometry: vec![],
-            wrap_objects: vec![],
-            forces: vec![],
-            constraints: vec![],
-            unsupported: vec![],
-        };
+        let mut m = Model::with_ground("leg", v(0.0, -9.80665, 0.0));
         let add = |m: &mut Model,
                    name: &str,
                    parent: usize,

@@ -177,6 +177,30 @@ pub enum ModelError {
 }
 
 impl Model {
+    /// A model with only ground (mass 0 at the origin) and the given gravity (m/s², in ground),
+    /// to which bodies, joints and coordinates are then added (tests, generated models).
+    pub fn with_ground(name: &str, gravity: Vec3<f64>) -> Self {
+        Model {
+            name: name.into(),
+            gravity,
+            bodies: vec![Body {
+                name: "ground".into(),
+                mass: 0.0,
+                mass_center: Vec3::zero(),
+                inertia: Mat3::zero(),
+                joint: None,
+            }],
+            joints: vec![],
+            coordinates: vec![],
+            markers: vec![],
+            contact_geometry: vec![],
+            wrap_objects: vec![],
+            forces: vec![],
+            constraints: vec![],
+            unsupported: vec![],
+        }
+    }
+
     /// Number of generalized coordinates (length of `q`).
     pub fn nq(&self) -> usize {
         self.coordinates.len()

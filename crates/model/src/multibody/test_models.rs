@@ -34,25 +34,7 @@ struct Builder {
 impl Builder {
     fn new() -> Self {
         Self {
-            model: Model {
-                name: "test".into(),
-                gravity: v(0.0, -9.80665, 0.0),
-                bodies: vec![Body {
-                    name: "ground".into(),
-                    mass: 0.0,
-                    mass_center: Vec3::zero(),
-                    inertia: Mat3::zero(),
-                    joint: None,
-                }],
-                joints: vec![],
-                coordinates: vec![],
-                markers: vec![],
-                contact_geometry: vec![],
-                wrap_objects: vec![],
-                forces: vec![],
-                constraints: vec![],
-                unsupported: vec![],
-            },
+            model: Model::with_ground("test", v(0.0, -9.80665, 0.0)),
         }
     }
 
