@@ -61,6 +61,7 @@ mod nlp;
 mod problem;
 mod solution;
 mod transcription;
+pub mod workspace;
 
 pub use ipopt::{IpoptSettings, IpoptSolver, IpoptValue};
 pub use nlp::{
@@ -72,6 +73,7 @@ pub use problem::{
 };
 pub use solution::{write_atomic, Solution, SolveTiming, Table};
 pub use transcription::{EvalTiming, OcpSettings, Transcribed, Transcription, LANES};
+pub use workspace::{with_thread_workspace, WorkspaceId};
 
 use std::path::PathBuf;
 use std::time::Instant;

@@ -72,11 +72,9 @@ use ocp::{
 use serde::{Deserialize, Serialize};
 use signal::gcv::{GcvCriterion, GcvSpline};
 use spatial::{Mat3, Scalar, Vec3};
-use std::any::Any;
-use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 /// The value of the top-level `kind` key that selects this study.
@@ -318,7 +316,7 @@ pub struct Moco2dProblem {
     /// The references at the transcription's point times (times sorted, rows as
     /// [`Self::reference_row`]).
     reference_cache: (Vec<f64>, Vec<Vec<f64>>),
-    id: u64,
+    id: ocp::WorkspaceId,
 }
 
 /// Random points for the engine's sparsity detection (see [`solve_and_write`]).
@@ -326,8 +324,6 @@ const SPARSITY_SAMPLES: usize = 30;
 
 /// Room for the reference row: 2 nq tracked states plus 3 per contact group.
 const MAX_REFERENCE_ROW: usize = 64;
-
-static NEXT_ID: AtomicU64 = AtomicU64::new(0);
 
 /// Moco's state and control names for the `.sto` (component paths of this model).
 pub struct Names {
@@ -709,7 +705,7 @@ impl Moco2dProblem {
             weight_n,
             projection,
             reference_cache: (Vec::new(), Vec::new()),
-            id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
+            id: ocp::WorkspaceId::new(),
         };
         problem
             .cache_references()
@@ -955,34 +951,17 @@ impl Moco2dProblem {
     }
 
     fn with_workspace<T: Scalar, R>(&self, f: impl FnOnce(&mut Workspace<T>) -> R) -> R {
-        POOL.with(|pool| {
-            let mut pool = pool.borrow_mut();
-            let slot = pool
-                .iter()
-                .position(|(id, w)| *id == self.id && w.is::<Workspace<T>>());
-            let slot = match slot {
-                Some(k) => k,
-                None => {
-                    if pool.len() >= POOL_SIZE {
-                        pool.remove(0);
-                    }
-                    let ws = Workspace::<T> {
-                        data: Data::new(&self.model),
-                        ext: Vec::with_capacity(64),
-                        tau: vec![T::zero(); self.model.nv()],
-                        points: Vec::with_capacity(8),
-                        contact: vec![Vec3::zero(); self.contacts.len()],
-                    };
-                    pool.push((self.id, Box::new(ws)));
-                    pool.len() - 1
-                }
-            };
-            let ws = pool[slot]
-                .1
-                .downcast_mut::<Workspace<T>>()
-                .expect("slot holds this type (checked by `is`)");
-            f(ws)
-        })
+        ocp::with_thread_workspace(
+            self.id,
+            || Workspace::<T> {
+                data: Data::new(&self.model),
+                ext: Vec::with_capacity(64),
+                tau: vec![T::zero(); self.model.nv()],
+                points: Vec::with_capacity(8),
+                contact: vec![Vec3::zero(); self.contacts.len()],
+            },
+            f,
+        )
     }
 
     /// Sphere forces on the spheres (ground frame), after forward kinematics.
@@ -1278,12 +1257,6 @@ struct Workspace<T> {
     points: Vec<PathSample<T>>,
     contact: Vec<Vec3<T>>,
 }
-
-thread_local! {
-    static POOL: RefCell<Vec<(u64, Box<dyn Any>)>> = const { RefCell::new(Vec::new()) };
-}
-/// Workspaces kept per thread (f64 and one dual type per live problem, with room to spare).
-const POOL_SIZE: usize = 8;
 
 fn contact_sphere(
     model: &Model,

@@ -32,9 +32,6 @@ use model::multibody::{
 };
 use ocp::{Bounds, FinalTime, Guess, OcpFunctions, OcpProblem, Point};
 use spatial::{Scalar, Vec3};
-use std::any::Any;
-use std::cell::RefCell;
-use std::sync::atomic::{AtomicU64, Ordering};
 
 /// Which contact parameters are design variables.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -49,7 +46,7 @@ pub struct TrackingFunctions<'e> {
     pub exp: &'e Experiment,
     pub form: DynamicsForm,
     pub free: FreeContact,
-    id: u64,
+    id: ocp::WorkspaceId,
     nq: usize,
     n_feet: usize,
     /// Per coordinate: 1/rᵢ, 1/ṙᵢ, 1/τ_maxᵢ.
@@ -67,20 +64,12 @@ pub struct TrackingFunctions<'e> {
     p_dissipation: usize,
 }
 
-static NEXT_ID: AtomicU64 = AtomicU64::new(0);
-
 /// Per-thread evaluation workspace (Data and the contact wrenches), one per scalar type.
 struct Workspace<T> {
     data: Data<T>,
     ext: Vec<ExternalWrench<T>>,
     foot: Vec<Vec3<T>>,
 }
-
-thread_local! {
-    static POOL: RefCell<Vec<(u64, Box<dyn Any>)>> = const { RefCell::new(Vec::new()) };
-}
-/// Workspaces kept per thread (f64 and a dual type per live problem, with room to spare).
-const POOL_SIZE: usize = 8;
 
 /// Output rows of the integrand, in order.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -126,7 +115,7 @@ impl<'e> TrackingFunctions<'e> {
             exp,
             form: study.transcription.dynamics,
             free,
-            id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
+            id: ocp::WorkspaceId::new(),
             nq,
             n_feet,
             inv_q_range: floor(&exp.q_min, &exp.q_max, MIN_POSITION_RANGE),
@@ -202,34 +191,19 @@ impl<'e> TrackingFunctions<'e> {
     }
 
     fn with_workspace<T: Scalar, R>(&self, f: impl FnOnce(&mut Workspace<T>) -> R) -> R {
-        POOL.with(|pool| {
-            let mut pool = pool.borrow_mut();
-            let slot = pool
-                .iter()
-                .position(|(id, w)| *id == self.id && w.is::<Workspace<T>>());
-            let slot = match slot {
-                Some(k) => k,
-                None => {
-                    if pool.len() >= POOL_SIZE {
-                        pool.remove(0);
-                    }
-                    let model = &self.exp.model;
-                    let ns = self.exp.contact.spheres.len();
-                    let ws = Workspace::<T> {
-                        data: Data::new(model),
-                        ext: Vec::with_capacity(ns),
-                        foot: vec![Vec3::zero(); self.n_feet],
-                    };
-                    pool.push((self.id, Box::new(ws)));
-                    pool.len() - 1
+        ocp::with_thread_workspace(
+            self.id,
+            || {
+                let model = &self.exp.model;
+                let ns = self.exp.contact.spheres.len();
+                Workspace::<T> {
+                    data: Data::new(model),
+                    ext: Vec::with_capacity(ns),
+                    foot: vec![Vec3::zero(); self.n_feet],
                 }
-            };
-            let ws = pool[slot]
-                .1
-                .downcast_mut::<Workspace<T>>()
-                .expect("slot holds this type (checked by `is`)");
-            f(ws)
-        })
+            },
+            f,
+        )
     }
 
     /// Sphere wrenches into `ws.ext` and each foot's resultant force into `ws.foot`, after a
