@@ -10,10 +10,10 @@
 //! plates' surface plus a free moment about the vertical, and touchdown/take-off are the
 //! threshold crossings of that foot's vertical force, interpolated linearly between samples.
 
+pub use model::multibody::Side;
 use model::multibody::{forward_kinematics_position, station_position, Data, Model};
 use osim::table::Table;
 use spatial::Vec3;
-use std::fmt;
 
 /// Errors of stance detection and GRF assembly.
 #[derive(Debug, thiserror::Error)]
@@ -37,32 +37,6 @@ pub enum EventsError {
     BadFootTrack { side: Side, what: String },
     #[error("stance settings: {0}")]
     Settings(String),
-}
-
-/// A body side, by OpenSim's `_r`/`_l` suffix.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Side {
-    Right,
-    Left,
-}
-
-impl Side {
-    /// The OpenSim name suffix (`_r`, `_l`).
-    pub fn suffix(self) -> &'static str {
-        match self {
-            Side::Right => "_r",
-            Side::Left => "_l",
-        }
-    }
-}
-
-impl fmt::Display for Side {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Side::Right => "right",
-            Side::Left => "left",
-        })
-    }
 }
 
 /// One plate's series, on [`ForcePlates::time`].

@@ -35,6 +35,7 @@
 //! default 1.79 m sprinter at about 1.80 m: de Leva's segments are not a partition of stature.)
 
 use crate::output::{write_atomic, WriteError};
+use model::multibody::Side;
 use std::f64::consts::FRAC_PI_2;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -502,20 +503,16 @@ fn add_parallel_axis(acc: &mut [f64; 6], mass: f64, r: [f64; 3]) {
     acc[5] -= mass * r[1] * r[2];
 }
 
-/// Which side of the body; the suffix is OpenSim's.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Side {
-    Right,
-    Left,
+/// Right-side geometry mirrored onto the left across the sagittal (x–y) plane, and the
+/// contact-sphere and marker name prefixes of the sprint model (`right_1`, `R.Heel`).
+trait Mirror {
+    fn point(self, v: [f64; 3]) -> [f64; 3];
+    fn axis(self, v: [f64; 3]) -> [f64; 3];
+    fn sphere_prefix(self) -> &'static str;
+    fn marker_prefix(self) -> &'static str;
 }
 
-impl Side {
-    fn suffix(self) -> &'static str {
-        match self {
-            Side::Right => "_r",
-            Side::Left => "_l",
-        }
-    }
+impl Mirror for Side {
     fn point(self, v: [f64; 3]) -> [f64; 3] {
         match self {
             Side::Right => v,

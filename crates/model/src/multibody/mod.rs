@@ -165,6 +165,33 @@ pub struct Model {
     pub unsupported: Vec<UnsupportedElement>,
 }
 
+/// A body side, by OpenSim's `_r`/`_l` name suffix (never a substring search: `rect_fem_r`
+/// holds other r's).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Side {
+    Right,
+    Left,
+}
+
+impl Side {
+    /// The OpenSim name suffix (`_r`, `_l`).
+    pub fn suffix(self) -> &'static str {
+        match self {
+            Side::Right => "_r",
+            Side::Left => "_l",
+        }
+    }
+}
+
+impl std::fmt::Display for Side {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Side::Right => "right",
+            Side::Left => "left",
+        })
+    }
+}
+
 /// A model that fails validation.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum ModelError {
