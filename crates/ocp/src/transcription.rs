@@ -807,6 +807,16 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
             center[j] = c;
             range[j] = r;
             let value = g.unwrap_or_else(|| bounds.default_guess());
+            // A guess on a bound may come back from the table's interpolation a rounding error
+            // outside it: put such values on the bound, reject real excursions.
+            let slack = 1e-12 * (1.0 + value.abs());
+            let value = if value < bounds.lower && value >= bounds.lower - slack {
+                bounds.lower
+            } else if value > bounds.upper && value <= bounds.upper + slack {
+                bounds.upper
+            } else {
+                value
+            };
             if !bounds.contains(value) {
                 return Err(OcpError::GuessOutsideBounds {
                     variable: name,

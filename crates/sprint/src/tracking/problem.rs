@@ -519,11 +519,7 @@ pub fn build_problem(f: &TrackingFunctions<'_>, study: &Study) -> (OcpProblem, G
         time: exp.target_times.clone(),
         ..Default::default()
     };
-    // Strictly inside, so the guess survives the engine's scaling round trip.
-    let clamp = |v: f64, b: &Bounds| {
-        let inset = 1e-6 * (b.upper - b.lower);
-        v.clamp(b.lower + inset, b.upper - inset)
-    };
+    let clamp = |v: f64, b: &Bounds| v.clamp(b.lower, b.upper);
     let torques: Vec<Vec<f64>> = exp
         .targets
         .iter()
