@@ -1,14 +1,20 @@
 //! Benchmark of the paper's problem shape (`sprintsim bench` calls [`run_benchmark`]).
 //!
 //! A synthetic, muscle-driven tracking problem with the dimensions of the 2022 paper: 37 degrees
-//! of freedom in a gait2392-like tree (pelvis 6, two legs of 7, lumbar 3, two arms of 7), implicit
-//! skeletal dynamics M(q) q̈ + c(q, q̇) + g(q) − τ = 0 with M coupling every dof to its ancestors
-//! and descendants (as a real mass matrix does), muscles with activation and tendon-force states
-//! (De Groote 2016's implicit first-order forms) spanning 1–3 joints of one branch, a Hill-type
-//! equilibrium path constraint at interval starts, contact-like forces depending on static
-//! parameters, and a tracking + effort + acceleration objective. Flipped Radau-3 on 150 intervals
-//! by default. IPOPT runs a fixed number of iterations; the report splits the time per iteration
-//! into derivative evaluation, value evaluation and IPOPT's own work.
+//! of freedom in a gait2392-like tree (pelvis 6, two legs of 7, lumbar 3, two arms of 7), skeletal
+//! dynamics M(q) q̈ + c(q, q̇) + g(q) − τ = 0 with M coupling every dof to its ancestors and
+//! descendants (as a real mass matrix does), muscles with activation and tendon-force states
+//! spanning 1–3 joints of one branch, a Hill-type equilibrium path constraint at interval starts,
+//! contact-like forces depending on static parameters, and a tracking + effort + acceleration
+//! objective. Flipped Radau-3 on 150 intervals by default. IPOPT runs a fixed number of
+//! iterations; the report splits the time per iteration into derivative evaluation, value
+//! evaluation and IPOPT's own work.
+//!
+//! Three [`Formulation`]s of the same model: the 2022 paper's (default; Table 1 and "Dynamics
+//! formulation": linear first-order dynamics eq. 1.1–1.4 at the collocation points, every
+//! nonlinear equation a path constraint at interval starts), and two heavier ones kept for
+//! comparison (q̈ variables with inverse-dynamics residuals at every collocation point; every ẋ a
+//! variable with a residual).
 
 use crate::nlp::{IterationInfo, ProgressSink, SolveControl};
 use crate::problem::{
@@ -28,6 +34,29 @@ const BRANCHES: [(usize, usize); 5] = [(6, 7), (13, 7), (20, 3), (23, 7), (30, 7
 const MUSCLE_BRANCH: [usize; 7] = [0, 1, 0, 1, 2, 3, 4];
 const STRIDE_TIME: f64 = 0.7;
 
+/// How the benchmark's dynamics are transcribed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum Formulation {
+    /// The 2022 paper's (Table 1): states [q, v, a, F̃T], controls u_ȧ, u_F̃T, reserves, u_v̇ and
+    /// u_GRF constant per interval; explicit linear dynamics q̇ = v, v̇ = u_v̇, ȧ = u_ȧ,
+    /// F̃̇T = u_F̃T (eq. 1.1–1.4) at the collocation points; skeletal dynamics (eq. 1.5, with
+    /// q̈ = u_v̇), Hill equilibrium (eq. 1.6), activation-dynamics inequalities (eq. 1.7–1.8) and
+    /// ground-reaction consistency (eq. 1.9) as path constraints at interval starts only.
+    Paper,
+    /// q̈ are variables at every collocation point with the inverse-dynamics residual there;
+    /// q̇ = v, excitation-driven activation dynamics and tendon-force rates explicit.
+    SemiImplicit,
+    /// Every ẋ a variable at every collocation point, with a residual for each state.
+    Implicit,
+}
+
+/// Activation time constant τ_a of eq. 1.8 of the 2022 paper (s).
+const TAU_ACTIVATION: f64 = 0.015;
+/// Deactivation time constant τ_d of eq. 1.7 of the 2022 paper (s).
+const TAU_DEACTIVATION: f64 = 0.060;
+/// Feet carrying the contact forces (right, left): the ground-reaction controls u_GRF.
+const FEET: usize = 2;
+
 /// Benchmark size (defaults: the 2022 paper's problem shape).
 #[derive(Clone, Debug, Serialize)]
 pub struct BenchConfig {
@@ -40,11 +69,21 @@ pub struct BenchConfig {
     pub iterations: usize,
     /// Threads for point evaluation (0: one per core).
     pub threads: usize,
-    /// Semi-implicit dynamics (the paper's: q̈ are variables, q̇ = v, activation and tendon
-    /// dynamics explicit) instead of every ẋ a variable with a residual.
-    pub semi_implicit: bool,
-    /// IPOPT options (`max_iter` is set from `iterations`).
+    pub formulation: Formulation,
+    /// IPOPT options (`max_iter` is set from `iterations`). Default: the library's defaults
+    /// plus [`bench_ipopt_settings`]'s MUMPS ordering and scaling choices.
     pub ipopt: IpoptSettings,
+}
+
+/// The library's IPOPT defaults with METIS ordering (`mumps_pivot_order 5`; MUMPS's automatic
+/// choice on the paper formulation is about 3× slower per iteration) and no MUMPS column
+/// permutation/scaling (`mumps_permuting_scaling 0`; same iterates, about 20 % less CPU per
+/// factorisation), as measured by `sprintsim bench` on the paper formulation.
+pub fn bench_ipopt_settings() -> IpoptSettings {
+    let mut s = IpoptSettings::default();
+    s.set_int("mumps_pivot_order", 5)
+        .set_int("mumps_permuting_scaling", 0);
+    s
 }
 
 impl Default for BenchConfig {
@@ -56,8 +95,8 @@ impl Default for BenchConfig {
             degree: 3,
             iterations: 20,
             threads: 0,
-            semi_implicit: true,
-            ipopt: IpoptSettings::default(),
+            formulation: Formulation::Paper,
+            ipopt: bench_ipopt_settings(),
         }
     }
 }
@@ -146,11 +185,11 @@ struct Chain {
     muscles_of: Vec<Vec<(usize, usize)>>,
     n_muscles: usize,
     n_params: usize,
-    semi_implicit: bool,
+    formulation: Formulation,
 }
 
 impl Chain {
-    fn new(n_muscles: usize, n_params: usize, semi_implicit: bool) -> Self {
+    fn new(n_muscles: usize, n_params: usize, formulation: Formulation) -> Self {
         let mut parent = [usize::MAX; DOFS];
         for (i, p) in parent.iter_mut().enumerate().take(6).skip(1) {
             *p = i - 1;
@@ -200,7 +239,7 @@ impl Chain {
             muscles_of,
             n_muscles,
             n_params,
-            semi_implicit,
+            formulation,
         }
     }
 
@@ -242,14 +281,29 @@ fn softplus<T: Scalar>(x: T, k: f64) -> T {
     ((x * k).exp() + 1.0).ln() / k
 }
 
-impl OcpFunctions for Chain {
-    fn dynamics<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
-        let nm = self.n_muscles;
-        let (q, qd) = (&pt.x[..DOFS], &pt.x[DOFS..2 * DOFS]);
-        let force = &pt.x[2 * DOFS + nm..2 * DOFS + 2 * nm];
-        let qdd = &pt.xdot[DOFS..2 * DOFS];
-        let reserve = &pt.u[2 * nm..2 * nm + DOFS];
-        // Absolute segment angles along the tree (the gravity terms' argument).
+impl Chain {
+    fn paper(&self) -> bool {
+        self.formulation == Formulation::Paper
+    }
+
+    /// Control layout, old formulations: [excitation | tendon-force rate | reserve]; paper
+    /// formulation: [u_ȧ | u_F̃T | reserve | u_v̇ | u_GRF]. Index of the first reserve.
+    fn reserve_start(&self) -> usize {
+        2 * self.n_muscles
+    }
+
+    /// Index of the first u_v̇ control (paper formulation).
+    fn acceleration_start(&self) -> usize {
+        2 * self.n_muscles + DOFS
+    }
+
+    /// Index of the first u_GRF control (paper formulation).
+    fn grf_start(&self) -> usize {
+        2 * self.n_muscles + 2 * DOFS
+    }
+
+    /// Absolute segment angles along the tree (the gravity terms' argument).
+    fn absolute<T: Scalar>(&self, q: &[T]) -> [T; DOFS] {
         let mut absolute = [T::zero(); DOFS];
         for i in 0..DOFS {
             absolute[i] = if self.parent[i] == usize::MAX {
@@ -258,15 +312,36 @@ impl OcpFunctions for Chain {
                 absolute[self.parent[i]] + q[i]
             };
         }
-        let mut contact = [T::zero(); 2];
-        for (k, &pk) in pt.p.iter().enumerate().take(self.n_params) {
-            let (start, len) = BRANCHES[k % 2];
+        absolute
+    }
+
+    /// Contact-like vertical forces on the two feet, H − C_GRF(q) of eq. 1.9 of the 2022 paper
+    /// (smooth in the static parameters, as the paper's contact-sphere parameters are).
+    fn contact<T: Scalar>(&self, absolute: &[T; DOFS], p: &[T]) -> [T; FEET] {
+        let mut contact = [T::zero(); FEET];
+        for (k, &pk) in p.iter().enumerate().take(self.n_params) {
+            let (start, len) = BRANCHES[k % FEET];
             let foot = absolute[start + len - 1];
             let height = foot.cos() * (-0.5) + (foot + k as f64).cos() * 0.05 + 0.5;
-            contact[k % 2] += softplus(pk - height, 50.0) * 500.0;
+            contact[k % FEET] += softplus(pk - height, 50.0) * 500.0;
         }
-        // Residual layout: semi-implicit [ID (37)]; fully implicit [q̇ − v | ID | ȧ − f | Ḟ − f].
-        let id = if self.semi_implicit { 0 } else { DOFS };
+        contact
+    }
+
+    /// Skeletal-dynamics residual M(q) q̈ + C(q, q̇) + G(q) − J_Extᵀ Ext − τ (eq. 1.5 of the 2022
+    /// paper) of the synthetic tree, 37 rows into `out`; τ = muscle moments + reserves.
+    #[allow(clippy::too_many_arguments)]
+    fn skeletal_residual<T: Scalar>(
+        &self,
+        q: &[T],
+        qd: &[T],
+        qdd: &[T],
+        absolute: &[T; DOFS],
+        force: &[T],
+        reserve: &[T],
+        grf: &[T; FEET],
+        out: &mut [T],
+    ) {
         for i in 0..DOFS {
             let mut r = reserve[i] * (-1.0) + absolute[i].sin() * 4.9;
             for &j in &self.related[i] {
@@ -282,14 +357,62 @@ impl OcpFunctions for Chain {
                 let arm = q[i].cos() * 0.01 + 0.04 + 0.005 * k as f64;
                 r -= arm * force[m] * 1000.0;
             }
-            out[id + i] = r;
+            out[i] = r;
         }
-        out[id + 1] -= contact[0] + contact[1];
-        for (b, c) in contact.iter().enumerate() {
+        out[1] -= grf[0] + grf[1];
+        for (b, c) in grf.iter().enumerate() {
             let (start, len) = BRANCHES[b];
-            out[id + start + len - 1] += *c * 0.1;
+            out[start + len - 1] += *c * 0.1;
         }
-        if !self.semi_implicit {
+    }
+
+    /// Hill-type equilibrium F̃T − a f_L f_V − f_PE (eq. 1.6 of the 2022 paper), one row per
+    /// muscle into `out`.
+    fn hill_equilibrium<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        let nm = self.n_muscles;
+        let (q, qd) = (&pt.x[..DOFS], &pt.x[DOFS..2 * DOFS]);
+        for m in 0..nm {
+            let (act, force) = (pt.x[2 * DOFS + m], pt.x[2 * DOFS + nm + m]);
+            let (l, v) = self.muscle_length_velocity(m, q, qd);
+            let active = (-(l - 1.0).sq() / 0.45).exp();
+            let velocity = (v * (-2.0)).tanh() * 0.5 + 1.0;
+            let passive = ((l - 1.0) * 5.0).exp() * 0.02;
+            out[m] = force - act * active * velocity - passive;
+        }
+    }
+}
+
+impl OcpFunctions for Chain {
+    /// Paper formulation: ẋ of eq. 1.1–1.4 of the 2022 paper (linear in x and u). Old
+    /// formulations: the implicit residuals ([ID] or [q̇ − v | ID | ȧ − f | Ḟ − f]).
+    fn dynamics<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        let nm = self.n_muscles;
+        if self.paper() {
+            let accel = self.acceleration_start();
+            out[..DOFS].copy_from_slice(&pt.x[DOFS..2 * DOFS]);
+            out[DOFS..2 * DOFS].copy_from_slice(&pt.u[accel..accel + DOFS]);
+            out[2 * DOFS..2 * DOFS + 2 * nm].copy_from_slice(&pt.u[..2 * nm]);
+            return;
+        }
+        let (q, qd) = (&pt.x[..DOFS], &pt.x[DOFS..2 * DOFS]);
+        let force = &pt.x[2 * DOFS + nm..2 * DOFS + 2 * nm];
+        let qdd = &pt.xdot[DOFS..2 * DOFS];
+        let reserve = &pt.u[self.reserve_start()..self.reserve_start() + DOFS];
+        let absolute = self.absolute(q);
+        let contact = self.contact(&absolute, pt.p);
+        let implicit = self.formulation == Formulation::Implicit;
+        let id = if implicit { DOFS } else { 0 };
+        self.skeletal_residual(
+            q,
+            qd,
+            qdd,
+            &absolute,
+            force,
+            reserve,
+            &contact,
+            &mut out[id..id + DOFS],
+        );
+        if implicit {
             for i in 0..DOFS {
                 out[i] = pt.xdot[i] - self.explicit_rates(pt, i);
             }
@@ -308,37 +431,81 @@ impl OcpFunctions for Chain {
         }
     }
 
+    /// Paper formulation, at interval starts: [eq. 1.5 (37) | eq. 1.6 (n_m) | eq. 1.7 (n_m) |
+    /// eq. 1.8 (n_m) | eq. 1.9 (2)]. Old formulations: eq. 1.6 only.
     fn path<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
         let nm = self.n_muscles;
+        if !self.paper() {
+            self.hill_equilibrium(pt, out);
+            return;
+        }
         let (q, qd) = (&pt.x[..DOFS], &pt.x[DOFS..2 * DOFS]);
+        let force = &pt.x[2 * DOFS + nm..2 * DOFS + 2 * nm];
+        let qdd = &pt.u[self.acceleration_start()..self.acceleration_start() + DOFS];
+        let reserve = &pt.u[self.reserve_start()..self.reserve_start() + DOFS];
+        let g = self.grf_start();
+        let grf = [pt.u[g], pt.u[g + 1]];
+        let absolute = self.absolute(q);
+        self.skeletal_residual(
+            q,
+            qd,
+            qdd,
+            &absolute,
+            force,
+            reserve,
+            &grf,
+            &mut out[..DOFS],
+        );
+        self.hill_equilibrium(pt, &mut out[DOFS..DOFS + nm]);
         for m in 0..nm {
-            let (act, force) = (pt.x[2 * DOFS + m], pt.x[2 * DOFS + nm + m]);
-            let (l, v) = self.muscle_length_velocity(m, q, qd);
-            let active = (-(l - 1.0).sq() / 0.45).exp();
-            let velocity = (v * (-2.0)).tanh() * 0.5 + 1.0;
-            let passive = ((l - 1.0) * 5.0).exp() * 0.02;
-            out[m] = force - act * active * velocity - passive;
+            let (rate, act) = (pt.u[m], pt.x[2 * DOFS + m]);
+            out[DOFS + nm + m] = rate + act / TAU_DEACTIVATION;
+            out[DOFS + 2 * nm + m] = rate + act / TAU_ACTIVATION;
+        }
+        let contact = self.contact(&absolute, pt.p);
+        for f in 0..FEET {
+            out[DOFS + 3 * nm + f] = contact[f] - grf[f];
         }
     }
 
+    /// Tracking + effort + control terms. Paper formulation: activations squared (eq. 3 of the
+    /// 2022 paper) and the squared u_v̇, u_F̃T, u_ȧ, reserves (eq. 4), each normalised by its
+    /// bound; old formulations: excitations to the fourth, reserves, velocities.
     fn integrand<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
         let nm = self.n_muscles;
         let t = pt.t.re();
         let mut tracking = T::zero();
-        let mut accel = T::zero();
         for i in 0..DOFS {
             tracking += (pt.x[i] - Self::reference(i, t)).sq();
-            accel += pt.x[DOFS + i].sq();
         }
-        let effort: T = pt.u[..nm].iter().map(|e| e.sq() * e.sq()).sum();
-        let reserves: T = pt.u[2 * nm..2 * nm + DOFS].iter().map(|r| r.sq()).sum();
-        out[0] = tracking * 100.0 + effort + reserves * 1e-3 + accel * 1e-4;
+        let reserves: T = pt.u[self.reserve_start()..self.reserve_start() + DOFS]
+            .iter()
+            .map(|r| r.sq())
+            .sum();
+        if self.paper() {
+            let effort: T = pt.x[2 * DOFS..2 * DOFS + nm].iter().map(|a| a.sq()).sum();
+            let accel = self.acceleration_start();
+            let accel: T = pt.u[accel..accel + DOFS]
+                .iter()
+                .map(|a| (*a * (1.0 / 500.0)).sq())
+                .sum();
+            let rates: T = (0..nm)
+                .map(|m| (pt.u[m] * TAU_ACTIVATION).sq() + (pt.u[nm + m] * (1.0 / 100.0)).sq())
+                .sum();
+            out[0] = tracking * 100.0 + effort + reserves * 1e-3 + accel * 1e-3 + rates * 1e-3;
+        } else {
+            let velocity: T = pt.x[DOFS..2 * DOFS].iter().map(|v| v.sq()).sum();
+            let effort: T = pt.u[..nm].iter().map(|e| e.sq() * e.sq()).sum();
+            out[0] = tracking * 100.0 + effort + reserves * 1e-3 + velocity * 1e-4;
+        }
     }
 
     fn mayer<T: Scalar>(&self, _ends: &Endpoints<'_, T>, _out: &mut [T]) {}
 }
 
 fn problem(chain: &Chain) -> OcpProblem {
+    let nm = chain.n_muscles;
+    let paper = chain.paper();
     let mut p = OcpProblem::new(0.0, FinalTime::Fixed(STRIDE_TIME));
     for i in 0..DOFS {
         p.add_state(
@@ -356,7 +523,7 @@ fn problem(chain: &Chain) -> OcpProblem {
             Bounds::FREE,
         );
     }
-    for m in 0..chain.n_muscles {
+    for m in 0..nm {
         p.add_state(
             &format!("activation{m}"),
             Bounds::new(0.01, 1.0),
@@ -364,7 +531,7 @@ fn problem(chain: &Chain) -> OcpProblem {
             Bounds::FREE,
         );
     }
-    for m in 0..chain.n_muscles {
+    for m in 0..nm {
         p.add_state(
             &format!("tendon_force{m}"),
             Bounds::new(0.0, 5.0),
@@ -372,34 +539,76 @@ fn problem(chain: &Chain) -> OcpProblem {
             Bounds::FREE,
         );
     }
-    for m in 0..chain.n_muscles {
-        p.add_control(&format!("excitation{m}"), Bounds::new(0.01, 1.0));
-    }
-    for m in 0..chain.n_muscles {
-        p.add_control(&format!("tendon_force_dot{m}"), Bounds::new(-10.0, 10.0));
+    if paper {
+        for m in 0..nm {
+            p.add_control(
+                &format!("activation_rate{m}"),
+                Bounds::new(-1.0 / TAU_DEACTIVATION, 1.0 / TAU_ACTIVATION),
+            );
+        }
+        for m in 0..nm {
+            p.add_control(&format!("tendon_force_rate{m}"), Bounds::new(-100.0, 100.0));
+        }
+    } else {
+        for m in 0..nm {
+            p.add_control(&format!("excitation{m}"), Bounds::new(0.01, 1.0));
+        }
+        for m in 0..nm {
+            p.add_control(&format!("tendon_force_dot{m}"), Bounds::new(-10.0, 10.0));
+        }
     }
     for i in 0..DOFS {
         p.add_control(&format!("reserve{i}"), Bounds::new(-150.0, 150.0));
     }
+    if paper {
+        for i in 0..DOFS {
+            p.add_control(&format!("acceleration{i}"), Bounds::new(-500.0, 500.0));
+        }
+        for f in 0..FEET {
+            p.add_control(&format!("grf{f}"), Bounds::new(-2500.0, 2500.0));
+        }
+    }
     for k in 0..chain.n_params {
         p.add_parameter(&format!("contact{k}"), Bounds::new(-0.1, 0.1));
     }
-    for m in 0..chain.n_muscles {
+    if paper {
+        for i in 0..DOFS {
+            p.add_path_constraint(&format!("skeletal_dynamics{i}"), Bounds::fixed(0.0));
+        }
+    }
+    for m in 0..nm {
         p.add_path_constraint(&format!("equilibrium{m}"), Bounds::fixed(0.0));
     }
     p.add_integral("tracking_effort");
+    if paper {
+        for m in 0..nm {
+            p.add_path_constraint(&format!("deactivation{m}"), Bounds::new(0.0, f64::INFINITY));
+        }
+        for m in 0..nm {
+            p.add_path_constraint(
+                &format!("activation{m}"),
+                Bounds::new(f64::NEG_INFINITY, 1.0 / TAU_ACTIVATION),
+            );
+        }
+        for f in 0..FEET {
+            p.add_path_constraint(&format!("grf_consistency{f}"), Bounds::fixed(0.0));
+        }
+        p.dynamics = DynamicsForm::Explicit;
+        return p;
+    }
     let nx = p.states.len();
     let mut derivative_bounds = vec![Bounds::new(-30.0, 30.0); DOFS];
     derivative_bounds.extend(vec![Bounds::new(-500.0, 500.0); DOFS]);
     derivative_bounds.extend(vec![Bounds::new(-100.0, 100.0); nx - 2 * DOFS]);
-    let n_res = if chain.semi_implicit { DOFS } else { nx };
+    let semi_implicit = chain.formulation == Formulation::SemiImplicit;
+    let n_res = if semi_implicit { DOFS } else { nx };
     let residuals = (0..n_res)
         .map(|k| ConstraintInfo {
             name: format!("residual{k}"),
             bounds: Bounds::fixed(0.0),
         })
         .collect();
-    let explicit = if chain.semi_implicit {
+    let explicit = if semi_implicit {
         (0..DOFS).chain(2 * DOFS..nx).collect()
     } else {
         vec![]
@@ -412,6 +621,7 @@ fn problem(chain: &Chain) -> OcpProblem {
     p
 }
 
+/// The reference motion as the guess (q, v and, in the paper formulation, u_v̇ = q̈).
 fn guess() -> Guess {
     let mut g = Guess::default();
     let rows = 71;
@@ -431,6 +641,13 @@ fn guess() -> Guess {
                 .map(|&t| 0.3 * w * (w * t + 0.4 * i as f64).cos())
                 .collect(),
         );
+        g.columns.insert(
+            format!("acceleration{i}"),
+            g.time
+                .iter()
+                .map(|&t| -0.3 * w * w * (w * t + 0.4 * i as f64).sin())
+                .collect(),
+        );
     }
     g
 }
@@ -448,7 +665,7 @@ pub fn run_benchmark(
     config: &BenchConfig,
     progress: &mut dyn ProgressSink,
 ) -> Result<BenchReport, OcpError> {
-    let chain = Chain::new(config.muscles, config.parameters, config.semi_implicit);
+    let chain = Chain::new(config.muscles, config.parameters, config.formulation);
     let p = problem(&chain);
     let settings = OcpSettings {
         transcription: Transcription::Radau {
@@ -545,15 +762,28 @@ pub fn run_benchmark(
         ..evaluation_only
     })
 }
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::transcription::RowGroup;
+    use crate::NoProgress;
+
+    fn transcribe<'a>(chain: &'a Chain, intervals: usize) -> Transcribed<'a, Chain> {
+        let settings = OcpSettings {
+            transcription: Transcription::Radau { degree: 3 },
+            intervals,
+            threads: 1,
+            ..Default::default()
+        };
+        Transcribed::new(&problem(chain), chain, &guess(), &settings).expect("transcribed")
+    }
 
     /// The synthetic tree matches gait2392's layout: 37 dofs, the foot (last right-leg dof) has
     /// the 6 pelvis dofs and 6 leg dofs as ancestors, and every muscle stays in one branch.
     #[test]
     fn chain_structure() {
-        let c = Chain::new(92, 38, true);
+        let c = Chain::new(92, 38, Formulation::Paper);
         assert_eq!(c.depth[12], 12);
         assert_eq!(c.related[12].len(), 13);
         for span in &c.spans {
@@ -562,6 +792,89 @@ mod tests {
                 .find(|(s, l)| (*s..s + l).contains(&span[0]))
                 .unwrap();
             assert!(span.iter().all(|d| (b.0..b.0 + b.1).contains(d)) && !span.is_empty());
+        }
+    }
+
+    /// The paper formulation (Table 1 of the 2022 paper) at the paper's muscle and parameter
+    /// counts on 6 intervals: states at 3N + 1 nodes, controls once per interval, no ẋ
+    /// variables or residuals, the 37 + 3·92 + 2 path rows only at the N interval starts, and
+    /// linear defects: the defect rows' Jacobian (eq. 1.1–1.4 are linear) is the same, to
+    /// rounding, at two different points.
+    #[test]
+    fn paper_formulation_dimensions() {
+        let (nm, np, n_int) = (92, 38, 6);
+        let chain = Chain::new(nm, np, Formulation::Paper);
+        let mut tr = transcribe(&chain, n_int);
+        let (nx, nu, nc) = (
+            2 * DOFS + 2 * nm,
+            2 * nm + 2 * DOFS + FEET,
+            DOFS + 3 * nm + FEET,
+        );
+        assert_eq!(tr.num_variables(), (3 * n_int + 1) * nx + n_int * nu + np);
+        assert_eq!(tr.num_constraints(), n_int * 3 * nx + n_int * nc);
+        let layout = tr.layout();
+        let mut path_points = vec![0usize; n_int];
+        let mut defects = vec![false; tr.num_constraints()];
+        for r in 0..tr.num_constraints() {
+            match layout.row_group(r) {
+                RowGroup::Path { point, .. } => path_points[point] += 1,
+                RowGroup::Defect { .. } => defects[r] = true,
+                RowGroup::Residual { .. } | RowGroup::Boundary(_) => panic!("row {r}"),
+            }
+        }
+        assert!(path_points.iter().all(|&c| c == nc), "{path_points:?}");
+        let rows = tr.jacobian_structure().0.to_vec();
+        let x0 = tr.initial_point().to_vec();
+        let x1: Vec<f64> = x0
+            .iter()
+            .enumerate()
+            .map(|(j, v)| v * 0.9 + 0.05 * ((j % 7) as f64 - 3.0) / 3.0)
+            .collect();
+        let mut j0 = vec![0.0; rows.len()];
+        let mut j1 = vec![0.0; rows.len()];
+        assert!(tr.eval_jac_g(&x0, &mut j0) && tr.eval_jac_g(&x1, &mut j1));
+        let mut nonlinear_changed = false;
+        for (k, &r) in rows.iter().enumerate() {
+            if defects[r as usize] {
+                assert!(
+                    (j0[k] - j1[k]).abs() <= 1e-12 * (1.0 + j0[k].abs()),
+                    "row {r}"
+                );
+            } else {
+                nonlinear_changed |= (j0[k] - j1[k]).abs() > 1e-6;
+            }
+        }
+        // The path rows are nonlinear, so the comparison can see a change.
+        assert!(nonlinear_changed);
+    }
+
+    /// A short paper-formulation problem (5 intervals, 7 muscles, 4 contact parameters)
+    /// converges with IPOPT: the formulation is a consistent, solvable NLP, not only the right
+    /// shape. At the optimum every row, the activation inequalities (eq. 1.7–1.8 of the 2022
+    /// paper) among them, holds to the tolerance asked for (scaled rows).
+    #[test]
+    fn paper_formulation_short_solve_converges() {
+        let chain = Chain::new(7, 4, Formulation::Paper);
+        let mut tr = transcribe(&chain, 5);
+        let x0 = tr.initial_point().to_vec();
+        let control = SolveControl {
+            progress: &mut NoProgress,
+            stop: None,
+        };
+        // The limited-memory Hessian's tail on this synthetic problem is slow (the old
+        // formulations also stall near 1e-3 dual infeasibility), so the overall scaled error
+        // asked for is 1e-4, IPOPT's default constraint-violation tolerance.
+        let mut settings = IpoptSettings::default();
+        settings.set_num("tol", 1e-4).set_int("max_iter", 2000);
+        let result = IpoptSolver::new(settings)
+            .solve(&mut tr, &x0, control)
+            .expect("solve ran");
+        assert!(result.status.is_converged(), "{:?}", result.status);
+        let mut g = vec![0.0; tr.num_constraints()];
+        assert!(tr.eval_g(&result.x, &mut g));
+        let (gl, gu) = tr.constraint_bounds();
+        for r in 0..g.len() {
+            assert!(g[r] >= gl[r] - 1e-4 && g[r] <= gu[r] + 1e-4, "row {r}");
         }
     }
 }

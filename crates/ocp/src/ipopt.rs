@@ -129,12 +129,18 @@ pub enum IpoptValue {
 #[serde(default)]
 pub struct IpoptSettings {
     pub options: Vec<(String, IpoptValue)>,
+    /// Threads of the BLAS under MUMPS (OpenBLAS's `openblas_set_num_threads`, looked up at run
+    /// time; ignored when the loaded BLAS has no such function). `None` leaves the BLAS as
+    /// loaded (OpenBLAS: one thread per core). On KKT systems of a few thousand rows, threads
+    /// cost more in hand-offs than they gain; on the paper-sized ones they pay.
+    pub blas_threads: Option<usize>,
 }
 
 impl Default for IpoptSettings {
     fn default() -> Self {
         let mut s = Self {
             options: Vec::new(),
+            blas_threads: None,
         };
         s.set_str("hessian_approximation", "limited-memory")
             .set_str("mu_strategy", "adaptive")
@@ -180,6 +186,26 @@ impl IpoptSolver {
     pub fn new(settings: IpoptSettings) -> Self {
         Self { settings }
     }
+}
+
+/// Sets OpenBLAS's thread count if the process has OpenBLAS loaded (Debian's IPOPT links the
+/// `libblas.so.3` alternative, which may be OpenBLAS or the reference BLAS); returns whether
+/// it did.
+pub fn set_blas_threads(threads: usize) -> bool {
+    extern "C" {
+        fn dlsym(handle: *mut c_void, symbol: *const std::ffi::c_char) -> *mut c_void;
+    }
+    // glibc's RTLD_DEFAULT: search the global scope of the process.
+    const RTLD_DEFAULT: *mut c_void = std::ptr::null_mut();
+    // SAFETY: a NUL-terminated name; dlsym only reads it.
+    let f = unsafe { dlsym(RTLD_DEFAULT, c"openblas_set_num_threads".as_ptr()) };
+    if f.is_null() {
+        return false;
+    }
+    // SAFETY: OpenBLAS exports `void openblas_set_num_threads(int)`.
+    let f: extern "C" fn(c_int) = unsafe { std::mem::transmute(f) };
+    f(threads.clamp(1, c_int::MAX as usize) as c_int);
+    true
 }
 
 fn map_status(code: c_int) -> SolveStatus {
@@ -385,6 +411,9 @@ impl NlpSolver for IpoptSolver {
         control: SolveControl<'_>,
     ) -> Result<NlpResult, OcpError> {
         let _serial = SOLVE_LOCK.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(threads) = self.settings.blas_threads {
+            set_blas_threads(threads);
+        }
         let n = nlp.num_variables();
         let m = nlp.num_constraints();
         assert_eq!(x0.len(), n, "starting point length");

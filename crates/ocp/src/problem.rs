@@ -52,7 +52,7 @@ pub struct StateInfo {
     pub bounds: Bounds,
     pub initial: Bounds,
     pub final_: Bounds,
-    /// Half-range used for scaling when the bounds are infinite (default 1).
+    /// Scaling r of x = r·x̃ in the NLP; `None`: the half-range of finite bounds, else 1.
     pub scale: Option<f64>,
 }
 
@@ -61,6 +61,7 @@ pub struct StateInfo {
 pub struct VariableInfo {
     pub name: String,
     pub bounds: Bounds,
+    /// As [`StateInfo::scale`].
     pub scale: Option<f64>,
 }
 

@@ -22,7 +22,8 @@
 //! results do not depend on the thread count.
 //!
 //! Scaling (internal): each variable x = c + r·x̃ with c, r the midpoint and half-range of its
-//! bounds (user scale or 1 when unbounded), so bounded variables live in [−1, 1]; defect rows are
+//! bounds (1 when unbounded), so bounded variables live in [−1, 1], or c = 0 and r the user's
+//! scale where one is given (a scale of 1 leaves the variable unscaled); defect rows are
 //! divided by their state's r (Betts); other rows and the objective are scaled down so their
 //! largest gradient at the initial guess is at most 100 (IPOPT's `nlp_scaling_max_gradient`).
 
@@ -706,15 +707,17 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
         let mut range = vec![1.0; n];
         let mut x0 = vec![0.0; n];
         let scale_of = |phase: &Bounds, user: Option<f64>| -> (f64, f64) {
-            if phase.is_finite() && phase.upper > phase.lower {
+            if let Some(r) = user {
+                (0.0, r)
+            } else if phase.is_finite() && phase.upper > phase.lower {
                 (
                     0.5 * (phase.lower + phase.upper),
                     0.5 * (phase.upper - phase.lower),
                 )
             } else if phase.is_finite() {
-                (phase.lower, user.unwrap_or(1.0))
+                (phase.lower, 1.0)
             } else {
-                (0.0, user.unwrap_or(1.0))
+                (0.0, 1.0)
             }
         };
         let duration_guess = tf_guess - problem.initial_time;

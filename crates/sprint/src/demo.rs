@@ -48,11 +48,11 @@ pub struct Perturbation {
     pub shift_m: [f64; 3],
 }
 /// Sphere centres start at their known places (free within ±1 cm in x, y). Measured from this
-/// start (committed data): solved in 251 iterations, 58 s; stiffness within 3.1 %, dissipation
-/// within 2.4 %, centres within 8.7 mm, GRF within 0.003 BW. The parameters are only weakly
-/// identifiable (the centres and the two coefficients trade off at nearly equal GRF): started
-/// at the known values the same solve ends at stiffness −34 %, dissipation +57 %; from centres
-/// shifted by 4.5 mm (an earlier synthesis) IPOPT stopped in a local minimum, AP GRF 0.27 BW off.
+/// start (committed data, release build): solved in 50 iterations, 11–16 s; stiffness within
+/// 1.2 %, dissipation within 3.3 %, centres within 0.24 mm, GRF within 0.0002 BW. Only
+/// `right_1`, `right_2` (toes) and `right_6` (front of the calcaneus) touch the floor in this
+/// forefoot stance, so the other three centres have no effect on the data and stay where they
+/// start: the centre figure is that of the three loaded spheres.
 pub const DEMO_PERTURBATION: Perturbation = Perturbation {
     stiffness_factor: 1.3,
     dissipation_factor: 1.5,
@@ -274,6 +274,24 @@ pub fn run_demo_with(
 
 /// Reference stance of the generated sprinter at normalised time s ∈ [0, 1] (degrees for the
 /// angles; pelvis translations set afterwards by anchoring the forefoot).
+///
+/// Signs are Hamner's (and the generated model's): hip flexion +, knee flexion − (range
+/// −145°…10°), ankle dorsiflexion +, mtp extension (toes up) +, lumbar extension +, shoulder
+/// flexion +, elbow flexion + (range 0°…150°), pelvis tilt − anterior. The stance leg goes
+/// from hip +38° to −20°, knee −45° through −50° to −24° and ankle +6° through +21°
+/// dorsiflexion to −4°, the toes extending into push-off (the sprint trial's
+/// `study2_p02_s_01_lowIK.mot` has knee −86° → −63° → −23°, ankle +6° → +26° → −14°, mtp
+/// 0° → 32°). The foot stays pitched toes-down (−10° to −58°): the toes and the front
+/// calcaneus sphere carry the load, as in a sprinter's forefoot stance. The stance leg's
+/// sine-series coefficients were fitted (planar two-link inverse kinematics, then the model's
+/// forward kinematics) so that the anchored pelvis moves forward at an even 5.6 m/s and drops
+/// 7 cm with a 2.5 cm mid-stance dip: about 2.5 body weights of vertical force on the body and
+/// little braking. (With joint angles linear in time the pelvis decelerated from 9 to 5 m/s
+/// and dipped 10 cm; the synthesis then pressed the toes 5 cm into the floor, its GRF at the
+/// 2500 N bound and sliding, and the contact parameters were no longer recoverable.) At the
+/// 24 mm indentation hump the contact carries up to 1.3 body weights, the pelvis residuals the
+/// rest. The swing leg's knee is flexed about 100° and extending, the arms swing opposite to
+/// the legs.
 fn reference_angles(model: &Model, s: f64) -> Vec<f64> {
     let mut q = vec![0.0; model.nq()];
     let pi = std::f64::consts::PI;
@@ -283,13 +301,20 @@ fn reference_angles(model: &Model, s: f64) -> Vec<f64> {
             q[id.0] = deg.to_radians();
         }
     };
+    let series = |c: [f64; 5]| {
+        c[0] + c[1] * s + c[2] * hump + c[3] * (2.0 * pi * s).sin() + c[4] * (3.0 * pi * s).sin()
+    };
+    let hip = series([37.8, -57.3, 5.0, -0.1, -0.8]);
+    let knee = series([-44.7, 21.0, -14.1, 0.9, 1.2]);
+    let ankle = series([6.0, -10.0, 21.2, -0.4, 2.0]);
     set(&mut q, "pelvis_tilt", -12.0 + 4.0 * s);
-    set(&mut q, "hip_flexion_r", 38.0 - 58.0 * s);
-    set(&mut q, "knee_angle_r", 38.0 + 14.0 * hump - 18.0 * s);
-    set(&mut q, "ankle_angle_r", -25.0 + 12.0 * hump - 10.0 * s);
+    set(&mut q, "hip_flexion_r", hip);
+    set(&mut q, "knee_angle_r", knee);
+    set(&mut q, "ankle_angle_r", ankle);
+    set(&mut q, "mtp_angle_r", 30.0 * s * s);
     set(&mut q, "hip_flexion_l", -15.0 + 55.0 * s);
-    set(&mut q, "knee_angle_l", 100.0 - 25.0 * s);
-    set(&mut q, "ankle_angle_l", 5.0);
+    set(&mut q, "knee_angle_l", -100.0 + 25.0 * s);
+    set(&mut q, "ankle_angle_l", -25.0 + 20.0 * s);
     set(&mut q, "lumbar_extension", -10.0);
     set(&mut q, "arm_flex_r", -35.0 + 60.0 * s);
     set(&mut q, "arm_flex_l", 35.0 - 60.0 * s);
@@ -327,18 +352,22 @@ pub fn synthesise_demo_data(
         model::multibody::ContactShape::Sphere { radius } => radius,
         _ => return Err(other("right_1 is not a sphere")),
     };
-    // Reference: forefoot midpoint anchored at x = 0, its spheres pressed into the floor by a
-    // smooth hump of indentation (what a sprinter's stance looks like in a smooth-contact model).
+    // Reference: forefoot midpoint anchored at x = 0 and at its touchdown z (no slip: the
+    // oblique ankle and mtp axes would otherwise slide it sideways), its spheres pressed into
+    // the floor by a smooth hump of indentation (a sprinter's stance in a smooth-contact model).
     let rate_hz = 1000.0;
     let n = (DEMO_STANCE_S * rate_hz).round() as usize + 1;
-    let (tx, ty) = (
+    let coordinate = |name: &str| {
         model
-            .coordinate_id("pelvis_tx")
-            .ok_or_else(|| other("no pelvis_tx"))?,
-        model
-            .coordinate_id("pelvis_ty")
-            .ok_or_else(|| other("no pelvis_ty"))?,
+            .coordinate_id(name)
+            .ok_or_else(|| other(format!("generated model lacks `{name}`")))
+    };
+    let (tx, ty, tz) = (
+        coordinate("pelvis_tx")?,
+        coordinate("pelvis_ty")?,
+        coordinate("pelvis_tz")?,
     );
+    let mut z_touchdown = None;
     let mut data = Data::<f64>::new(&model);
     let mut motion = osim::table::Table {
         name: "demo_reference".into(),
@@ -360,6 +389,7 @@ pub fn synthesise_demo_data(
         let indentation = 0.024 * (std::f64::consts::PI * s).sin();
         q[tx.0] = -m.x;
         q[ty.0] = (radius - indentation) - m.y;
+        q[tz.0] = *z_touchdown.get_or_insert(m.z) - m.z;
         motion.time.push(t);
         motion.data.push(q);
     }
@@ -375,12 +405,13 @@ pub fn synthesise_demo_data(
     };
     // The synthesis tracks the reference kinematics only (no GRF term) with the contact fixed
     // at the known parameters; the GRF table below only satisfies the loader's window checks.
+    // Its other weights are the demo's, under which the solution stays within 0.03 mm and
+    // 0.02° of the anchored reference: the forefoot does not slide, so the "measured" GRF has
+    // no stick–slip friction spikes (the pelvis residuals carry what the contact does not).
     let mut study = demo_study(&work);
     study.model.path = model_path.clone();
     study.transcription.nodes = DEMO_SYNTHESIS_NODES;
     study.weights.grf = 0.0;
-    study.weights.velocities = 0.1;
-    study.weights.torques = 1e-3;
     study.contact.free.positions = false;
     study.contact.free.stiffness = false;
     study.contact.free.dissipation = false;

@@ -42,15 +42,14 @@
 //!   in the engine. **Solver** IPOPT, limited-memory Hessian, MUMPS, `tol`,
 //!   `constr_viol_tol`, `dual_inf_tol`, `compl_inf_tol` and the `acceptable_*` twins 1e-4 (as
 //!   `MocoCasADiSolver` sets them from `optim_convergence_tolerance` and
-//!   `optim_constraint_tolerance`), `max_iter` 1000. Differences of method, not of problem:
-//!   exact dual-number derivatives instead of finite differences; the engine's own variable and
-//!   row scaling (so the 1e-4 applies to a differently scaled NLP); the ±50 speed bounds left
-//!   out of the NLP (`solver.speed_bounds_unenforced`: they are inactive at both tools'
-//!   solutions, and the engine would scale speeds by that half-range; the summary's `max_speed`
-//!   is checked against them); adaptive μ (`solver.mu_strategy`; IPOPT's default monotone, which
-//!   Moco uses, reached a higher objective in 1000 iterations here). Status: with these settings
-//!   IPOPT stays feasible but stops at 1000 iterations 10–20 % above Moco's objective, with
-//!   tracking errors as good as Moco's; the summary says so (`converged = false`).
+//!   `optim_constraint_tolerance`), `max_iter` 1000, and MocoCasADiSolver's scaling: variables
+//!   unscaled (`scale_variables_using_bounds` false; `solver.unscaled_variables`), IPOPT's
+//!   `gradient-based` row and objective scaling (`solver.ipopt_gradient_scaling`), IPOPT's
+//!   default monotone μ, the ±50 speed bounds in the NLP. The one difference of method:
+//!   exact dual-number derivatives instead of Moco's finite differences. With the engine's own
+//!   half-range variable scaling and Betts row scaling instead, IPOPT stopped at 1000
+//!   iterations 10–20 % above Moco's objective; with Moco's scaling it converges in a few
+//!   hundred iterations (the example's figures are in its TOML and the issue notes).
 //! - **Guess** Moco's `"bounds"` guess (midpoints) with the tracked states applied
 //!   (`set_apply_tracked_states_to_guess`).
 //! - **Final time**: the example sets 0.47008941 s, but OpenSim 4.6 resamples the filtered table
@@ -163,9 +162,16 @@ pub struct SolverConfig {
     /// does) instead of the engine's own row and objective scaling.
     #[serde(default)]
     pub ipopt_gradient_scaling: bool,
+    /// Leave every variable unscaled in the NLP (MocoCasADiSolver's default,
+    /// `scale_variables_using_bounds` false) instead of the engine's half-range scaling.
+    #[serde(default)]
+    pub unscaled_variables: bool,
     /// IPOPT `mu_strategy` (`"monotone"`, IPOPT's default and so Moco's, or `"adaptive"`).
     #[serde(default = "default_mu_strategy")]
     pub mu_strategy: String,
+    /// Further IPOPT options by name (`[solver.ipopt]`), set last.
+    #[serde(default)]
+    pub ipopt: BTreeMap<String, crate::study::IpoptValue>,
 }
 
 fn default_mu_strategy() -> String {
@@ -860,6 +866,14 @@ impl Moco2dProblem {
                 Bounds::fixed(0.0),
             );
         }
+        if cfg.solver.unscaled_variables {
+            for s in &mut p.states {
+                s.scale = Some(1.0);
+            }
+            for c in &mut p.controls {
+                c.scale = Some(1.0);
+            }
+        }
         p.add_integral("state_tracking");
         p.add_integral("control_effort");
         p.add_integral("contact");
@@ -1512,6 +1526,7 @@ pub fn solve_and_write(
     if cfg.solver.ipopt_gradient_scaling {
         s.set_str("nlp_scaling_method", "gradient-based");
     }
+    crate::tracking::apply_ipopt_options(s, &cfg.solver.ipopt);
     let mut recorder = Recorder {
         inner: progress,
         last: IterationInfo::default(),

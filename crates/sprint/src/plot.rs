@@ -1,6 +1,6 @@
 //! Line plots of the results, written by hand: SVG (polylines, axes, labels) and PNG (the same
 //! panels rasterised into an indexed-colour image, encoded with stored deflate blocks, so no
-//! image dependency). The PNG carries no text; the SVG has the titles, labels and legend.
+//! image dependency; titles, tick labels and legend drawn with the 8×8 glyphs of `font8x8`).
 
 /// One line: experimental data solid red, simulation dashed blue (the abstract's Fig. 1).
 #[derive(Clone, Debug)]
@@ -37,7 +37,7 @@ pub struct Figure {
 
 const PANEL_W: f64 = 260.0;
 const PANEL_H: f64 = 170.0;
-const MARGIN_L: f64 = 50.0;
+const MARGIN_L: f64 = 56.0;
 const MARGIN_B: f64 = 28.0;
 const MARGIN_T: f64 = 22.0;
 const MARGIN_R: f64 = 12.0;
@@ -219,7 +219,9 @@ impl Figure {
             h,
             pixels: vec![0u8; w * h],
         };
-        for (k, (_, series)) in self.panels.iter().enumerate() {
+        img.text(10.0, 8.0, &self.title, 1, Anchor::Start);
+        let mut legend: Vec<(String, bool)> = Vec::new();
+        for (k, (title, series)) in self.panels.iter().enumerate() {
             let (x, y, pw, ph) = self.area(k);
             let lim = limits(series);
             if lim.2 < 0.0 && lim.3 > 0.0 {
@@ -234,12 +236,35 @@ impl Figure {
             ] {
                 img.line(a, b, 1, false);
             }
+            img.text(x + pw / 2.0, y - 12.0, title, 1, Anchor::Middle);
+            img.text(x - 3.0, y, &tick(lim.3), 1, Anchor::End);
+            img.text(x - 3.0, y + ph - 8.0, &tick(lim.2), 1, Anchor::End);
+            img.text(x, y + ph + 4.0, &tick(lim.0), 1, Anchor::Start);
+            img.text(
+                x + pw,
+                y + ph + 4.0,
+                &format!("{} s", tick(lim.1)),
+                1,
+                Anchor::End,
+            );
             for ser in series {
                 let colour = if ser.dashed { 4 } else { 3 };
                 for seg in self.points(k, ser, lim).windows(2) {
                     img.line(seg[0], seg[1], colour, ser.dashed);
                 }
+                if !legend.iter().any(|(l, _)| *l == ser.label) {
+                    legend.push((ser.label.clone(), ser.dashed));
+                }
             }
+        }
+        let mut lx = width - 10.0;
+        for (label, dashed) in legend.iter().rev() {
+            lx -= GLYPH_ADVANCE * label.chars().count() as f64 + 40.0;
+            let colour = if *dashed { 4 } else { 3 };
+            for dy in [-0.5, 0.5] {
+                img.line((lx, 18.0 + dy), (lx + 25.0, 18.0 + dy), colour, *dashed);
+            }
+            img.text(lx + 30.0, 14.0, label, 1, Anchor::Start);
         }
         let palette = [
             255, 255, 255, 0, 0, 0, 187, 187, 187, 214, 39, 40, 31, 79, 216,
@@ -268,7 +293,51 @@ struct Canvas {
     pixels: Vec<u8>,
 }
 
+/// Horizontal placement of a text relative to its x.
+#[derive(Clone, Copy)]
+enum Anchor {
+    Start,
+    Middle,
+    End,
+}
+
+/// Pixels from one glyph to the next (the 8×8 glyphs leave their eighth column blank).
+const GLYPH_ADVANCE: f64 = 7.0;
+
 impl Canvas {
+    fn set(&mut self, x: i64, y: i64, colour: u8) {
+        if x >= 0 && y >= 0 && (x as usize) < self.w && (y as usize) < self.h {
+            self.pixels[y as usize * self.w + x as usize] = colour;
+        }
+    }
+
+    /// `text` with its glyphs' top edge at `top`; characters without a glyph drawn as `?`.
+    fn text(&mut self, x: f64, top: f64, text: &str, colour: u8, anchor: Anchor) {
+        use font8x8::UnicodeFonts;
+        let width = GLYPH_ADVANCE * text.chars().count() as f64;
+        let left = match anchor {
+            Anchor::Start => x,
+            Anchor::Middle => x - width / 2.0,
+            Anchor::End => x - width,
+        };
+        for (i, c) in text.chars().enumerate() {
+            let glyph = font8x8::BASIC_FONTS
+                .get(c)
+                .or_else(|| font8x8::LATIN_FONTS.get(c))
+                .or_else(|| font8x8::GREEK_FONTS.get(c))
+                .or_else(|| font8x8::BASIC_FONTS.get('?'))
+                .unwrap_or([0; 8]);
+            let gx = (left + GLYPH_ADVANCE * i as f64).round() as i64;
+            for (row, bits) in glyph.iter().enumerate() {
+                for col in 0..8 {
+                    if bits & (1 << col) != 0 {
+                        self.set(gx + col, top.round() as i64 + row as i64, colour);
+                    }
+                }
+            }
+        }
+    }
+
     /// A line by uniform sampling (half-pixel steps), dashed as 5-on 3-off pixels.
     fn line(&mut self, a: (f64, f64), b: (f64, f64), colour: u8, dashed: bool) {
         let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
@@ -279,10 +348,7 @@ impl Canvas {
                 continue;
             }
             let (x, y) = (a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1));
-            let (xi, yi) = (x.round() as i64, y.round() as i64);
-            if xi >= 0 && yi >= 0 && (xi as usize) < self.w && (yi as usize) < self.h {
-                self.pixels[yi as usize * self.w + xi as usize] = colour;
-            }
+            self.set(x.round() as i64, y.round() as i64, colour);
         }
     }
 }
@@ -375,5 +441,25 @@ mod tests {
         assert_eq!(w as f64, PANEL_W);
         let svg = fig.to_svg();
         assert!(svg.contains("<polyline") && svg.ends_with("</svg>\n"));
+    }
+
+    /// Text is drawn glyph by glyph: "T" sets exactly the pixels of its 8×8 glyph (the top bar
+    /// and the stem), at the anchored position.
+    #[test]
+    fn png_text_draws_the_glyphs_where_anchored() {
+        use font8x8::UnicodeFonts;
+        let mut c = Canvas {
+            w: 40,
+            h: 10,
+            pixels: vec![0; 400],
+        };
+        c.text(30.0, 1.0, "T", 1, Anchor::End);
+        let glyph = font8x8::BASIC_FONTS.get('T').unwrap();
+        let lit: u32 = glyph.iter().map(|b| b.count_ones()).sum();
+        assert_eq!(c.pixels.iter().filter(|&&p| p == 1).count() as u32, lit);
+        // The glyph's cell starts at 30 − 7 = 23; its top bar is on row 1.
+        let row1: Vec<usize> = (0..40).filter(|&x| c.pixels[40 + x] == 1).collect();
+        assert!(!row1.is_empty() && row1.iter().all(|&x| (23..31).contains(&x)));
+        assert!(c.pixels[..40].iter().all(|&p| p == 0));
     }
 }

@@ -42,7 +42,10 @@
 //! [weights]                        # weight of each objective term (≥ 0; 0 drops the term)
 //! kinematics = 1.0                 # squared coordinate error
 //! velocities = 0.1                 # squared coordinate-speed error
+//! # speed_error_scale = [10.0, 1.0] # absent: each speed error is divided by its data range;
+//!                                  #   given: by these (rad/s, m/s) for all coordinates alike
 //! grf = 1.0                        # squared GRF error (three components per foot)
+//! grf_axis_factors = [1.0, 1.0, 1.0] # factors of the fore-aft, vertical, medio-lateral errors
 //! torques = 0.001                  # squared joint torques (all 37, pelvis residuals included)
 //!
 //! [bounds]
@@ -74,6 +77,7 @@
 //! [ipopt]                          # passed to IPOPT verbatim: name = integer, number or string;
 //! # tol = 1e-4                     #   empty by default: absent options keep the solver's own
 //! # max_iter = 3000
+//! # blas_threads = 1               #   sprintsim's own key: threads of the BLAS under MUMPS
 //! ```
 //!
 //! The values shown are the defaults ([`Study::default`]; a unit test parses this block). The
@@ -355,7 +359,17 @@ impl Default for FilterSection {
 pub struct WeightsSection {
     pub kinematics: f64,
     pub velocities: f64,
+    /// Divisors of the speed errors, (rotational rad/s, translational m/s), in place of each
+    /// coordinate's data range. Per-range normalisation (the 2022 paper's) weights a coordinate
+    /// with a wide speed range, e.g. the stance ankle at ±1000 °/s, least, while Table 1 of the
+    /// 2018 abstract reports the largest absolute RMSE; one common scale makes the term the sum
+    /// of squared absolute errors, the quantity the table measures.
+    pub speed_error_scale: Option<[f64; 2]>,
     pub grf: f64,
+    /// Factors of the GRF error of each axis (x fore–aft, y vertical, z medio-lateral). In BW
+    /// the medio-lateral force is an order of magnitude smaller than the others, and so is its
+    /// error's weight at equal factors, while Table 1 asks 0.01 BW of it against 0.07 and 0.14.
+    pub grf_axis_factors: [f64; 3],
     pub torques: f64,
 }
 
@@ -364,7 +378,9 @@ impl Default for WeightsSection {
         WeightsSection {
             kinematics: 1.0,
             velocities: 0.1,
+            speed_error_scale: None,
             grf: 1.0,
+            grf_axis_factors: [1.0; 3],
             torques: 1e-3,
         }
     }
@@ -594,6 +610,14 @@ impl Study {
         ] {
             self.non_negative(key, value)?;
         }
+        for value in w.grf_axis_factors {
+            self.non_negative("weights.grf_axis_factors", value)?;
+        }
+        if let Some(scale) = w.speed_error_scale {
+            for value in scale {
+                self.positive("weights.speed_error_scale", value)?;
+            }
+        }
 
         let b = &self.bounds;
         self.non_negative("bounds.state_margin", b.state_margin)?;
@@ -620,6 +644,12 @@ impl Study {
                     return Err(self.invalid(&key, format!("= {n} must be >= 0")))
                 }
                 ("max_iter", v) if !matches!(v, IpoptValue::Integer(_)) => {
+                    return Err(self.invalid(&key, "must be an integer"))
+                }
+                ("blas_threads", IpoptValue::Integer(n)) if *n < 1 => {
+                    return Err(self.invalid(&key, format!("= {n} must be >= 1")))
+                }
+                ("blas_threads", v) if !matches!(v, IpoptValue::Integer(_)) => {
                     return Err(self.invalid(&key, "must be an integer"))
                 }
                 _ => {}
@@ -975,6 +1005,28 @@ mod tests {
             assert!(err.contains(reason), "{key}: {err}");
             assert!(err.contains("study.toml"), "{key}: {err}");
         }
+    }
+
+    #[test]
+    fn speed_scale_and_grf_axis_factors_are_checked() {
+        let base =
+            "[model]\npath = \"m.osim\"\n[motion]\nik = \"a.mot\"\n[grf]\nfile = \"g.mot\"\n";
+        let ok = parse(&format!(
+            "{base}[weights]\nspeed_error_scale = [10.0, 1.0]\ngrf_axis_factors = [1.0, 1.0, 5.0]\n"
+        ))
+        .unwrap();
+        assert_eq!(ok.weights.speed_error_scale, Some([10.0, 1.0]));
+        assert_eq!(ok.weights.grf_axis_factors, [1.0, 1.0, 5.0]);
+        let err = message(&format!(
+            "{base}[weights]\nspeed_error_scale = [0.0, 1.0]\n"
+        ));
+        assert!(err.contains("weights.speed_error_scale"), "{err}");
+        let err = message(&format!(
+            "{base}[weights]\ngrf_axis_factors = [1.0, -1.0, 1.0]\n"
+        ));
+        assert!(err.contains("weights.grf_axis_factors"), "{err}");
+        let err = message(&format!("{base}[ipopt]\nblas_threads = 0\n"));
+        assert!(err.contains("ipopt.blas_threads"), "{err}");
     }
 
     #[test]

@@ -240,9 +240,8 @@ fn symmetry_pairs_are_the_examples() {
 /// ends feasible — defects and symmetry rebuilt in physical units ≤ 1e-4 (the constraint
 /// tolerance), speeds inside Moco's ±50 bound — and tracks no worse than Moco did on the same
 /// problem (Moco's coordinate-value RMS mean and GRF RMS from the bench script, 5 % slack for
-/// the different stopping point). IPOPT does not yet meet the 1e-4 optimality tolerance within
-/// the 1000 iterations here (it stops at MaxIterations 10–20 % above Moco's objective 1.526),
-/// so convergence and the objective are printed, not asserted.
+/// the different stopping point), and IPOPT converges to the example's 1e-4 tolerances within
+/// its 1000 iterations (a few hundred here, Moco 142–231).
 #[test]
 fn example_ends_feasible_and_tracks_like_moco() {
     let p = problem_with(|_| {});
@@ -254,6 +253,7 @@ fn example_ends_feasible_and_tracks_like_moco() {
         "status {} after {} iterations, objective {}, {:.1} s",
         outcome.status, outcome.iterations, outcome.objective, outcome.wall_time_s
     );
+    assert!(outcome.converged, "IPOPT stopped with {}", outcome.status);
     assert!(
         outcome.max_constraint_violation < 1e-4,
         "max constraint violation {}",

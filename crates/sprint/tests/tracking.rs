@@ -102,9 +102,11 @@ fn bad_input_is_rejected_before_solving() {
     let dir = temp_dir("bad_input");
     let base = demo_files(&dir);
 
-    // A window in which the foot is off the plates (the demo's vertical GRF < 20 N there).
+    // A window in which the foot is not yet loaded: the first 4 ms after touchdown, where the
+    // demo's vertical GRF (32–64 N) stays under a 100 N contact threshold.
     let mut study = base.clone();
-    study.window.time = TimeWindow::Explicit { t0: 0.094, t1: 0.1 };
+    study.window.time = TimeWindow::Explicit { t0: 0.0, t1: 0.004 };
+    study.window.threshold_n = 100.0;
     let err = Experiment::load(&study).unwrap_err();
     assert!(matches!(err, TrackingError::NoContact { .. }), "{err}");
     let msg = err.to_string();
@@ -160,8 +162,11 @@ fn twin_experiment_recovers_contact_and_motion_and_every_output_opens() {
     let out = dir.join("out");
     // The demo itself: the committed twin data tracked from stiffness ×1.3 and dissipation ×1.5
     // with all 14 contact parameters free (6 centres in x, y within ±1 cm, stiffness,
-    // dissipation). Measured: stiffness within 3.1 %, dissipation within 2.4 %, centres within
-    // 8.7 mm (they are weakly identifiable), GRF within 0.003 BW, joint angles within 0.14°.
+    // dissipation). Measured: stiffness within 1.2 %, dissipation within 3.3 %, centres within
+    // 0.24 mm (only right_1, right_2 and right_6 are loaded; the others stay at their start),
+    // GRF within 0.0002 BW, joint angles within 0.015°. The limits (10 %, 10 %, 1 cm, 0.5°,
+    // 2 mm, 0.01 BW) are those of the earlier synthesis, kept: they leave room for solver and
+    // platform differences while a wrong contact model or a lost identification still fails.
     let demo = run_demo_with(&out, &DEMO_PERTURBATION, &mut QuietProgress, None).unwrap();
     let outcome = &demo.tracking;
     assert!(outcome.converged, "{}", outcome.solver.status);
@@ -250,6 +255,40 @@ fn twin_experiment_recovers_contact_and_motion_and_every_output_opens() {
         assert!(!summary["solver"][key].is_null(), "solver.{key}");
     }
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The committed "measured" stance is a motion the athlete could make: every coordinate of every
+/// frame inside the generated model's range (Hamner's ranges: knee −145°…10°, elbow 0°…150°,
+/// …). The synthesis' state bounds are the data range widened by `state_margin`, not the
+/// model's, so a pose with a wrong sign convention would pass through it; this catches it
+/// (1e-9 rad or m: the table's printed precision).
+#[test]
+fn demo_motion_stays_inside_the_coordinate_ranges() {
+    let model = model();
+    let table = osim::table::parse_sto(
+        DEMO_MOTION,
+        Path::new("demo_stance_ik.mot"),
+        &Default::default(),
+    )
+    .unwrap();
+    assert_eq!(table.in_degrees, Some(true));
+    assert!(table.n_rows() > 1);
+    for c in &model.coordinates {
+        let column = table
+            .column(&c.name)
+            .unwrap_or_else(|| panic!("demo motion lacks `{}`", c.name));
+        let rotational = c.motion_type == model::multibody::MotionType::Rotational;
+        for (t, v) in table.time.iter().zip(column) {
+            let v = if rotational { v.to_radians() } else { v };
+            assert!(
+                v >= c.range[0] - 1e-9 && v <= c.range[1] + 1e-9,
+                "{} = {v} at t = {t} s outside [{}, {}]",
+                c.name,
+                c.range[0],
+                c.range[1]
+            );
+        }
+    }
 }
 
 /// Regenerates the committed demo data: `SPRINT_BLESS=1 cargo test -p sprint --profile ci

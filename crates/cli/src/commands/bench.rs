@@ -33,9 +33,33 @@ pub struct Args {
     /// Muscles in the collocation benchmark (0: the torque-driven shape).
     #[arg(long, default_value_t = 92)]
     pub muscles: usize,
+    /// Dynamics formulation of the collocation benchmark: `paper` (the 2022 paper's Table 1:
+    /// linear defects, every nonlinear equation a path constraint at interval starts),
+    /// `semi-implicit` (q̈ variables and inverse-dynamics residuals at every collocation point)
+    /// or `implicit` (every ẋ a variable with a residual).
+    #[arg(long, value_enum, default_value_t = Formulation::Paper)]
+    pub formulation: Formulation,
     /// Also write the figures as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+}
+
+/// `--formulation` values (see [`ocp::bench::Formulation`]).
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum Formulation {
+    Paper,
+    SemiImplicit,
+    Implicit,
+}
+
+impl From<Formulation> for ocp::bench::Formulation {
+    fn from(f: Formulation) -> Self {
+        match f {
+            Formulation::Paper => Self::Paper,
+            Formulation::SemiImplicit => Self::SemiImplicit,
+            Formulation::Implicit => Self::Implicit,
+        }
+    }
 }
 
 struct Figure {
@@ -155,14 +179,15 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
     shell.status(
         "Timing",
         format!(
-            "collocation: {} intervals × LGR-3, {} muscles, {} IPOPT iterations",
-            args.intervals, args.muscles, args.ocp_iterations
+            "collocation: {} intervals × LGR-3, {} muscles, {:?} formulation, {} IPOPT iterations",
+            args.intervals, args.muscles, args.formulation, args.ocp_iterations
         ),
     );
     let mut config = ocp::bench::BenchConfig {
         iterations: args.ocp_iterations,
         intervals: args.intervals,
         muscles: args.muscles,
+        formulation: args.formulation.into(),
         ..Default::default()
     };
     for option in &args.ipopt {
@@ -182,6 +207,12 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
     figures.push(Figure {
         name: "OCP: variables",
         value: r.variables as f64,
+        unit: "",
+        target: "",
+    });
+    figures.push(Figure {
+        name: "OCP: constraints",
+        value: r.constraints as f64,
         unit: "",
         target: "",
     });

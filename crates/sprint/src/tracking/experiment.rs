@@ -112,22 +112,37 @@ impl Experiment {
             }
         })?;
         check_joints(&model, &study.model.path)?;
-        let motion_path = study
-            .motion
-            .ik
-            .clone()
-            .ok_or_else(|| TrackingError::Input {
-                file: study.source.clone(),
-                message: "`motion.ik` is required by the tracking study (marker-based input: run \
-                      `sprintsim ik` first and give its motion)"
-                    .into(),
-            })?;
-        let motion = analysis::ik::read_coordinates_si(&model, &motion_path).map_err(|e| {
-            TrackingError::Input {
-                file: motion_path.clone(),
-                message: e.to_string(),
+        let (motion, motion_path) = match (&study.motion.ik, &study.motion.markers) {
+            (Some(ik), _) => {
+                let motion = analysis::ik::read_coordinates_si(&model, ik).map_err(|e| {
+                    TrackingError::Input {
+                        file: ik.clone(),
+                        message: e.to_string(),
+                    }
+                })?;
+                (motion, ik.clone())
             }
-        })?;
+            (None, Some(markers)) => {
+                let setup = study
+                    .motion
+                    .ik_setup
+                    .as_ref()
+                    .ok_or_else(|| TrackingError::Input {
+                        file: study.source.clone(),
+                        message: "`motion.markers` needs `motion.ik_setup`".into(),
+                    })?;
+                (
+                    motion_from_markers(&model, study, markers, setup)?,
+                    markers.clone(),
+                )
+            }
+            (None, None) => {
+                return Err(TrackingError::Input {
+                    file: study.source.clone(),
+                    message: "`motion` needs `ik`, or `markers` and `ik_setup`".into(),
+                })
+            }
+        };
         let grf = osim::table::read_table(&study.grf.file).map_err(|e| TrackingError::Input {
             file: study.grf.file.clone(),
             message: e.to_string(),
@@ -349,6 +364,68 @@ impl Experiment {
             contact,
         })
     }
+}
+
+/// The study's motion from marker trajectories: OpenSim's IK (the setup's marker and
+/// coordinate tasks, weights, accuracy and time range; its own model, marker and output files
+/// are replaced by the study's), solved in memory, as a coordinate table in SI units.
+fn motion_from_markers(
+    model: &Model,
+    study: &Study,
+    markers: &Path,
+    setup_path: &Path,
+) -> Result<osim::table::Table, TrackingError> {
+    let setup_error = |message: String| TrackingError::Input {
+        file: setup_path.to_path_buf(),
+        message,
+    };
+    let setup = match osim::setup::read_tool_setup(setup_path) {
+        Ok(osim::setup::ToolSetup::InverseKinematics(s)) => s,
+        Ok(_) => return Err(setup_error("is not an InverseKinematicsTool setup".into())),
+        Err(e) => return Err(setup_error(e.to_string())),
+    };
+    let run = analysis::ik::IkRun::from_setup(
+        &setup,
+        Some(study.model.path.clone()),
+        Some(markers.to_path_buf()),
+        Some(PathBuf::from("unused.mot")),
+    )
+    .map_err(|e| setup_error(e.to_string()))?;
+    let marker_error = |message: String| TrackingError::Input {
+        file: markers.to_path_buf(),
+        message,
+    };
+    let table =
+        analysis::ik::read_markers_in_metres(markers).map_err(|e| marker_error(e.to_string()))?;
+    let coordinates =
+        match &run.coordinate_file {
+            Some(p) => Some(analysis::ik::read_coordinates_si(model, p).map_err(|e| {
+                TrackingError::Input {
+                    file: p.clone(),
+                    message: e.to_string(),
+                }
+            })?),
+            None => None,
+        };
+    let file = markers.display().to_string();
+    let result = analysis::ik::solve_ik(
+        &analysis::ik::IkInput {
+            model,
+            markers: &table,
+            marker_file: &file,
+            tasks: run.tasks.as_deref(),
+            coordinate_data: coordinates.as_ref(),
+            time_range: run.time_range,
+        },
+        &run.settings,
+        &mut |_, _| {},
+    )
+    .map_err(|e| marker_error(e.to_string()))?;
+    let mut motion = osim::table::Table::new("Coordinates", result.coordinate_names.clone());
+    motion.in_degrees = Some(false);
+    motion.time = result.time.clone();
+    motion.data = result.q.clone();
+    Ok(motion)
 }
 
 pub(crate) fn foot_word(foot: Foot) -> &'static str {

@@ -180,29 +180,58 @@ pub fn run_tracking(
 
 /// The IPOPT settings of the study: sprintsim's defaults, then the study's `[ipopt]` table.
 pub fn ipopt_settings(study: &Study) -> IpoptSettings {
-    const INTEGER_OPTIONS: [&str; 8] = [
-        "max_iter",
-        "print_level",
-        "limited_memory_max_history",
-        "acceptable_iter",
-        "max_soc",
-        "file_print_level",
-        "max_refinement_steps",
-        "watchdog_shortened_iter_trigger",
-    ];
     let mut s = IpoptSettings::default();
     s.set_num("tol", 1e-4);
-    for (name, value) in &study.ipopt {
-        match value {
-            IpoptValue::Integer(n) if INTEGER_OPTIONS.contains(&name.as_str()) => {
-                s.set_int(name, (*n).clamp(i32::MIN as i64, i32::MAX as i64) as i32)
-            }
-            IpoptValue::Integer(n) => s.set_num(name, *n as f64),
-            IpoptValue::Number(x) => s.set_num(name, *x),
-            IpoptValue::Text(t) => s.set_str(name, t),
-        };
-    }
+    apply_ipopt_options(&mut s, &study.ipopt);
     s
+}
+
+/// Sets IPOPT options from a TOML table (`[ipopt]` of a study, `[solver.ipopt]` of the Moco
+/// example). TOML has one integer type, so an integer is passed as an integer option for
+/// IPOPT's integer-valued options and as a number otherwise. One key is sprintsim's, not
+/// IPOPT's: `blas_threads`, the thread count of the BLAS under MUMPS
+/// ([`IpoptSettings::blas_threads`]).
+pub fn apply_ipopt_options(
+    s: &mut IpoptSettings,
+    options: &std::collections::BTreeMap<String, IpoptValue>,
+) {
+    const INTEGER_OPTIONS: [&str; 16] = [
+        "max_iter",
+        "print_level",
+        "file_print_level",
+        "print_frequency_iter",
+        "limited_memory_max_history",
+        "limited_memory_max_skipping",
+        "acceptable_iter",
+        "max_soc",
+        "min_refinement_steps",
+        "max_refinement_steps",
+        "watchdog_shortened_iter_trigger",
+        "watchdog_trial_iter_max",
+        "mumps_pivot_order",
+        "mumps_permuting_scaling",
+        "mumps_scaling",
+        "mumps_mem_percent",
+    ];
+    for (name, value) in options {
+        match value {
+            IpoptValue::Integer(n) if name == "blas_threads" => {
+                s.blas_threads = Some((*n).max(1) as usize);
+            }
+            IpoptValue::Integer(n) if INTEGER_OPTIONS.contains(&name.as_str()) => {
+                s.set_int(name, (*n).clamp(i32::MIN as i64, i32::MAX as i64) as i32);
+            }
+            IpoptValue::Integer(n) => {
+                s.set_num(name, *n as f64);
+            }
+            IpoptValue::Number(x) => {
+                s.set_num(name, *x);
+            }
+            IpoptValue::Text(t) => {
+                s.set_str(name, t);
+            }
+        }
+    }
 }
 
 /// Points at which `ocp` detects the per-node sparsity (its default is 3).

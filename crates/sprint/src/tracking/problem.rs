@@ -17,8 +17,10 @@
 //! **Objective** (time-averaged, each term a separate integral so that the per-node Jacobian has
 //! no dense rows):
 //! J = 1/T ∫ [ w_q/n Σᵢ ((qᵢ − q̂ᵢ)/rᵢ)² + w_v/n Σᵢ ((q̇ᵢ − q̂̇ᵢ)/ṙᵢ)²
-//!           + w_F/(3 n_feet) Σ_c ((F_c − F̂_c)/BW)² + w_τ/n Σᵢ (τᵢ/τ_maxᵢ)² ] dt,
-//! with rᵢ, ṙᵢ the data ranges over the window (floored at 0.01 and 0.1), BW the body weight,
+//!           + w_F/(3 n_feet) Σ_c a_c ((F_c − F̂_c)/BW)² + w_τ/n Σᵢ (τᵢ/τ_maxᵢ)² ] dt,
+//! with rᵢ, ṙᵢ the data ranges over the window (floored at 0.01 and 0.1; ṙᵢ replaced by one
+//! common scale per motion type where the study gives `weights.speed_error_scale`), a_c the
+//! study's factor of the component's axis (`weights.grf_axis_factors`), BW the body weight,
 //! τ_max the torque or force bound (2022 paper's normalisation of tracking terms by data range).
 
 use super::experiment::{is_rotational, Experiment, MIN_POSITION_RANGE, MIN_SPEED_RANGE};
@@ -57,6 +59,8 @@ pub struct TrackingFunctions<'e> {
     w_q: Option<f64>,
     w_v: Option<f64>,
     w_f: Option<f64>,
+    /// Per GRF axis (x fore–aft, y vertical, z medio-lateral): the study's `grf_axis_factors`.
+    grf_axis_factors: [f64; 3],
     w_tau: Option<f64>,
     /// Index of the first parameter of each free group.
     p_positions: usize,
@@ -119,7 +123,18 @@ impl<'e> TrackingFunctions<'e> {
             nq,
             n_feet,
             inv_q_range: floor(&exp.q_min, &exp.q_max, MIN_POSITION_RANGE),
-            inv_qdot_range: floor(&exp.qdot_min, &exp.qdot_max, MIN_SPEED_RANGE),
+            inv_qdot_range: match w.speed_error_scale {
+                Some([rotational, translational]) => (0..nq)
+                    .map(|i| {
+                        1.0 / if is_rotational(&exp.model, i) {
+                            rotational
+                        } else {
+                            translational
+                        }
+                    })
+                    .collect(),
+                None => floor(&exp.qdot_min, &exp.qdot_max, MIN_SPEED_RANGE),
+            },
             inv_tau_max,
             w_q: per(w.kinematics, nq),
             w_v: per(w.velocities, nq),
@@ -128,6 +143,7 @@ impl<'e> TrackingFunctions<'e> {
             } else {
                 None
             },
+            grf_axis_factors: w.grf_axis_factors,
             w_tau: per(w.torques, nq),
             p_positions: 0,
             p_stiffness,
@@ -347,7 +363,7 @@ impl OcpFunctions for TrackingFunctions<'_> {
             for f in 0..self.n_feet {
                 for axis in 0..3 {
                     let e = (pt.u[g + 3 * f + axis] - target[3 * nq + 3 * f + axis]) * bw;
-                    out[o] = e * e * w;
+                    out[o] = e * e * (w * self.grf_axis_factors[axis]);
                     o += 1;
                 }
             }
