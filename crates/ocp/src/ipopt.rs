@@ -464,7 +464,15 @@ impl NlpSolver for IpoptSolver {
                         AddIpoptStrOption(handle.0, key.as_ptr() as *mut i8, v.as_ptr() as *mut i8)
                     }
                     IpoptValue::Num(v) => AddIpoptNumOption(handle.0, key.as_ptr() as *mut i8, *v),
-                    IpoptValue::Int(v) => AddIpoptIntOption(handle.0, key.as_ptr() as *mut i8, *v),
+                    // An integer given for a Number option (e.g. `mu_init = 1`) is that number.
+                    IpoptValue::Int(v) => {
+                        let ok = AddIpoptIntOption(handle.0, key.as_ptr() as *mut i8, *v);
+                        if is_true(ok) {
+                            ok
+                        } else {
+                            AddIpoptNumOption(handle.0, key.as_ptr() as *mut i8, f64::from(*v))
+                        }
+                    }
                 }
             };
             if !is_true(ok) {

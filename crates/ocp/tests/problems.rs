@@ -899,6 +899,34 @@ fn solver_failures_are_typed() {
     );
 }
 
+/// An integer given for one of IPOPT's Number options is taken as that number (TOML studies
+/// write `mu_init = 1`), and the solve is the same as with the number.
+#[test]
+fn integer_value_for_a_number_option_is_that_number() {
+    let run = |ipopt: IpoptSettings| {
+        let mut sink = NoProgress;
+        solve(
+            &double_integrator(1.0, 1.0),
+            &DoubleIntegrator,
+            &Guess::default(),
+            &settings(RADAU3, 10),
+            &mut IpoptSolver::new(ipopt),
+            SolveControl {
+                progress: &mut sink,
+                stop: None,
+            },
+        )
+        .expect("solved")
+    };
+    let mut as_int = IpoptSettings::default();
+    as_int.set_int("mu_init", 1);
+    let mut as_num = IpoptSettings::default();
+    as_num.set_num("mu_init", 1.0);
+    let (a, b) = (run(as_int), run(as_num));
+    assert_eq!(a.iterations, b.iterations);
+    assert_eq!(a.final_time, b.final_time);
+}
+
 /// A stop flag set from the progress sink ends the solve after the first iteration with
 /// `UserRequestedStop`; the progress stream carried iterations with finite μ.
 #[test]

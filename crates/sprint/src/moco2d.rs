@@ -1526,7 +1526,7 @@ pub fn solve_and_write(
     if cfg.solver.ipopt_gradient_scaling {
         s.set_str("nlp_scaling_method", "gradient-based");
     }
-    crate::tracking::apply_ipopt_options(s, &cfg.solver.ipopt);
+    crate::study::apply_ipopt_options(s, &cfg.solver.ipopt);
     let mut recorder = Recorder {
         inner: progress,
         last: IterationInfo::default(),

@@ -127,6 +127,17 @@ impl Figure {
             .collect()
     }
 
+    /// Legend entries (label, dashed) in order of first appearance over the panels.
+    fn legend(&self) -> Vec<(String, bool)> {
+        let mut legend: Vec<(String, bool)> = Vec::new();
+        for ser in self.panels.iter().flat_map(|(_, series)| series) {
+            if !legend.iter().any(|(l, _)| *l == ser.label) {
+                legend.push((ser.label.clone(), ser.dashed));
+            }
+        }
+        legend
+    }
+
     /// The figure as SVG text.
     pub fn to_svg(&self) -> String {
         let (width, height, _) = self.size();
@@ -137,7 +148,6 @@ impl Figure {
              <text x=\"10\" y=\"22\" font-size=\"16\">{}</text>\n",
             escape(&self.title)
         );
-        let mut legend: Vec<(String, bool)> = Vec::new();
         for (k, (title, series)) in self.panels.iter().enumerate() {
             let (x, y, w, h) = self.area(k);
             let lim = limits(series);
@@ -185,13 +195,10 @@ impl Figure {
                     "<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"{dash} points=\"{}\"/>\n",
                     pts.join(" ")
                 ));
-                if !legend.iter().any(|(l, _)| *l == ser.label) {
-                    legend.push((ser.label.clone(), ser.dashed));
-                }
             }
         }
         let mut lx = width - 10.0;
-        for (label, dashed) in legend.iter().rev() {
+        for (label, dashed) in self.legend().iter().rev() {
             let (colour, dash) = if *dashed {
                 ("#1f4fd8", " stroke-dasharray=\"5,3\"")
             } else {
@@ -220,7 +227,6 @@ impl Figure {
             pixels: vec![0u8; w * h],
         };
         img.text(10.0, 8.0, &self.title, 1, Anchor::Start);
-        let mut legend: Vec<(String, bool)> = Vec::new();
         for (k, (title, series)) in self.panels.iter().enumerate() {
             let (x, y, pw, ph) = self.area(k);
             let lim = limits(series);
@@ -252,13 +258,10 @@ impl Figure {
                 for seg in self.points(k, ser, lim).windows(2) {
                     img.line(seg[0], seg[1], colour, ser.dashed);
                 }
-                if !legend.iter().any(|(l, _)| *l == ser.label) {
-                    legend.push((ser.label.clone(), ser.dashed));
-                }
             }
         }
         let mut lx = width - 10.0;
-        for (label, dashed) in legend.iter().rev() {
+        for (label, dashed) in self.legend().iter().rev() {
             lx -= GLYPH_ADVANCE * label.chars().count() as f64 + 40.0;
             let colour = if *dashed { 4 } else { 3 };
             for dy in [-0.5, 0.5] {

@@ -462,6 +462,35 @@ pub enum IpoptValue {
     Text(String),
 }
 
+/// Sets IPOPT options from a TOML table (`[ipopt]` of a study, `[solver.ipopt]` of the Moco
+/// example). A TOML integer goes to IPOPT as an integer, which the engine passes as a number
+/// to a Number option ([`ocp::IpoptSolver`]). One key is sprintsim's, not
+/// IPOPT's: `blas_threads`, the thread count of the BLAS under MUMPS
+/// ([`ocp::IpoptSettings::blas_threads`]).
+pub fn apply_ipopt_options(s: &mut ocp::IpoptSettings, options: &BTreeMap<String, IpoptValue>) {
+    for (name, value) in options {
+        match value {
+            IpoptValue::Integer(n) if name == "blas_threads" => {
+                s.blas_threads = Some((*n).max(1) as usize);
+            }
+            IpoptValue::Integer(n) => match i32::try_from(*n) {
+                Ok(n) => {
+                    s.set_int(name, n);
+                }
+                Err(_) => {
+                    s.set_num(name, *n as f64);
+                }
+            },
+            IpoptValue::Number(x) => {
+                s.set_num(name, *x);
+            }
+            IpoptValue::Text(t) => {
+                s.set_str(name, t);
+            }
+        }
+    }
+}
+
 impl Study {
     /// Reads `path`, parses it, resolves relative paths against its folder, validates it and
     /// checks that every file it names exists.

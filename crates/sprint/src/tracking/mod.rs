@@ -39,7 +39,7 @@ pub use problem::{build_problem, FreeContact, TrackingFunctions};
 use crate::output::{write_atomic, WriteError};
 use crate::plot::{Figure, Series};
 use crate::report::{rmse_table, RmseInput, RmseTable};
-use crate::study::{DynamicsForm, IpoptValue, Scheme, Study, StudyError};
+use crate::study::{DynamicsForm, Scheme, Study, StudyError};
 use experiment::{foot_word, is_rotational};
 use ocp::{
     IpoptSettings, IpoptSolver, IterationInfo, OcpError, OcpSettings, Solution, SolveControl,
@@ -182,56 +182,8 @@ pub fn run_tracking(
 pub fn ipopt_settings(study: &Study) -> IpoptSettings {
     let mut s = IpoptSettings::default();
     s.set_num("tol", 1e-4);
-    apply_ipopt_options(&mut s, &study.ipopt);
+    crate::study::apply_ipopt_options(&mut s, &study.ipopt);
     s
-}
-
-/// Sets IPOPT options from a TOML table (`[ipopt]` of a study, `[solver.ipopt]` of the Moco
-/// example). TOML has one integer type, so an integer is passed as an integer option for
-/// IPOPT's integer-valued options and as a number otherwise. One key is sprintsim's, not
-/// IPOPT's: `blas_threads`, the thread count of the BLAS under MUMPS
-/// ([`IpoptSettings::blas_threads`]).
-pub fn apply_ipopt_options(
-    s: &mut IpoptSettings,
-    options: &std::collections::BTreeMap<String, IpoptValue>,
-) {
-    const INTEGER_OPTIONS: [&str; 16] = [
-        "max_iter",
-        "print_level",
-        "file_print_level",
-        "print_frequency_iter",
-        "limited_memory_max_history",
-        "limited_memory_max_skipping",
-        "acceptable_iter",
-        "max_soc",
-        "min_refinement_steps",
-        "max_refinement_steps",
-        "watchdog_shortened_iter_trigger",
-        "watchdog_trial_iter_max",
-        "mumps_pivot_order",
-        "mumps_permuting_scaling",
-        "mumps_scaling",
-        "mumps_mem_percent",
-    ];
-    for (name, value) in options {
-        match value {
-            IpoptValue::Integer(n) if name == "blas_threads" => {
-                s.blas_threads = Some((*n).max(1) as usize);
-            }
-            IpoptValue::Integer(n) if INTEGER_OPTIONS.contains(&name.as_str()) => {
-                s.set_int(name, (*n).clamp(i32::MIN as i64, i32::MAX as i64) as i32);
-            }
-            IpoptValue::Integer(n) => {
-                s.set_num(name, *n as f64);
-            }
-            IpoptValue::Number(x) => {
-                s.set_num(name, *x);
-            }
-            IpoptValue::Text(t) => {
-                s.set_str(name, t);
-            }
-        }
-    }
 }
 
 /// Points at which `ocp` detects the per-node sparsity (its default is 3).
