@@ -130,9 +130,10 @@ pub enum IpoptValue {
 pub struct IpoptSettings {
     pub options: Vec<(String, IpoptValue)>,
     /// Threads of the BLAS under MUMPS (OpenBLAS's `openblas_set_num_threads`, looked up at run
-    /// time; ignored when the loaded BLAS has no such function). `None` leaves the BLAS as
-    /// loaded (OpenBLAS: one thread per core). On KKT systems of a few thousand rows, threads
-    /// cost more in hand-offs than they gain; on the paper-sized ones they pay.
+    /// time; ignored when the loaded BLAS has no such function). The setting is the process's:
+    /// it stays for later solves, and `None` leaves whatever is current (at start, OpenBLAS's
+    /// one thread per core). On KKT systems of a few thousand rows, threads cost more in
+    /// hand-offs than they gain; on the paper-sized ones they pay.
     pub blas_threads: Option<usize>,
 }
 
