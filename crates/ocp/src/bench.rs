@@ -127,6 +127,10 @@ pub struct BenchReport {
     /// CPU seconds per iteration of the solving thread (IPOPT's own work; evaluations run on
     /// the pool threads).
     pub ipopt_cpu_per_iteration_s: f64,
+    /// Wall time per iteration after iteration 0, which carries the one-time work (MUMPS's
+    /// ordering and symbolic factorisation, the first factorisation): the figure a long solve
+    /// approaches. NaN when fewer than two iterations ran.
+    pub steady_per_iteration_s: f64,
     pub status: String,
 }
 
@@ -652,10 +656,19 @@ fn guess() -> Guess {
     g
 }
 
-struct Forward<'a>(&'a mut dyn ProgressSink);
+/// Forwards progress and keeps the elapsed time at iteration 0 and at the last iteration.
+struct Forward<'a> {
+    sink: &'a mut dyn ProgressSink,
+    first_s: Option<f64>,
+    last: Option<(usize, f64)>,
+}
 impl ProgressSink for Forward<'_> {
     fn iteration(&mut self, info: &IterationInfo) {
-        self.0.iteration(info)
+        if info.iteration == 0 {
+            self.first_s = Some(info.elapsed_s);
+        }
+        self.last = Some((info.iteration, info.elapsed_s));
+        self.sink.iteration(info)
     }
 }
 
@@ -727,6 +740,7 @@ pub fn run_benchmark(
         function_per_iteration_s: 0.0,
         ipopt_per_iteration_s: 0.0,
         ipopt_cpu_per_iteration_s: 0.0,
+        steady_per_iteration_s: f64::NAN,
         status: "not solved (iterations = 0)".into(),
     };
     if config.iterations == 0 {
@@ -735,7 +749,11 @@ pub fn run_benchmark(
     let before = tr.timing();
     let mut ipopt = config.ipopt.clone();
     ipopt.set_int("max_iter", config.iterations as i32);
-    let mut forward = Forward(progress);
+    let mut forward = Forward {
+        sink: progress,
+        first_s: None,
+        last: None,
+    };
     let control = SolveControl {
         progress: &mut forward,
         stop: None,
@@ -750,6 +768,10 @@ pub fn run_benchmark(
     let derivative = after.derivative_s - before.derivative_s;
     let function = after.function_s - before.function_s;
     let per = |v: f64| v / iterations as f64;
+    let steady_per_iteration_s = match (forward.first_s, forward.last) {
+        (Some(first), Some((k, last))) if k > 0 => (last - first) / k as f64,
+        _ => f64::NAN,
+    };
     Ok(BenchReport {
         iterations: result.iterations,
         solve_s,
@@ -758,6 +780,7 @@ pub fn run_benchmark(
         function_per_iteration_s: per(function),
         ipopt_per_iteration_s: per((solve_s - derivative - function).max(0.0)),
         ipopt_cpu_per_iteration_s: per(thread_cpu),
+        steady_per_iteration_s,
         status: format!("{:?}", result.status),
         ..evaluation_only
     })

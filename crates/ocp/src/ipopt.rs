@@ -135,6 +135,14 @@ pub struct IpoptSettings {
     /// one thread per core). On KKT systems of a few thousand rows, threads cost more in
     /// hand-offs than they gain; on the paper-sized ones they pay.
     pub blas_threads: Option<usize>,
+    /// Threads of the Scotch graph partitioner behind MUMPS's nested-dissection orderings
+    /// (Debian's MUMPS reaches METIS through Scotch's METIS layer, and Scotch 7 partitions with
+    /// one thread per core, so the ordering, and with it every iterate, changed from run to
+    /// run: 180, 193, 212 or 3000 iterations for one study). Set through Scotch's
+    /// `SCOTCH_PTHREAD_NUMBER` unless the environment already sets it; `None` leaves Scotch's
+    /// default. Default 1: reproducible solves (the ordering is done once per solve, so its
+    /// cost does not matter).
+    pub ordering_threads: Option<usize>,
 }
 
 impl Default for IpoptSettings {
@@ -142,6 +150,7 @@ impl Default for IpoptSettings {
         let mut s = Self {
             options: Vec::new(),
             blas_threads: None,
+            ordering_threads: Some(1),
         };
         s.set_str("hessian_approximation", "limited-memory")
             .set_str("mu_strategy", "adaptive")
@@ -206,6 +215,19 @@ pub fn set_blas_threads(threads: usize) -> bool {
     // SAFETY: OpenBLAS exports `void openblas_set_num_threads(int)`.
     let f: extern "C" fn(c_int) = unsafe { std::mem::transmute(f) };
     f(threads.clamp(1, c_int::MAX as usize) as c_int);
+    true
+}
+
+/// Sets Scotch's thread count (`SCOTCH_PTHREAD_NUMBER`, read when MUMPS orders) unless the
+/// environment already has it; returns whether it did.
+pub fn set_ordering_threads(threads: usize) -> bool {
+    const VAR: &str = "SCOTCH_PTHREAD_NUMBER";
+    if std::env::var_os(VAR).is_some() {
+        return false;
+    }
+    // The variable is written before IPOPT starts, from the solving thread, while the
+    // evaluation pool is idle: nothing reads the environment concurrently.
+    std::env::set_var(VAR, threads.max(1).to_string());
     true
 }
 
@@ -414,6 +436,9 @@ impl NlpSolver for IpoptSolver {
         let _serial = SOLVE_LOCK.lock().unwrap_or_else(|e| e.into_inner());
         if let Some(threads) = self.settings.blas_threads {
             set_blas_threads(threads);
+        }
+        if let Some(threads) = self.settings.ordering_threads {
+            set_ordering_threads(threads);
         }
         let n = nlp.num_variables();
         let m = nlp.num_constraints();

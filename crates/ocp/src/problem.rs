@@ -328,11 +328,16 @@ pub struct Point<'a, T> {
 }
 
 /// The values at the phase ends handed to [`OcpFunctions::mayer`] and [`OcpFunctions::boundary`].
+/// `u0` and `uf` are the controls of the first and last mesh node (trapezoidal) or of the first
+/// and last interval (Radau, where controls are constant per interval), so that boundary
+/// constraints can pair controls as well as states (Moco's `MocoPeriodicityGoal::addControlPair`).
 pub struct Endpoints<'a, T> {
     pub t0: T,
     pub tf: T,
     pub x0: &'a [T],
     pub xf: &'a [T],
+    pub u0: &'a [T],
+    pub uf: &'a [T],
     pub p: &'a [T],
 }
 

@@ -463,8 +463,10 @@ fn eval_block<T: Scalar, F: OcpFunctions>(
             }
         }
         KindFn::Endpoints => {
+            let nu = d.nu;
+            let p0 = 2 * nx + 2 * nu;
             let tf = if d.tf_free {
-                z[2 * nx + d.np]
+                z[p0 + d.np]
             } else {
                 T::from_f64(d.tf_fixed)
             };
@@ -473,7 +475,9 @@ fn eval_block<T: Scalar, F: OcpFunctions>(
                 tf,
                 x0: &z[..nx],
                 xf: &z[nx..2 * nx],
-                p: &z[2 * nx..2 * nx + d.np],
+                u0: &z[2 * nx..2 * nx + nu],
+                uf: &z[2 * nx + nu..p0],
+                p: &z[p0..p0 + d.np],
             };
             match block {
                 Block::Mayer => f.mayer(&ends, out),
@@ -516,7 +520,7 @@ fn kind_sizes(d: &Dims, func: KindFn) -> (usize, usize) {
             let path_out = if path { d.nc } else { 0 };
             (d.nx + d.nu + xd + d.np + tf, dyn_out + path_out)
         }
-        KindFn::Endpoints => (2 * d.nx + d.np + tf, d.nm + d.nb),
+        KindFn::Endpoints => (2 * d.nx + 2 * d.nu + d.np + tf, d.nm + d.nb),
     }
 }
 
@@ -898,6 +902,10 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
         ends.inputs.extend((0..nx as u32).map(|s| x_node[0] + s));
         ends.inputs
             .extend((0..nx as u32).map(|s| x_node[last_node] + s));
+        let last_control = u_at.len() - 1;
+        ends.inputs.extend((0..nu as u32).map(|k| u_at[0] + k));
+        ends.inputs
+            .extend((0..nu as u32).map(|k| u_at[last_control] + k));
         ends.inputs.extend(&params);
         ends.inputs.extend(&tf_in);
         ends.tau.push(1.0);

@@ -149,6 +149,29 @@ fn lqr_problem(x0: f64, horizon: f64) -> OcpProblem {
     p
 }
 
+/// A solve with the default settings pins Scotch (MUMPS's METIS ordering) to one thread, the
+/// setting that makes orderings, and so iterates, the same from run to run.
+#[test]
+fn solves_pin_the_ordering_to_one_thread() {
+    let f = Lqr {
+        a: 0.5,
+        b: 1.0,
+        q: 1.0,
+        r: 0.5,
+        s: 1.0,
+    };
+    let user = std::env::var("SCOTCH_PTHREAD_NUMBER").ok();
+    run(
+        &lqr_problem(1.0, 2.0),
+        &f,
+        &Guess::default(),
+        &settings(Transcription::Trapezoidal, 20),
+    )
+    .unwrap();
+    let expected = user.unwrap_or_else(|| "1".into());
+    assert_eq!(std::env::var("SCOTCH_PTHREAD_NUMBER").unwrap(), expected);
+}
+
 /// J* = P x₀² to 5e-4 relative (trapezoidal, 100 intervals: O(h²), measured 2.2e-4) and 3e-3
 /// (Radau-3, 20 intervals: piecewise-constant controls make it O(h²), measured 1.2e-3); the state
 /// follows x₀ e^{−1.5t} to 5e-3 absolute.
@@ -197,6 +220,71 @@ fn lqr_matches_riccati() {
             (sol.objective_terms[1].1 - (x0 * (-1.5 * horizon).exp()).powi(2)).abs() < 10.0 * tol_x
         );
     }
+}
+
+// ---------------------------------------------------------------- control pair at the ends
+
+/// ẋ = u, minimise ∫ (u − t)² dt on [0, 1] with the boundary pair u(0) = u(1) (Moco's
+/// `addControlPair`). Trapezoidal: every interior node takes u = t; the two end nodes share
+/// one value c minimising (h/2)(c² + (c − 1)²), so c = 1/2 (exact up to IPOPT's tolerance).
+/// Radau: the first and last interval controls are equal, and the interior intervals keep the
+/// unconstrained optimum (their quadrature mean of t), which the pair must not disturb.
+struct ControlPair;
+impl OcpFunctions for ControlPair {
+    fn dynamics<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        out[0] = pt.u[0];
+    }
+    fn integrand<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        out[0] = (pt.u[0] - pt.t).sq();
+    }
+    fn boundary<T: Scalar>(&self, e: &Endpoints<'_, T>, out: &mut [T]) {
+        out[0] = e.u0[0] - e.uf[0];
+    }
+}
+
+#[test]
+fn boundary_constraints_pair_controls() {
+    let mut p = OcpProblem::new(0.0, FinalTime::Fixed(1.0));
+    p.add_state(
+        "x",
+        Bounds::new(-5.0, 5.0),
+        Bounds::fixed(0.0),
+        Bounds::FREE,
+    );
+    p.add_control("u", Bounds::new(-5.0, 5.0));
+    p.add_integral("misfit");
+    p.add_boundary_constraint("u periodic", Bounds::fixed(0.0));
+    let n = 10;
+    let sol = run(
+        &p,
+        &ControlPair,
+        &Guess::default(),
+        &settings(Transcription::Trapezoidal, n),
+    )
+    .unwrap();
+    let u = sol.controls.column("u").unwrap();
+    assert_eq!(u.len(), n + 1);
+    assert!(
+        (u[0] - 0.5).abs() < 1e-7 && (u[n] - 0.5).abs() < 1e-7,
+        "{u:?}"
+    );
+    for (k, uk) in u.iter().enumerate().take(n).skip(1) {
+        assert!((uk - k as f64 / n as f64).abs() < 1e-7, "u[{k}] = {uk}");
+    }
+    let sol = run(&p, &ControlPair, &Guess::default(), &settings(RADAU3, n)).unwrap();
+    let u = sol.controls.column("u").unwrap();
+    let (first, last) = (u[0], u[u.len() - 1]);
+    assert!((first - last).abs() < 1e-7, "{first} vs {last}");
+    // Interval 1 ([0.1, 0.2]) keeps its quadrature mean of t, which lies inside the interval.
+    let interior = sol
+        .controls
+        .time
+        .iter()
+        .zip(&u)
+        .find(|(t, _)| (**t - 0.1).abs() < 1e-9)
+        .map(|(_, v)| *v)
+        .unwrap();
+    assert!(interior > 0.1 && interior < 0.2, "{interior}");
 }
 
 // ---------------------------------------------------------------- brachistochrone
@@ -572,7 +660,7 @@ impl OcpFunctions for Rich {
     }
     fn boundary<T: Scalar>(&self, e: &Endpoints<'_, T>, out: &mut [T]) {
         out[0] = e.xf[1] - e.x0[1] * e.p[1];
-        out[1] = e.xf[2].sin() + e.tf * e.x0[0];
+        out[1] = e.xf[2].sin() + e.tf * e.x0[0] + e.u0[0] * e.uf[1];
     }
 }
 

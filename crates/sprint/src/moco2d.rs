@@ -33,9 +33,8 @@
 //! - **Symmetry** (`MocoPeriodicityGoal`, an endpoint constraint): for `_r` coordinates x_r(t₀) =
 //!   x_l(t_f) and for `_l` x_l(t₀) = x_r(t_f), values and speeds; other coordinates except
 //!   `pelvis_tx` periodic (value and speed); `pelvis_tx` speed periodic; activations swapped like
-//!   the sided coordinates. The example's control pair (`lumbarAct` periodic) is the one term left
-//!   out: the engine's boundary functions see states, not controls; the solution's
-//!   |u(t₀) − u(t_f)| is reported in the summary instead.
+//!   the sided coordinates; the control pair `addControlPair("/lumbarAct")`, lumbarAct(t₀) =
+//!   lumbarAct(t_f) (the first and last control of the mesh, [`ocp::Endpoints`]' `u0`, `uf`).
 //! - **Mesh** 50 intervals; **transcription** trapezoidal (same as Moco's) or flipped
 //!   Legendre–Gauss–Radau degree 3 (Moco's `legendre-gauss-radau-3` with controls constant per
 //!   interval here, at every collocation point in Moco); Moco's default Hermite–Simpson is not
@@ -44,12 +43,14 @@
 //!   `MocoCasADiSolver` sets them from `optim_convergence_tolerance` and
 //!   `optim_constraint_tolerance`), `max_iter` 1000, and MocoCasADiSolver's scaling: variables
 //!   unscaled (`scale_variables_using_bounds` false; `solver.unscaled_variables`), IPOPT's
-//!   `gradient-based` row and objective scaling (`solver.ipopt_gradient_scaling`), IPOPT's
-//!   default monotone μ, the ±50 speed bounds in the NLP. The one difference of method:
-//!   exact dual-number derivatives instead of Moco's finite differences. With the engine's own
-//!   half-range variable scaling and Betts row scaling instead, IPOPT stopped at 1000
-//!   iterations 10–20 % above Moco's objective; with Moco's scaling it converges in a few
-//!   hundred iterations (the example's figures are in its TOML and the issue notes).
+//!   `gradient-based` row and objective scaling (`solver.ipopt_gradient_scaling`), the ±50
+//!   speed bounds in the NLP. Two differences of method: exact dual-number derivatives instead
+//!   of Moco's finite differences, and the barrier strategy: the example file chooses IPOPT's
+//!   adaptive μ with the probing oracle (`mu_strategy`, `[solver.ipopt] mu_oracle`) where Moco
+//!   keeps IPOPT's default monotone μ. Both reach Moco's optimum at the same tolerances; monotone
+//!   takes ~230 iterations and stops 0.5 % above it, adaptive-probing ~100 and lands on it.
+//!   With the engine's own half-range variable scaling and Betts row scaling instead of Moco's,
+//!   IPOPT stopped at 1000 iterations 10–20 % above Moco's objective.
 //! - **Guess** Moco's `"bounds"` guess (midpoints) with the tracked states applied
 //!   (`set_apply_tracked_states_to_guess`).
 //! - **Final time**: the example sets 0.47008941 s, but OpenSim 4.6 resamples the filtered table
@@ -166,7 +167,8 @@ pub struct SolverConfig {
     /// `scale_variables_using_bounds` false) instead of the engine's half-range scaling.
     #[serde(default)]
     pub unscaled_variables: bool,
-    /// IPOPT `mu_strategy` (`"monotone"`, IPOPT's default and so Moco's, or `"adaptive"`).
+    /// IPOPT `mu_strategy`: `"monotone"` (the default here: IPOPT's, and so Moco's) or
+    /// `"adaptive"` (the example's, with `mu_oracle` in `[solver.ipopt]`).
     #[serde(default = "default_mu_strategy")]
     pub mu_strategy: String,
     /// Further IPOPT options by name (`[solver.ipopt]`), set last.
@@ -866,6 +868,11 @@ impl Moco2dProblem {
                 Bounds::fixed(0.0),
             );
         }
+        let lumbar_control = &names.controls[self.muscles.len()];
+        p.add_boundary_constraint(
+            &format!("symmetry {lumbar_control} -> {lumbar_control}"),
+            Bounds::fixed(0.0),
+        );
         if cfg.solver.unscaled_variables {
             for s in &mut p.states {
                 s.scale = Some(1.0);
@@ -1400,9 +1407,13 @@ impl OcpFunctions for Moco2dProblem {
     fn boundary<T: Scalar>(&self, ends: &Endpoints<'_, T>, out: &mut [T]) {
         // Pairs are recomputed from names (cheap next to the dynamics); `ocp()` validated them.
         if let Ok(pairs) = self.symmetry_pairs() {
+            let n = pairs.len();
             for (k, (a, b)) in pairs.into_iter().enumerate() {
                 out[k] = ends.x0[a] - ends.xf[b];
             }
+            // The example's control pair: lumbarAct periodic.
+            let lumbar = self.muscles.len();
+            out[n] = ends.u0[lumbar] - ends.uf[lumbar];
         }
     }
 }
@@ -1439,7 +1450,8 @@ pub struct Moco2dOutcome {
     pub max_constraint_violation: f64,
     /// IPOPT's last reported (scaled) primal infeasibility.
     pub final_primal_infeasibility: f64,
-    /// |lumbarAct(t₀) − lumbarAct(t_f)|: the example's control periodicity pair, not imposed.
+    /// |lumbarAct(t₀) − lumbarAct(t_f)|: the example's control pair (a constraint; 0 to IPOPT's
+    /// tolerance).
     pub lumbar_control_periodicity_gap: f64,
     pub solution_file: String,
     /// The engine's split of the solve time (function, derivative, IPOPT).
@@ -1711,8 +1723,8 @@ pub fn tracking_errors(problem: &Moco2dProblem, time: &[f64], rows: &[Vec<f64>])
     }
 }
 
-/// Largest violation in physical units: symmetry rows, and the collocation defects rebuilt from
-/// the solution tables (dynamics re-evaluated in f64).
+/// Largest violation in physical units: symmetry rows (states and the lumbarAct control pair),
+/// and the collocation defects rebuilt from the solution tables (dynamics re-evaluated in f64).
 fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcription) -> f64 {
     let st = &solution.states;
     let ct = &solution.controls;
@@ -1725,6 +1737,10 @@ fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcri
         for (a, b) in pairs {
             worst = worst.max((first[a] - last[b]).abs());
         }
+    }
+    let lumbar = problem.muscles.len();
+    if let (Some(u0), Some(uf)) = (ct.rows.first(), ct.rows.last()) {
+        worst = worst.max((u0[lumbar] - uf[lumbar]).abs());
     }
     let f = |r: usize, t: f64| -> Vec<f64> {
         let mut out = vec![0.0; nx];

@@ -237,11 +237,12 @@ fn symmetry_pairs_are_the_examples() {
 }
 
 /// The full example (50 intervals, trapezoidal, tolerance 1e-4, at most 1000 iterations)
-/// ends feasible — defects and symmetry rebuilt in physical units ≤ 1e-4 (the constraint
-/// tolerance), speeds inside Moco's ±50 bound — and tracks no worse than Moco did on the same
-/// problem (Moco's coordinate-value RMS mean and GRF RMS from the bench script, 5 % slack for
-/// the different stopping point), and IPOPT converges to the example's 1e-4 tolerances within
-/// its 1000 iterations (a few hundred here, Moco 142–231).
+/// converges to Moco's optimum: IPOPT meets the example's 1e-4 tolerances (about 100
+/// iterations here, Moco 142); the solution is feasible — defects, state symmetry and the
+/// lumbarAct control pair rebuilt in physical units ≤ 1e-4 (the constraint tolerance), speeds
+/// inside Moco's ±50 bound; the objective equals Moco's (1.525952, from the bench script) to
+/// 1e-4 relative (measured 1e-6) and the tracking errors equal Moco's to 0.5 % (measured
+/// ≤ 0.2 %: the two solvers stop at different points inside the same tolerance).
 #[test]
 fn example_ends_feasible_and_tracks_like_moco() {
     let p = problem_with(|_| {});
@@ -264,17 +265,28 @@ fn example_ends_feasible_and_tracks_like_moco() {
         "speed {} reaches its bound",
         outcome.max_speed
     );
+    assert!(
+        outcome.lumbar_control_periodicity_gap < 1e-4,
+        "lumbarAct(t0) - lumbarAct(tf) = {}",
+        outcome.lumbar_control_periodicity_gap
+    );
     let moco = json("moco_tracking_errors.json");
     let moco = &moco["trapezoidal"];
+    let objective = moco["objective"].as_f64().unwrap();
+    assert!(
+        (outcome.objective - objective).abs() < 1e-4 * objective,
+        "objective {} vs Moco {objective}",
+        outcome.objective
+    );
     let q_rms = moco["coordinate_value_rms_mean"].as_f64().unwrap();
     let grf_rms = moco["grf_rms_total_n"].as_f64().unwrap();
     assert!(
-        outcome.tracking.coordinate_value_rms_mean <= 1.05 * q_rms,
+        outcome.tracking.coordinate_value_rms_mean <= 1.005 * q_rms,
         "coordinate RMS {} vs Moco {q_rms}",
         outcome.tracking.coordinate_value_rms_mean
     );
     assert!(
-        outcome.tracking.grf_rms_total_n <= 1.05 * grf_rms,
+        outcome.tracking.grf_rms_total_n <= 1.005 * grf_rms,
         "GRF RMS {} vs Moco {grf_rms}",
         outcome.tracking.grf_rms_total_n
     );

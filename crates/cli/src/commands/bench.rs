@@ -259,6 +259,12 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
             unit: "s",
             target: "≤ 1.15 s (10× below 11.5 s)",
         });
+        figures.push(Figure {
+            name: "OCP: total per iteration after iteration 0 (wall)",
+            value: r.steady_per_iteration_s,
+            unit: "s",
+            target: "≤ 1.15 s",
+        });
     }
 
     println!("{:<64} {:>12}  target", "benchmark", "figure");
