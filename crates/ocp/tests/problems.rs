@@ -149,17 +149,20 @@ fn lqr_problem(x0: f64, horizon: f64) -> OcpProblem {
     p
 }
 
+/// An LQR whose Riccati equation has the steady solution P = 1 (a = 0.5, b = 1, q = 1, r = 0.5).
+const STEADY_LQR: Lqr = Lqr {
+    a: 0.5,
+    b: 1.0,
+    q: 1.0,
+    r: 0.5,
+    s: 1.0,
+};
+
 /// A solve with the default settings pins Scotch (MUMPS's METIS ordering) to one thread, the
 /// setting that makes orderings, and so iterates, the same from run to run.
 #[test]
 fn solves_pin_the_ordering_to_one_thread() {
-    let f = Lqr {
-        a: 0.5,
-        b: 1.0,
-        q: 1.0,
-        r: 0.5,
-        s: 1.0,
-    };
+    let f = STEADY_LQR;
     let user = std::env::var("SCOTCH_PTHREAD_NUMBER").ok();
     run(
         &lqr_problem(1.0, 2.0),
@@ -177,13 +180,7 @@ fn solves_pin_the_ordering_to_one_thread() {
 /// follows x₀ e^{−1.5t} to 5e-3 absolute.
 #[test]
 fn lqr_matches_riccati() {
-    let f = Lqr {
-        a: 0.5,
-        b: 1.0,
-        q: 1.0,
-        r: 0.5,
-        s: 1.0,
-    };
+    let f = STEADY_LQR;
     let (x0, horizon) = (1.0, 2.0);
     let p_ss = 1.0;
     assert!((2.0 * f.a * p_ss - f.b * f.b * p_ss * p_ss / f.r + f.q).abs() < 1e-15);

@@ -728,6 +728,11 @@ impl Moco2dProblem {
         self.model.coordinates.len()
     }
 
+    /// Index of `lumbarAct` among the controls (the muscles' excitations come first).
+    pub fn lumbar_control(&self) -> usize {
+        self.muscles.len()
+    }
+
     /// The reference at `t`: coordinate values, speeds, then each group's force x, y, z. From
     /// the cache of the transcription's point times when `t` is one of them (the splines are
     /// evaluated once, not in every dual pass), else from the splines into `scratch`.
@@ -853,7 +858,7 @@ impl Moco2dProblem {
             );
         }
         p.add_control(
-            &names.controls[self.muscles.len()],
+            &names.controls[self.lumbar_control()],
             Bounds::new(self.lumbar.2, self.lumbar.3),
         );
         for (a, b) in self
@@ -868,7 +873,7 @@ impl Moco2dProblem {
                 Bounds::fixed(0.0),
             );
         }
-        let lumbar_control = &names.controls[self.muscles.len()];
+        let lumbar_control = &names.controls[self.lumbar_control()];
         p.add_boundary_constraint(
             &format!("symmetry {lumbar_control} -> {lumbar_control}"),
             Bounds::fixed(0.0),
@@ -1128,7 +1133,7 @@ impl Moco2dProblem {
         for t in ws.tau.iter_mut() {
             *t = T::zero();
         }
-        ws.tau[self.lumbar.0 .0] = controls[self.muscles.len()] * self.lumbar.1;
+        ws.tau[self.lumbar.0 .0] = controls[self.lumbar_control()] * self.lumbar.1;
         let mut points = std::mem::take(&mut ws.points);
         for (m, &a) in act.iter().enumerate().take(self.muscles.len()) {
             let (lmt, vmt) = self.muscle_geometry(m, &ws.data, q, u, &mut points);
@@ -1205,7 +1210,7 @@ impl Moco2dProblem {
             forward_kinematics(&self.model, &mut ws.data, q, u);
             ws.ext.clear();
             let mut controls = vec![0.0; self.muscles.len() + 1];
-            controls[self.muscles.len()] = 0.0;
+            controls[self.lumbar_control()] = 0.0;
             self.actuator_loads(ws, q, u, activation, &controls);
             // τ = Σ over point forces of S_cᵀ W, evaluated by a static RNEA difference.
             let zero = vec![0.0; self.nq()];
@@ -1412,7 +1417,7 @@ impl OcpFunctions for Moco2dProblem {
                 out[k] = ends.x0[a] - ends.xf[b];
             }
             // The example's control pair: lumbarAct periodic.
-            let lumbar = self.muscles.len();
+            let lumbar = self.lumbar_control();
             out[n] = ends.u0[lumbar] - ends.uf[lumbar];
         }
     }
@@ -1571,12 +1576,12 @@ pub fn solve_and_write(
         path: file.clone(),
         source,
     })?;
-    let nu = problem.muscles.len();
+    let lumbar_index = problem.lumbar_control();
     let lumbar = solution
         .controls
         .rows
         .iter()
-        .map(|r| r[nu])
+        .map(|r| r[lumbar_index])
         .collect::<Vec<_>>();
     let outcome = Moco2dOutcome {
         status: format!("{:?}", solution.status),
@@ -1738,7 +1743,7 @@ fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcri
             worst = worst.max((first[a] - last[b]).abs());
         }
     }
-    let lumbar = problem.muscles.len();
+    let lumbar = problem.lumbar_control();
     if let (Some(u0), Some(uf)) = (ct.rows.first(), ct.rows.last()) {
         worst = worst.max((u0[lumbar] - uf[lumbar]).abs());
     }
