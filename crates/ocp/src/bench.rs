@@ -63,6 +63,11 @@ pub struct BenchConfig {
     pub muscles: usize,
     /// Static parameters (contact-sphere-like), entering the pelvis and foot dofs.
     pub parameters: usize,
+    /// Whether those parameters are design variables (the 2018 abstract's calibration). The
+    /// 2022 paper fixes the sphere positions, stiffness and damping at a previous tracking
+    /// simulation's values ("Musculoskeletal model"), so by default they are fixed (bounds
+    /// lower = upper, which IPOPT removes from the NLP); free, they couple every interval.
+    pub free_parameters: bool,
     pub intervals: usize,
     pub degree: usize,
     /// IPOPT iterations to run (the solve is stopped there); 0 times the evaluations only.
@@ -91,6 +96,7 @@ impl Default for BenchConfig {
         Self {
             muscles: 92,
             parameters: 38,
+            free_parameters: false,
             intervals: 150,
             degree: 3,
             iterations: 20,
@@ -507,7 +513,7 @@ impl OcpFunctions for Chain {
     fn mayer<T: Scalar>(&self, _ends: &Endpoints<'_, T>, _out: &mut [T]) {}
 }
 
-fn problem(chain: &Chain) -> OcpProblem {
+fn problem(chain: &Chain, free_parameters: bool) -> OcpProblem {
     let nm = chain.n_muscles;
     let paper = chain.paper();
     let mut p = OcpProblem::new(0.0, FinalTime::Fixed(STRIDE_TIME));
@@ -572,8 +578,13 @@ fn problem(chain: &Chain) -> OcpProblem {
             p.add_control(&format!("grf{f}"), Bounds::new(-2500.0, 2500.0));
         }
     }
+    let parameter_bounds = if free_parameters {
+        Bounds::new(-0.1, 0.1)
+    } else {
+        Bounds::fixed(0.0)
+    };
     for k in 0..chain.n_params {
-        p.add_parameter(&format!("contact{k}"), Bounds::new(-0.1, 0.1));
+        p.add_parameter(&format!("contact{k}"), parameter_bounds);
     }
     if paper {
         for i in 0..DOFS {
@@ -679,7 +690,7 @@ pub fn run_benchmark(
     progress: &mut dyn ProgressSink,
 ) -> Result<BenchReport, OcpError> {
     let chain = Chain::new(config.muscles, config.parameters, config.formulation);
-    let p = problem(&chain);
+    let p = problem(&chain, config.free_parameters);
     let settings = OcpSettings {
         transcription: Transcription::Radau {
             degree: config.degree,
@@ -799,7 +810,7 @@ mod tests {
             threads: 1,
             ..Default::default()
         };
-        Transcribed::new(&problem(chain), chain, &guess(), &settings).expect("transcribed")
+        Transcribed::new(&problem(chain, true), chain, &guess(), &settings).expect("transcribed")
     }
 
     /// The synthetic tree matches gait2392's layout: 37 dofs, the foot (last right-leg dof) has

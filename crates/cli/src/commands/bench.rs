@@ -33,6 +33,10 @@ pub struct Args {
     /// Muscles in the collocation benchmark (0: the torque-driven shape).
     #[arg(long, default_value_t = 92)]
     pub muscles: usize,
+    /// Make the benchmark's 38 contact-like parameters design variables (the 2018 abstract's
+    /// calibration); by default they are fixed, as the 2022 paper fixes its contact parameters.
+    #[arg(long)]
+    pub free_parameters: bool,
     /// Dynamics formulation of the collocation benchmark: `paper` (the 2022 paper's Table 1:
     /// linear defects, every nonlinear equation a path constraint at interval starts),
     /// `semi-implicit` (q̈ variables and inverse-dynamics residuals at every collocation point)
@@ -187,6 +191,7 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
         iterations: args.ocp_iterations,
         intervals: args.intervals,
         muscles: args.muscles,
+        free_parameters: args.free_parameters,
         formulation: args.formulation.into(),
         ..Default::default()
     };
