@@ -138,7 +138,7 @@ pub struct IpoptSettings {
     /// Threads of the Scotch graph partitioner behind MUMPS's nested-dissection orderings
     /// (Debian's MUMPS reaches METIS through Scotch's METIS layer, and Scotch 7 partitions with
     /// one thread per core, so the ordering, and with it every iterate, changed from run to
-    /// run: 180, 193, 212 or 3000 iterations for one study). Set through Scotch's
+    /// run: 180, 194, 212 or 3000 iterations for one study). Set through Scotch's
     /// `SCOTCH_PTHREAD_NUMBER` unless the environment already sets it; `None` leaves Scotch's
     /// default. Default 1: reproducible solves (the ordering is done once per solve, so its
     /// cost does not matter).
