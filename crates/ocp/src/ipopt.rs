@@ -124,7 +124,8 @@ pub enum IpoptValue {
 /// IPOPT options by IPOPT's own names (any option IPOPT knows can be set; IPOPT rejects
 /// unknown names, reported as [`OcpError::IpoptOption`]). Defaults: limited-memory Hessian (the
 /// papers' choice), adaptive μ, MUMPS, no IPOPT scaling (the transcription scales, Betts), no
-/// output from IPOPT (the library prints nothing; progress goes to the caller's sink).
+/// output from IPOPT (the library prints nothing; progress goes to the caller's sink), and a
+/// single-threaded MUMPS ordering so that a solve gives the same iterates every run.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default)]
 pub struct IpoptSettings {
