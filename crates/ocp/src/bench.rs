@@ -80,14 +80,23 @@ pub struct BenchConfig {
     pub ipopt: IpoptSettings,
 }
 
-/// The library's IPOPT defaults with METIS ordering (`mumps_pivot_order 5`; MUMPS's automatic
-/// choice on the paper formulation is about 3× slower per iteration) and no MUMPS column
-/// permutation/scaling (`mumps_permuting_scaling 0`; same iterates, about 20 % less CPU per
-/// factorisation), as measured by `sprintsim bench` on the paper formulation.
+/// The library's IPOPT defaults with, as measured by `sprintsim bench` on the paper formulation:
+/// - METIS ordering (`mumps_pivot_order 5`; MUMPS's automatic choice is about 3× slower per
+///   iteration);
+/// - no MUMPS column permutation/scaling (`mumps_permuting_scaling 0`; same iterates, about 20 %
+///   less CPU per factorisation);
+/// - the limited-memory Hessian's low-rank part as 2m extra rows of the KKT matrix
+///   (`limited_memory_aug_solver extended`) instead of IPOPT's Sherman–Morrison–Woodbury
+///   update, which costs 2m + 1 = 13 single right-hand-side MUMPS solves per iteration (IPOPT
+///   3.11's MUMPS interface solves one at a time). Extended: 3–4 solves and a factor of 26.4 M
+///   instead of 22.1 M entries; the same iterates; 1.43 s instead of 2.1–2.2 s per iteration.
+///   On KKT systems of a few thousand rows (the studies in `examples/`) it does not pay, so it
+///   is not the library's default.
 pub fn bench_ipopt_settings() -> IpoptSettings {
     let mut s = IpoptSettings::default();
     s.set_int("mumps_pivot_order", 5)
-        .set_int("mumps_permuting_scaling", 0);
+        .set_int("mumps_permuting_scaling", 0)
+        .set_str("limited_memory_aug_solver", "extended");
     s
 }
 
@@ -882,12 +891,12 @@ mod tests {
         assert!(nonlinear_changed);
     }
 
-    /// A short paper-formulation problem (5 intervals, 7 muscles, 4 contact parameters)
-    /// converges with IPOPT: the formulation is a consistent, solvable NLP, not only the right
-    /// shape. At the optimum every row, the activation inequalities (eq. 1.7–1.8 of the 2022
-    /// paper) among them, holds to the tolerance asked for (scaled rows).
-    #[test]
-    fn paper_formulation_short_solve_converges() {
+    /// Solves the short paper-formulation problem (5 intervals, 7 muscles, 4 contact
+    /// parameters) with `settings` plus `tol` 1e-4: the limited-memory Hessian's tail on this
+    /// synthetic problem is slow (the old formulations also stall near 1e-3 dual
+    /// infeasibility), so the overall scaled error asked for is IPOPT's default
+    /// constraint-violation tolerance. Returns the result and the transcription's rows there.
+    fn solve_short(mut settings: IpoptSettings) -> (crate::NlpResult, Vec<f64>) {
         let chain = Chain::new(7, 4, Formulation::Paper);
         let mut tr = transcribe(&chain, 5);
         let x0 = tr.initial_point().to_vec();
@@ -895,10 +904,6 @@ mod tests {
             progress: &mut NoProgress,
             stop: None,
         };
-        // The limited-memory Hessian's tail on this synthetic problem is slow (the old
-        // formulations also stall near 1e-3 dual infeasibility), so the overall scaled error
-        // asked for is 1e-4, IPOPT's default constraint-violation tolerance.
-        let mut settings = IpoptSettings::default();
         settings.set_num("tol", 1e-4).set_int("max_iter", 2000);
         let result = IpoptSolver::new(settings)
             .solve(&mut tr, &x0, control)
@@ -910,5 +915,26 @@ mod tests {
         for r in 0..g.len() {
             assert!(g[r] >= gl[r] - 1e-4 && g[r] <= gu[r] + 1e-4, "row {r}");
         }
+        (result, g)
+    }
+
+    /// The short paper-formulation problem converges with IPOPT: the formulation is a
+    /// consistent, solvable NLP, not only the right shape. At the optimum every row, the
+    /// activation inequalities (eq. 1.7–1.8 of the 2022 paper) among them, holds to the
+    /// tolerance asked for (scaled rows).
+    #[test]
+    fn paper_formulation_short_solve_converges() {
+        solve_short(IpoptSettings::default());
+    }
+
+    /// The benchmark's settings solve the limited-memory system another way (the low-rank
+    /// part as extra KKT rows, not Sherman–Morrison–Woodbury), with MUMPS options of its own.
+    /// The two are the same Newton system, so they must reach the same optimum: the objectives
+    /// agree to 5e-9 relative (measured; 343 against 262 iterations), asserted to 1e-6.
+    #[test]
+    fn bench_settings_reach_the_library_defaults_optimum() {
+        let (smw, _) = solve_short(IpoptSettings::default());
+        let (extended, _) = solve_short(bench_ipopt_settings());
+        assert!((smw.objective - extended.objective).abs() <= 1e-6 * smw.objective.abs().max(1.0));
     }
 }

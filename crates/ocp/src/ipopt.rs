@@ -126,6 +126,11 @@ pub enum IpoptValue {
 /// papers' choice), adaptive μ, MUMPS, no IPOPT scaling (the transcription scales, Betts), no
 /// output from IPOPT (the library prints nothing; progress goes to the caller's sink), and a
 /// single-threaded MUMPS ordering so that a solve gives the same iterates every run.
+///
+/// On paper-sized problems (a KKT matrix of ~10⁵ rows) set `limited_memory_aug_solver` to
+/// `"extended"`: IPOPT 3.11's MUMPS interface solves one right-hand side per call, and its
+/// default Sherman–Morrison–Woodbury update needs 2m + 1 of them per iteration; see
+/// [`crate::bench::bench_ipopt_settings`] for what was measured.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default)]
 pub struct IpoptSettings {

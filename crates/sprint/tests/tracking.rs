@@ -162,25 +162,27 @@ fn twin_experiment_recovers_contact_and_motion_and_every_output_opens() {
     let out = dir.join("out");
     // The demo itself: the committed twin data tracked from stiffness ×1.3 and dissipation ×1.5
     // with all 14 contact parameters free (6 centres in x, y within ±1 cm, stiffness,
-    // dissipation). Measured: stiffness within 1.2 %, dissipation within 3.3 %, centres within
-    // 0.24 mm (only right_1, right_2 and right_6 are loaded; the others stay at their start),
-    // GRF within 0.0002 BW, joint angles within 0.015°. The limits (10 %, 10 %, 1 cm, 0.5°,
-    // 2 mm, 0.01 BW) are those of the earlier synthesis, kept: they leave room for solver and
-    // platform differences while a wrong contact model or a lost identification still fails.
+    // dissipation). Measured (reproducible since the ordering is pinned to one thread):
+    // stiffness within 1.2 %, dissipation within 3.3 %, centres within 0.24 mm (only right_1,
+    // right_2 and right_6 are loaded; the others stay at their start), GRF within 0.0002 BW,
+    // joint angles within 0.015°, pelvis translation within 0.002 cm. The limits are about 2.5×
+    // to 10× those: room for another CPU's rounding (another path to the same optimum), while a
+    // wrong contact model or a lost identification (errors of the perturbation's 30 % and 50 %)
+    // still fails.
     let demo = run_demo_with(&out, &DEMO_PERTURBATION, &mut QuietProgress, None).unwrap();
     let outcome = &demo.tracking;
     assert!(outcome.converged, "{}", outcome.solver.status);
     let r = &demo.recovery;
-    assert!(r.stiffness_relative_error < 0.1, "{r:?}");
-    assert!(r.dissipation_relative_error < 0.1, "{r:?}");
-    assert!(r.max_sphere_error_m < 0.01, "{r:?}");
+    assert!(r.stiffness_relative_error < 0.03, "{r:?}");
+    assert!(r.dissipation_relative_error < 0.08, "{r:?}");
+    assert!(r.max_sphere_error_m < 0.001, "{r:?}");
     let t = &outcome.rmse;
     for (row, value, limit) in [
-        ("joint angle (deg)", t.joint_angle_deg, 0.5),
-        ("pelvis translation (cm)", t.pelvis_translation_cm, 0.2),
-        ("AP GRF (BW)", t.grf_ap_bw, 0.01),
-        ("vertical GRF (BW)", t.grf_vertical_bw, 0.01),
-        ("ML GRF (BW)", t.grf_ml_bw, 0.01),
+        ("joint angle (deg)", t.joint_angle_deg, 0.1),
+        ("pelvis translation (cm)", t.pelvis_translation_cm, 0.02),
+        ("AP GRF (BW)", t.grf_ap_bw, 0.002),
+        ("vertical GRF (BW)", t.grf_vertical_bw, 0.002),
+        ("ML GRF (BW)", t.grf_ml_bw, 0.002),
     ] {
         assert!(
             value < limit,
