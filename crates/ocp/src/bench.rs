@@ -89,7 +89,7 @@ pub struct BenchConfig {
 ///   (`limited_memory_aug_solver extended`) instead of IPOPT's Sherman–Morrison–Woodbury
 ///   update, which costs 2m + 1 = 13 single right-hand-side MUMPS solves per iteration (IPOPT
 ///   3.11's MUMPS interface solves one at a time). Extended: 3–4 solves and a factor of 26.4 M
-///   instead of 22.1 M entries; the same iterates; 1.43 s instead of 2.1–2.2 s per iteration.
+///   instead of 22.1 M entries; the same iterates; 1.43–1.59 s instead of 2.1–2.2 s per iteration.
 ///   On KKT systems of a few thousand rows (the studies in `examples/`) it does not pay, so it
 ///   is not the library's default.
 pub fn bench_ipopt_settings() -> IpoptSettings {
@@ -895,8 +895,10 @@ mod tests {
     /// parameters) with `settings` plus `tol` 1e-4: the limited-memory Hessian's tail on this
     /// synthetic problem is slow (the old formulations also stall near 1e-3 dual
     /// infeasibility), so the overall scaled error asked for is IPOPT's default
-    /// constraint-violation tolerance. Returns the result and the transcription's rows there.
-    fn solve_short(mut settings: IpoptSettings) -> (crate::NlpResult, Vec<f64>) {
+    /// constraint-violation tolerance. It must converge with every row, the activation
+    /// inequalities (eq. 1.7–1.8 of the 2022 paper) among them, held to that tolerance (scaled
+    /// rows).
+    fn solve_short(mut settings: IpoptSettings) -> crate::NlpResult {
         let chain = Chain::new(7, 4, Formulation::Paper);
         let mut tr = transcribe(&chain, 5);
         let x0 = tr.initial_point().to_vec();
@@ -915,26 +917,20 @@ mod tests {
         for r in 0..g.len() {
             assert!(g[r] >= gl[r] - 1e-4 && g[r] <= gu[r] + 1e-4, "row {r}");
         }
-        (result, g)
+        result
     }
 
-    /// The short paper-formulation problem converges with IPOPT: the formulation is a
-    /// consistent, solvable NLP, not only the right shape. At the optimum every row, the
-    /// activation inequalities (eq. 1.7–1.8 of the 2022 paper) among them, holds to the
-    /// tolerance asked for (scaled rows).
+    /// The short paper-formulation problem converges with IPOPT, so the formulation is a
+    /// consistent, solvable NLP, not only the right shape; it does so with the library's
+    /// defaults and with the benchmark's settings. Those solve the limited-memory system
+    /// another way (the low-rank part as extra KKT rows, not Sherman–Morrison–Woodbury), with
+    /// MUMPS options of their own; it is the same Newton system, so both must reach the same
+    /// optimum: the objectives agree to 5e-9 relative (measured; 343 against 262 iterations),
+    /// asserted to 1e-6.
     #[test]
-    fn paper_formulation_short_solve_converges() {
-        solve_short(IpoptSettings::default());
-    }
-
-    /// The benchmark's settings solve the limited-memory system another way (the low-rank
-    /// part as extra KKT rows, not Sherman–Morrison–Woodbury), with MUMPS options of its own.
-    /// The two are the same Newton system, so they must reach the same optimum: the objectives
-    /// agree to 5e-9 relative (measured; 343 against 262 iterations), asserted to 1e-6.
-    #[test]
-    fn bench_settings_reach_the_library_defaults_optimum() {
-        let (smw, _) = solve_short(IpoptSettings::default());
-        let (extended, _) = solve_short(bench_ipopt_settings());
+    fn paper_formulation_short_solve_converges_with_either_kkt_form() {
+        let smw = solve_short(IpoptSettings::default());
+        let extended = solve_short(bench_ipopt_settings());
         assert!((smw.objective - extended.objective).abs() <= 1e-6 * smw.objective.abs().max(1.0));
     }
 }
