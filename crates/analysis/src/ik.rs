@@ -1183,15 +1183,28 @@ pub fn solve_ik(
 /// Reads the files of `run`, solves, and writes the motion and its marker errors (atomically).
 pub fn run_ik(run: &IkRun, progress: &mut dyn FnMut(usize, usize)) -> Result<IkResult, IkError> {
     let model = osim::model_reader::read_model(&run.model_file)?;
+    let result = solve_run(run, &model, progress)?;
+    result.write(&run.output_motion_file)?;
+    Ok(result)
+}
+
+/// Solves `run` on a model already read (its `model_file` is not read): reads its marker and
+/// coordinate files and solves, writing nothing. Errors reading the coordinate file are
+/// [`IkError::Table`]; those of the marker file [`IkError::Trc`].
+pub fn solve_run(
+    run: &IkRun,
+    model: &Model,
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<IkResult, IkError> {
     let markers = read_markers_in_metres(&run.marker_file)?;
     let coordinates = match &run.coordinate_file {
-        Some(p) => Some(read_coordinates_si(&model, p)?),
+        Some(p) => Some(read_coordinates_si(model, p)?),
         None => None,
     };
     let file = run.marker_file.display().to_string();
-    let result = solve_ik(
+    solve_ik(
         &IkInput {
-            model: &model,
+            model,
             markers: &markers,
             marker_file: &file,
             tasks: run.tasks.as_deref(),
@@ -1200,9 +1213,7 @@ pub fn run_ik(run: &IkRun, progress: &mut dyn FnMut(usize, usize)) -> Result<IkR
         },
         &run.settings,
         progress,
-    )?;
-    result.write(&run.output_motion_file)?;
-    Ok(result)
+    )
 }
 
 impl IkResult {

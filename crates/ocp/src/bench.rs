@@ -387,6 +387,19 @@ impl Chain {
 
     /// Hill-type equilibrium F̃T − a f_L f_V − f_PE (eq. 1.6 of the 2022 paper), one row per
     /// muscle into `out`.
+    /// The skeleton's inputs carried by every formulation's point: q, q̇, the tendon forces F̃T
+    /// and the reserve torques (what differs, q̈ and the ground forces, comes from elsewhere).
+    fn skeletal_inputs<'p, T>(&self, pt: &Point<'p, T>) -> (&'p [T], &'p [T], &'p [T], &'p [T]) {
+        let nm = self.n_muscles;
+        let reserve = self.reserve_start();
+        (
+            &pt.x[..DOFS],
+            &pt.x[DOFS..2 * DOFS],
+            &pt.x[2 * DOFS + nm..2 * DOFS + 2 * nm],
+            &pt.u[reserve..reserve + DOFS],
+        )
+    }
+
     fn hill_equilibrium<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
         let nm = self.n_muscles;
         let (q, qd) = (&pt.x[..DOFS], &pt.x[DOFS..2 * DOFS]);
@@ -413,10 +426,8 @@ impl OcpFunctions for Chain {
             out[2 * DOFS..2 * DOFS + 2 * nm].copy_from_slice(&pt.u[..2 * nm]);
             return;
         }
-        let (q, qd) = (&pt.x[..DOFS], &pt.x[DOFS..2 * DOFS]);
-        let force = &pt.x[2 * DOFS + nm..2 * DOFS + 2 * nm];
+        let (q, qd, force, reserve) = self.skeletal_inputs(pt);
         let qdd = &pt.xdot[DOFS..2 * DOFS];
-        let reserve = &pt.u[self.reserve_start()..self.reserve_start() + DOFS];
         let absolute = self.absolute(q);
         let contact = self.contact(&absolute, pt.p);
         let implicit = self.formulation == Formulation::Implicit;
@@ -458,10 +469,8 @@ impl OcpFunctions for Chain {
             self.hill_equilibrium(pt, out);
             return;
         }
-        let (q, qd) = (&pt.x[..DOFS], &pt.x[DOFS..2 * DOFS]);
-        let force = &pt.x[2 * DOFS + nm..2 * DOFS + 2 * nm];
+        let (q, qd, force, reserve) = self.skeletal_inputs(pt);
         let qdd = &pt.u[self.acceleration_start()..self.acceleration_start() + DOFS];
-        let reserve = &pt.u[self.reserve_start()..self.reserve_start() + DOFS];
         let g = self.grf_start();
         let grf = [pt.u[g], pt.u[g + 1]];
         let absolute = self.absolute(q);

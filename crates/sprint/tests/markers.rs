@@ -15,8 +15,9 @@ fn temp_dir(tag: &str) -> PathBuf {
 /// markers were made from. The generated sprinter gets three markers on every body; they are
 /// placed by forward kinematics at every frame of the demo's stance, written as a `.trc` and
 /// solved by the study's IK from the model's default pose (set to the first frame, as a user
-/// sets a model's default pose near the trial). The targets then equal the source's to 1e-4 rad (m for translations): the
-/// markers are exact, so only IK's accuracy (1e-5) and the printed digits remain.
+/// sets a model's default pose near the trial). The targets then equal the source's to 1e-4
+/// rad (m for translations): the markers are exact, so only IK's accuracy (1e-5) and the
+/// printed digits remain.
 #[test]
 fn markers_with_an_ik_setup_give_the_motion_they_were_made_from() {
     use model::multibody::{forward_kinematics_position, station_position, Data};

@@ -391,40 +391,20 @@ fn motion_from_markers(
         Some(PathBuf::from("unused.mot")),
     )
     .map_err(|e| setup_error(e.to_string()))?;
-    let marker_error = |message: String| TrackingError::Input {
-        file: markers.to_path_buf(),
-        message,
-    };
-    let table =
-        analysis::ik::read_markers_in_metres(markers).map_err(|e| marker_error(e.to_string()))?;
-    let coordinates =
-        match &run.coordinate_file {
-            Some(p) => Some(analysis::ik::read_coordinates_si(model, p).map_err(|e| {
-                TrackingError::Input {
-                    file: p.clone(),
-                    message: e.to_string(),
-                }
-            })?),
-            None => None,
+    let result = analysis::ik::solve_run(&run, model, &mut |_, _| {}).map_err(|e| {
+        let file = match (&e, &run.coordinate_file) {
+            (analysis::ik::IkError::Table(_), Some(coordinates)) => coordinates.clone(),
+            _ => markers.to_path_buf(),
         };
-    let file = markers.display().to_string();
-    let result = analysis::ik::solve_ik(
-        &analysis::ik::IkInput {
-            model,
-            markers: &table,
-            marker_file: &file,
-            tasks: run.tasks.as_deref(),
-            coordinate_data: coordinates.as_ref(),
-            time_range: run.time_range,
-        },
-        &run.settings,
-        &mut |_, _| {},
-    )
-    .map_err(|e| marker_error(e.to_string()))?;
-    let mut motion = osim::table::Table::new("Coordinates", result.coordinate_names.clone());
+        TrackingError::Input {
+            file,
+            message: e.to_string(),
+        }
+    })?;
+    let mut motion = osim::table::Table::new("Coordinates", result.coordinate_names);
     motion.in_degrees = Some(false);
-    motion.time = result.time.clone();
-    motion.data = result.q.clone();
+    motion.time = result.time;
+    motion.data = result.q;
     Ok(motion)
 }
 
