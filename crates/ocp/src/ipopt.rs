@@ -149,6 +149,13 @@ pub struct IpoptSettings {
     /// default. Default 1: reproducible solves (the ordering is done once per solve, so its
     /// cost does not matter).
     pub ordering_threads: Option<usize>,
+    /// Keep the memory MUMPS frees in the process's heap rather than returning it to the
+    /// operating system ([`retain_freed_memory`]). MUMPS allocates its factor workspace
+    /// (~0.3 GB on the paper-sized KKT matrix) afresh at every factorisation; given back to the
+    /// system each time, it is faulted in again page by page: ~70,000 page faults and ~0.1 s
+    /// per IPOPT iteration there (1.52 M against 0.16 M faults in a 20-iteration benchmark).
+    /// The setting is the process's and stays for later solves. Default true.
+    pub retain_freed_memory: bool,
 }
 
 impl Default for IpoptSettings {
@@ -157,6 +164,7 @@ impl Default for IpoptSettings {
             options: Vec::new(),
             blas_threads: None,
             ordering_threads: Some(1),
+            retain_freed_memory: true,
         };
         s.set_str("hessian_approximation", "limited-memory")
             .set_str("mu_strategy", "adaptive")
@@ -235,6 +243,31 @@ pub fn set_ordering_threads(threads: usize) -> bool {
     // evaluation pool is idle: nothing reads the environment concurrently.
     std::env::set_var(VAR, threads.max(1).to_string());
     true
+}
+
+/// Makes glibc's allocator keep freed memory for reuse: large blocks come from the heap instead
+/// of their own `mmap` (`M_MMAP_MAX` 0), and the heap's free top is given back only above
+/// 2 GiB (`M_TRIM_THRESHOLD`). Either part alone leaves most page faults: a freed `mmap` block
+/// is unmapped at once, and a freed heap top is trimmed. It helps solves on the main thread
+/// (as the CLI runs them): glibc gives other threads heaps of 64 MB, and blocks larger than that
+/// are mapped on their own whatever the setting. Returns whether both were set (false off glibc,
+/// where nothing is changed).
+pub fn retain_freed_memory() -> bool {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        extern "C" {
+            fn mallopt(param: c_int, value: c_int) -> c_int;
+        }
+        const M_TRIM_THRESHOLD: c_int = -1;
+        const M_MMAP_MAX: c_int = -4;
+        // SAFETY: mallopt changes glibc's allocation thresholds only; blocks already mapped
+        // are still freed correctly.
+        unsafe { mallopt(M_MMAP_MAX, 0) == 1 && mallopt(M_TRIM_THRESHOLD, c_int::MAX) == 1 }
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        false
+    }
 }
 
 fn map_status(code: c_int) -> SolveStatus {
@@ -446,6 +479,9 @@ impl NlpSolver for IpoptSolver {
         if let Some(threads) = self.settings.ordering_threads {
             set_ordering_threads(threads);
         }
+        if self.settings.retain_freed_memory {
+            retain_freed_memory();
+        }
         let n = nlp.num_variables();
         let m = nlp.num_constraints();
         assert_eq!(x0.len(), n, "starting point length");
@@ -547,5 +583,16 @@ impl NlpSolver for IpoptSolver {
             objective: obj,
             iterations: data.iterations,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    /// glibc reports a refused setting only through mallopt's return value, and a refused one
+    /// would leave the page faults in place: both must be taken.
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    #[test]
+    fn glibc_takes_both_retention_settings() {
+        assert!(super::retain_freed_memory());
     }
 }
