@@ -152,9 +152,10 @@ pub struct IpoptSettings {
     /// Keep the memory MUMPS frees in the process's heap rather than returning it to the
     /// operating system ([`retain_freed_memory`]). MUMPS allocates its factor workspace
     /// (~0.3 GB on the paper-sized KKT matrix) afresh at every factorisation; given back to the
-    /// system each time, it is faulted in again page by page: ~70,000 page faults and ~0.1 s
-    /// per IPOPT iteration there (1.52 M against 0.16 M faults in a 20-iteration benchmark).
-    /// The setting is the process's and stays for later solves. Default true.
+    /// system each time, it is faulted in again page by page: ~70,000 page faults per IPOPT
+    /// iteration there. Kept, a 30-iteration benchmark takes 0.24 M faults instead of 2.16 M
+    /// and a few per cent less time. The setting is the process's and stays for later solves.
+    /// Default true.
     pub retain_freed_memory: bool,
 }
 
