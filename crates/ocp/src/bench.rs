@@ -385,8 +385,6 @@ impl Chain {
         }
     }
 
-    /// Hill-type equilibrium F̃T − a f_L f_V − f_PE (eq. 1.6 of the 2022 paper), one row per
-    /// muscle into `out`.
     /// The skeleton's inputs carried by every formulation's point: q, q̇, the tendon forces F̃T
     /// and the reserve torques (what differs, q̈ and the ground forces, comes from elsewhere).
     fn skeletal_inputs<'p, T>(&self, pt: &Point<'p, T>) -> (&'p [T], &'p [T], &'p [T], &'p [T]) {
@@ -400,6 +398,8 @@ impl Chain {
         )
     }
 
+    /// Hill-type equilibrium F̃T − a f_L f_V − f_PE (eq. 1.6 of the 2022 paper), one row per
+    /// muscle into `out`.
     fn hill_equilibrium<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
         let nm = self.n_muscles;
         let (q, qd) = (&pt.x[..DOFS], &pt.x[DOFS..2 * DOFS]);
