@@ -1,6 +1,7 @@
 //! `sprintsim`: the command-line interface. One module per subcommand under `commands/`, each a
 //! thin `exec` over one library call (cargo's layout). Exit codes: 0 success, 1 solved but not
-//! converged (results written and flagged), 2 bad input or usage.
+//! converged (results written and flagged), 2 bad input or usage, 130 stopped by Ctrl-C (the
+//! best iterate written and flagged, as for 1).
 
 mod commands;
 mod shell;

@@ -59,12 +59,17 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), OcpError> {
         .map(|f| f.to_string_lossy().to_string())
         .unwrap_or_default();
     let tmp: PathBuf = path.with_file_name(format!(".{file_name}.tmp{}", std::process::id()));
-    {
-        let mut f = std::fs::File::create(&tmp).map_err(io)?;
-        f.write_all(contents).map_err(io)?;
-        f.sync_all().map_err(io)?;
+    let result = std::fs::File::create(&tmp)
+        .and_then(|mut f| {
+            f.write_all(contents)?;
+            f.sync_all()
+        })
+        .and_then(|()| std::fs::rename(&tmp, path));
+    if result.is_err() {
+        // The temporary file may not exist if its creation failed; nothing else to undo.
+        let _ = std::fs::remove_file(&tmp);
     }
-    std::fs::rename(&tmp, path).map_err(io)
+    result.map_err(io)
 }
 
 /// The solution of an optimal control problem, in physical units.

@@ -638,12 +638,15 @@ pub fn write_csv(path: &Path, table: &Table) -> Result<(), TableError> {
 }
 
 /// Writes `contents` to `path` atomically: a temporary file in the same directory, flushed and
-/// synced, then renamed over `path`, so a reader never sees a half-written file.
+/// synced, then renamed over `path`, so a reader never sees a half-written file and a failed
+/// write leaves the old file and no temporary one. Missing parent folders are created, as
+/// OpenSim's tools create their `results_directory`.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
     };
+    std::fs::create_dir_all(&dir)?;
     let file_name = path.file_name().ok_or_else(|| {
         std::io::Error::new(std::io::ErrorKind::InvalidInput, "path has no file name")
     })?;

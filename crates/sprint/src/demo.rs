@@ -214,7 +214,14 @@ pub fn run_demo_with(
     write_atomic(&dir.join("data/demo_stance_grf.mot"), DEMO_GRF.as_bytes()).map_err(other)?;
     write_atomic(&dir.join("data/demo_truth.json"), DEMO_TRUTH.as_bytes()).map_err(other)?;
     let study = demo_study(dir);
-    write_atomic(&study.source, study.to_toml().map_err(other)?.as_bytes()).map_err(other)?;
+    write_atomic(
+        &study.source,
+        study
+            .to_toml_for(&study.source)
+            .map_err(TrackingError::Study)?
+            .as_bytes(),
+    )
+    .map_err(other)?;
     let study = Study::load(&study.source).map_err(TrackingError::Study)?;
     progress.status(
         "Loading",

@@ -10,6 +10,7 @@ pub mod output;
 pub mod plot;
 pub mod report;
 pub mod study;
+pub mod toml_file;
 pub mod tracking;
 
 pub use tracking::{run_tracking, QuietProgress, StudyProgress, TrackingError, TrackingOutcome};

@@ -57,6 +57,7 @@
 //!   to end at 0.47008934 s and MocoTrack then rejects the later time, so the file uses 0.47 s
 //!   (the value the data README's Moco timing used).
 
+use crate::study::StudyKind;
 use model::contact::{
     smooth_sphere_half_space_force, HalfSpace, SmoothContactParameters, SphereKinematics,
 };
@@ -77,9 +78,6 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
-/// The value of the top-level `kind` key that selects this study.
-pub const KIND: &str = "moco-2d-walking";
-
 /// Errors of reading, building, solving and writing the Moco 2D walking problem.
 #[derive(Debug, thiserror::Error)]
 pub enum Moco2dError {
@@ -89,14 +87,12 @@ pub enum Moco2dError {
         #[source]
         source: std::io::Error,
     },
-    #[error("`{path}`: {source}")]
-    Toml {
-        path: PathBuf,
-        #[source]
-        source: toml::de::Error,
-    },
-    #[error("`{path}`: kind is `{found}`, expected `{KIND}`")]
-    WrongKind { path: PathBuf, found: String },
+    /// Unreadable, not UTF-8, TOML syntax, an unknown key or a wrong type: names line,
+    /// column and key.
+    #[error(transparent)]
+    Toml(#[from] crate::toml_file::TomlFileError),
+    #[error("`{path}`: kind is `{found}`, expected `moco-2d-walking`")]
+    WrongKind { path: PathBuf, found: StudyKind },
     #[error("`{path}`: {message}")]
     BadConfig { path: PathBuf, message: String },
     #[error("model `{path}`: {message}")]
@@ -184,7 +180,8 @@ fn default_mu_strategy() -> String {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Moco2dConfig {
-    pub kind: String,
+    /// Must be `"moco-2d-walking"` (the `kind` key every study file may carry).
+    pub kind: StudyKind,
     pub model: PathBuf,
     pub states_reference: PathBuf,
     pub external_loads: PathBuf,
@@ -206,15 +203,8 @@ pub struct Moco2dConfig {
 impl Moco2dConfig {
     /// Reads and checks a problem file.
     pub fn read(path: &Path) -> Result<Self, Moco2dError> {
-        let text = std::fs::read_to_string(path).map_err(|source| Moco2dError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let cfg: Moco2dConfig = toml::from_str(&text).map_err(|source| Moco2dError::Toml {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        if cfg.kind != KIND {
+        let cfg: Moco2dConfig = crate::toml_file::load(path)?;
+        if cfg.kind != StudyKind::Moco2dWalking {
             return Err(Moco2dError::WrongKind {
                 path: path.to_path_buf(),
                 found: cfg.kind,

@@ -1,7 +1,6 @@
 //! Atomic file output: write to a temporary file in the destination folder, then rename, so a
 //! reader never sees a half-written file and an interrupted run leaves the old file intact.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
@@ -13,33 +12,13 @@ pub struct WriteError {
     pub source: std::io::Error,
 }
 
-/// Writes `contents` to `path` atomically (temporary sibling file, `sync_all`, then rename).
+/// Writes `contents` to `path` atomically ([`osim::table::write_atomic`]: temporary sibling
+/// file, `sync_all`, rename; missing folders created).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), WriteError> {
-    let fail = |source| WriteError {
+    osim::table::write_atomic(path, contents).map_err(|source| WriteError {
         path: path.to_path_buf(),
         source,
-    };
-    let file_name = path.file_name().ok_or_else(|| {
-        fail(std::io::Error::new(
-            std::io::ErrorKind::InvalidInput,
-            "the path has no file name",
-        ))
-    })?;
-    let mut temp_name = std::ffi::OsString::from(".");
-    temp_name.push(file_name);
-    temp_name.push(format!(".{}.tmp", std::process::id()));
-    let temp_path = path.with_file_name(temp_name);
-    let result = std::fs::File::create(&temp_path)
-        .and_then(|mut file| {
-            file.write_all(contents)?;
-            file.sync_all()
-        })
-        .and_then(|()| std::fs::rename(&temp_path, path));
-    if result.is_err() {
-        // Best effort: the temporary file may not exist if creation itself failed.
-        let _ = std::fs::remove_file(&temp_path);
-    }
-    result.map_err(fail)
+    })
 }
 
 #[cfg(test)]
@@ -60,11 +39,15 @@ mod tests {
     }
 
     #[test]
-    fn missing_folder_is_an_error_naming_the_file() {
-        let path = Path::new("/nonexistent_sprint_dir/x/model.osim");
-        let err = write_atomic(path, b"x").unwrap_err();
-        assert!(err
-            .to_string()
-            .contains("/nonexistent_sprint_dir/x/model.osim"));
+    fn missing_folders_are_created_and_a_file_in_the_way_is_an_error_naming_the_path() {
+        let dir = std::env::temp_dir().join(format!("sprint_output_dirs_{}", std::process::id()));
+        let nested = dir.join("a/b/model.osim");
+        write_atomic(&nested, b"x").unwrap();
+        assert_eq!(std::fs::read(&nested).unwrap(), b"x");
+        // A regular file where a folder must go: no folder can be made there.
+        let blocked = dir.join("a/b/model.osim/inner.osim");
+        let err = write_atomic(&blocked, b"x").unwrap_err();
+        assert!(err.to_string().contains("model.osim/inner.osim"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -1,12 +1,19 @@
 //! The study-definition file (TOML) of a data-tracking study: `sprintsim track STUDY.toml`.
 //!
 //! Every table and key is optional in the file (`#[serde(default)]`) except those marked
-//! *required*; an unknown key is an error that names it. Relative paths are relative to the
-//! folder of the TOML file. SI units throughout (s, m, N, N·m); suffixes say so (`_hz`, `_n`).
-//! [`Study::load`] reads, parses, resolves paths, [`validates`](Study::validate) and checks that
-//! every named file exists, in that order, so that bad input fails before any solving.
+//! *required*; an unknown key is an error that names it, with the file, line and column
+//! ([`crate::toml_file`]). Relative paths are relative to the folder of the TOML file. SI units
+//! throughout (s, m, N, N·m); suffixes say so (`_hz`, `_n`). [`Study::load`] reads, parses,
+//! resolves paths, [`validates`](Study::validate) and checks that every named file exists, in
+//! that order, so that bad input fails before any solving.
+//!
+//! **`kind`** is the one key every study file may carry, whatever its kind ([`StudyKind`]):
+//! `"torque-driven-stance"` (this file's keys; the default when absent) or `"moco-2d-walking"`
+//! (OpenSim Moco's 2D walking example, keys in [`crate::moco2d`]). `sprintsim track` reads it
+//! first ([`StudyKind::of_file`]) to choose the reader.
 //!
 //! ```toml
+//! kind = "torque-driven-stance"    # the study kind (see above)
 //! name = "stance"                  # label for outputs; default: the TOML file's stem
 //!
 //! [model]
@@ -90,6 +97,7 @@
 //! motion's time range). No such stance, or a GRF file whose time range does not cover the
 //! window, is an input error to report before solving.
 
+use crate::toml_file::TomlFileError;
 use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize, Serializer};
 use std::collections::BTreeMap;
@@ -100,15 +108,10 @@ use thiserror::Error;
 /// Errors loading or validating a study file. Every variant names the file.
 #[derive(Debug, Error)]
 pub enum StudyError {
-    #[error("cannot read study file `{path}`: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    /// TOML syntax, an unknown key or a value of the wrong type; toml's message gives the line,
-    /// the column and the key.
-    #[error("`{path}`: {message}")]
-    Parse { path: PathBuf, message: String },
+    /// Unreadable, not UTF-8, TOML syntax, an unknown key or a value of the wrong type: names
+    /// the line, the column and the key.
+    #[error(transparent)]
+    File(#[from] TomlFileError),
     #[error("`{path}`: `{key}` {reason}")]
     Invalid {
         path: PathBuf,
@@ -123,10 +126,52 @@ pub enum StudyError {
     },
 }
 
+/// The kinds of study that `sprintsim track` runs: the `kind` key of a study file.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub enum StudyKind {
+    /// Torque-driven stance tracking with contact calibration (the 2018 abstract): [`Study`].
+    #[default]
+    #[serde(rename = "torque-driven-stance")]
+    TorqueDrivenStance,
+    /// OpenSim Moco's 2D walking tracking example, a validation against Moco:
+    /// [`crate::moco2d::Moco2dConfig`].
+    #[serde(rename = "moco-2d-walking")]
+    Moco2dWalking,
+}
+
+impl StudyKind {
+    /// The spelling of the `kind` key.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            StudyKind::TorqueDrivenStance => "torque-driven-stance",
+            StudyKind::Moco2dWalking => "moco-2d-walking",
+        }
+    }
+
+    /// The kind a study file declares (`kind` absent: torque-driven stance). Only `kind` is
+    /// read here; the kind's own reader checks every other key.
+    pub fn of_file(path: &Path) -> Result<StudyKind, TomlFileError> {
+        #[derive(Deserialize)]
+        struct KindOnly {
+            #[serde(default)]
+            kind: StudyKind,
+        }
+        Ok(crate::toml_file::load::<KindOnly>(path)?.kind)
+    }
+}
+
+impl fmt::Display for StudyKind {
+    fn fmt(&self, f: &mut fmt::Formatter) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// A data-tracking study as read from TOML (see the module doc for every key).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Study {
+    /// The study kind; always [`StudyKind::TorqueDrivenStance`] for this reader.
+    pub kind: StudyKind,
     /// Label for outputs; empty = the TOML file's stem.
     pub name: String,
     pub model: ModelSection,
@@ -148,6 +193,7 @@ pub struct Study {
 impl Default for Study {
     fn default() -> Self {
         Study {
+            kind: StudyKind::TorqueDrivenStance,
             name: String::new(),
             model: ModelSection::default(),
             motion: MotionSection::default(),
@@ -495,10 +541,7 @@ impl Study {
     /// Reads `path`, parses it, resolves relative paths against its folder, validates it and
     /// checks that every file it names exists.
     pub fn load(path: &Path) -> Result<Study, StudyError> {
-        let text = std::fs::read_to_string(path).map_err(|source| StudyError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = crate::toml_file::read_text(path)?;
         let mut study = Study::parse(&text, path)?;
         let base = path.parent().unwrap_or(Path::new("")).to_path_buf();
         study.resolve_paths(&base);
@@ -515,10 +558,7 @@ impl Study {
 
     /// Parses TOML text; `source` names the file in messages. Paths stay as written.
     pub fn parse(text: &str, source: &Path) -> Result<Study, StudyError> {
-        let mut study: Study = toml::from_str(text).map_err(|e| StudyError::Parse {
-            path: source.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        let mut study: Study = crate::toml_file::parse(text, source)?;
         study.source = source.to_path_buf();
         Ok(study)
     }
@@ -530,18 +570,22 @@ impl Study {
                 *p = base.join(&*p);
             }
         };
-        fix(&mut self.model.path);
-        fix(&mut self.grf.file);
-        for p in [
-            &mut self.motion.ik,
-            &mut self.motion.markers,
-            &mut self.motion.ik_setup,
-        ]
-        .into_iter()
-        .flatten()
-        {
-            fix(p);
-        }
+        self.paths_mut().for_each(fix);
+    }
+
+    /// Every path the study holds (empty ones included), for resolving and rewriting.
+    fn paths_mut(&mut self) -> impl Iterator<Item = &mut PathBuf> {
+        [&mut self.model.path, &mut self.grf.file]
+            .into_iter()
+            .chain(
+                [
+                    &mut self.motion.ik,
+                    &mut self.motion.markers,
+                    &mut self.motion.ik_setup,
+                ]
+                .into_iter()
+                .flatten(),
+            )
     }
 
     fn invalid(&self, key: &str, reason: impl Into<String>) -> StudyError {
@@ -555,6 +599,15 @@ impl Study {
     /// Checks values (not files): required keys present, numbers finite and in range, bounds
     /// ordered and containing the explicit initial contact values.
     pub fn validate(&self) -> Result<(), StudyError> {
+        if self.kind != StudyKind::TorqueDrivenStance {
+            return Err(self.invalid(
+                "kind",
+                format!(
+                    "= \"{}\" is not read by the torque-driven stance study (run the file with `sprintsim track`)",
+                    self.kind
+                ),
+            ));
+        }
         if self.model.path.as_os_str().is_empty() {
             return Err(self.invalid("model.path", "is required"));
         }
@@ -811,9 +864,37 @@ impl Study {
         }
     }
 
-    /// The study as TOML (paths as they now stand, e.g. resolved), to save beside the results.
+    /// The study as TOML, paths as they now stand (e.g. resolved).
     pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
         toml::to_string(self)
+    }
+
+    /// The study as TOML to be saved as `dest`, with every path written the way [`Study::load`]
+    /// reads it back from there: relative to `dest`'s folder when the file lies inside that
+    /// folder (so an output folder can be moved or copied whole), absolute otherwise (so inputs
+    /// elsewhere are still found when it is). Relative paths of `self` and `dest` itself are
+    /// taken against the working directory.
+    pub fn to_toml_for(&self, dest: &Path) -> Result<String, StudyError> {
+        let folder = dest.parent().unwrap_or(Path::new(""));
+        let absolute = |p: &Path| {
+            std::path::absolute(if p.as_os_str().is_empty() {
+                Path::new(".")
+            } else {
+                p
+            })
+        };
+        let io = |e: std::io::Error| self.invalid("path", format!("cannot be made absolute: {e}"));
+        let folder = absolute(folder).map_err(io)?;
+        let mut out = self.clone();
+        for p in out.paths_mut().filter(|p| !p.as_os_str().is_empty()) {
+            let abs = absolute(p).map_err(io)?;
+            *p = match abs.strip_prefix(&folder) {
+                Ok(rel) => rel.to_path_buf(),
+                Err(_) => abs,
+            };
+        }
+        out.to_toml()
+            .map_err(|e| self.invalid("(study)", format!("cannot be written as TOML: {e}")))
     }
 
     /// Every file the study names, with its key.
@@ -859,6 +940,53 @@ mod tests {
 
     const MINIMAL: &str =
         "[model]\npath = \"m.osim\"\n[motion]\nik = \"ik.mot\"\n[grf]\nfile = \"g.mot\"\n";
+
+    #[test]
+    fn a_written_study_names_files_inside_its_folder_relatively_and_others_absolutely() {
+        let cwd = std::env::current_dir().unwrap();
+        let mut study = parse(MINIMAL).unwrap();
+        // Relative to the working directory, as a command line gives them.
+        study.model.path = PathBuf::from("out/run/model.osim");
+        study.motion.ik = Some(PathBuf::from("out/run/data/ik.mot"));
+        study.grf.file = PathBuf::from("/elsewhere/grf.mot");
+        let text = study.to_toml_for(Path::new("out/run/study.toml")).unwrap();
+        let back = Study::parse(&text, Path::new("s.toml")).unwrap();
+        assert_eq!(back.model.path, PathBuf::from("model.osim"));
+        assert_eq!(back.motion.ik, Some(PathBuf::from("data/ik.mot")));
+        assert_eq!(back.grf.file, PathBuf::from("/elsewhere/grf.mot"));
+        // A file outside the destination folder but given relatively: absolute, from the
+        // working directory.
+        study.model.path = PathBuf::from("inputs/model.osim");
+        let text = study.to_toml_for(Path::new("out/run/study.toml")).unwrap();
+        let back = Study::parse(&text, Path::new("s.toml")).unwrap();
+        assert_eq!(back.model.path, cwd.join("inputs/model.osim"));
+    }
+
+    #[test]
+    fn the_kind_key_is_read_alone_and_checked_by_the_stance_reader() {
+        let dir = std::env::temp_dir().join(format!("sprint-kind-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("k.toml");
+        std::fs::write(&file, "kind = \"moco-2d-walking\"\nmodel = \"x.osim\"\n").unwrap();
+        assert_eq!(StudyKind::of_file(&file).unwrap(), StudyKind::Moco2dWalking);
+        std::fs::write(&file, "name = \"no kind\"\n").unwrap();
+        assert_eq!(
+            StudyKind::of_file(&file).unwrap(),
+            StudyKind::TorqueDrivenStance
+        );
+        std::fs::write(&file, "kind = \"walking\"\n").unwrap();
+        let e = StudyKind::of_file(&file).unwrap_err().to_string();
+        assert!(e.contains("line 1, column 8, key `kind`"), "{e}");
+        assert!(
+            e.contains("expected `torque-driven-stance` or `moco-2d-walking`"),
+            "{e}"
+        );
+        let e = parse(&format!("kind = \"moco-2d-walking\"\n{MINIMAL}"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`kind`"), "{e}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
 
     fn parse(text: &str) -> Result<Study, StudyError> {
         let study = Study::parse(text, Path::new("study.toml"))?;

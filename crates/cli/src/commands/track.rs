@@ -3,14 +3,16 @@
 use crate::shell::Shell;
 use anyhow::Context;
 use sprint::report::RmseTable;
-use sprint::study::Study;
+use sprint::study::{Study, StudyKind};
 use sprint::StudyProgress;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 #[derive(clap::Args)]
 pub struct TrackArgs {
-    /// The study definition (TOML). `kind = "moco-2d-walking"` selects OpenSim Moco's 2D walking
-    /// tracking problem; otherwise it is the torque-driven stance tracking of the 2018 abstract.
+    /// The study definition (TOML). Its `kind` key selects the study: `"torque-driven-stance"`
+    /// (the default: the 2018 abstract's stance tracking) or `"moco-2d-walking"` (OpenSim Moco's
+    /// 2D walking tracking example).
     pub study: PathBuf,
     /// Directory for every output (created if missing).
     #[arg(long)]
@@ -53,26 +55,28 @@ fn iteration_line(info: &ocp::IterationInfo) -> String {
     )
 }
 
-fn study_kind(path: &Path) -> anyhow::Result<Option<String>> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("failed to read `{}`", path.display()))?;
-    let value: toml::Table = text
-        .parse()
-        .with_context(|| format!("`{}` is not valid TOML", path.display()))?;
-    Ok(value
-        .get("kind")
-        .and_then(|k| k.as_str())
-        .map(str::to_string))
+/// Exit code of a solve: 0 converged; 130 stopped by Ctrl-C (the shell's convention for
+/// SIGINT), 1 otherwise not converged; in both cases the best iterate was written and flagged.
+fn exit_code(converged: bool, stop: &AtomicBool) -> i32 {
+    if converged {
+        0
+    } else if stop.load(Ordering::SeqCst) {
+        130
+    } else {
+        1
+    }
 }
 
 pub fn exec_track(args: TrackArgs, shell: &mut Shell) -> anyhow::Result<i32> {
+    let kind = StudyKind::of_file(&args.study)?;
     std::fs::create_dir_all(&args.output)
         .with_context(|| format!("cannot create `{}`", args.output.display()))?;
     let stop = ocp::interrupt::sigint_flag();
-    match study_kind(&args.study)?.as_deref() {
-        Some("moco-2d-walking") => {
+    match kind {
+        StudyKind::Moco2dWalking => {
             let mut sink = |info: &ocp::IterationInfo| shell.progress(iteration_line(info));
-            let outcome = sprint::moco2d::run_moco2d(&args.study, &args.output, &mut sink, Some(stop))?;
+            let outcome =
+                sprint::moco2d::run_moco2d(&args.study, &args.output, &mut sink, Some(stop))?;
             shell.status(
                 "Finished",
                 format!(
@@ -80,24 +84,22 @@ pub fn exec_track(args: TrackArgs, shell: &mut Shell) -> anyhow::Result<i32> {
                     outcome.status, outcome.iterations, outcome.objective, outcome.wall_time_s
                 ),
             );
-            Ok(if outcome.converged { 0 } else { 1 })
+            Ok(exit_code(outcome.converged, stop))
         }
-        None | Some("torque-driven-stance") => {
+        StudyKind::TorqueDrivenStance => {
             let study = Study::load(&args.study)?;
-            let outcome = sprint::run_tracking(&study, &args.output, &mut ShellProgress(shell), Some(stop))?;
+            let outcome =
+                sprint::run_tracking(&study, &args.output, &mut ShellProgress(shell), Some(stop))?;
             print!("{}", outcome.rmse.format(Some(&RmseTable::ABSTRACT_2018)));
-            finish(&outcome.solver, &args.output, shell)
+            finish(&outcome.solver, &args.output, stop, shell)
         }
-        Some(other) => anyhow::bail!(
-            "`{}`: unknown study kind `{other}` (expected `torque-driven-stance` or `moco-2d-walking`)",
-            args.study.display()
-        ),
     }
 }
 
 fn finish(
     solver: &sprint::tracking::SolverSummary,
     dir: &Path,
+    stop: &AtomicBool,
     shell: &mut Shell,
 ) -> anyhow::Result<i32> {
     shell.status(
@@ -112,7 +114,15 @@ fn finish(
             dir.display()
         ),
     );
-    Ok(if solver.converged { 0 } else { 1 })
+    let code = exit_code(solver.converged, stop);
+    if code != 0 {
+        shell.warn(format!(
+            "{}: the results in {} are the best iterate, flagged `\"converged\": false` in summary.json",
+            if code == 130 { "stopped by Ctrl-C" } else { "not converged" },
+            dir.display()
+        ));
+    }
+    Ok(code)
 }
 
 pub fn exec_demo(args: DemoArgs, shell: &mut Shell) -> anyhow::Result<i32> {
@@ -134,5 +144,5 @@ pub fn exec_demo(args: DemoArgs, shell: &mut Shell) -> anyhow::Result<i32> {
         100.0 * r.dissipation_relative_error,
         1e3 * r.max_sphere_error_m
     );
-    finish(&outcome.tracking.solver, &args.output, shell)
+    finish(&outcome.tracking.solver, &args.output, stop, shell)
 }
