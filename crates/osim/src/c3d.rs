@@ -650,8 +650,10 @@ fn parse_parameters(r: &Bytes, start: usize, end: usize) -> Result<Vec<Parameter
                 -1 => {
                     let bytes = &r.b[data..data + count];
                     let width = dims.first().copied().unwrap_or(1).max(1);
+                    // Character parameters as the text tables: UTF-8, else Latin-1 (Vicon's
+                    // `µV` analog units), see `crate::text`.
                     let text = |s: &[u8]| {
-                        String::from_utf8_lossy(s)
+                        crate::text::decode_utf8_or_latin1(s.to_vec())
                             .trim_end_matches([' ', '\0'])
                             .trim()
                             .to_string()

@@ -8,6 +8,7 @@
 //! Outside the data range the natural spline continues linearly with its end slope.
 
 use crate::table::{read_table, Table, TableError};
+use crate::text::{decode_xml, InvalidUtf8};
 use std::path::{Path, PathBuf};
 
 /// One `<ExternalForce>` as written in the XML (names verbatim, trimmed).
@@ -72,6 +73,8 @@ pub enum ExternalLoadsError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error(transparent)]
+    Encoding(#[from] InvalidUtf8),
     #[error("`{path}`: XML error: {source}")]
     Xml {
         path: PathBuf,
@@ -110,8 +113,9 @@ fn child_text<'a>(node: roxmltree::Node<'a, 'a>, name: &str) -> Option<&'a str> 
 /// Reads an ExternalLoads XML, loads its data file and binds each force to its columns.
 pub fn read_external_loads(path: &Path) -> Result<ExternalLoads, ExternalLoadsError> {
     let p = || path.to_path_buf();
-    let text = std::fs::read_to_string(path)
-        .map_err(|source| ExternalLoadsError::Read { path: p(), source })?;
+    let bytes =
+        std::fs::read(path).map_err(|source| ExternalLoadsError::Read { path: p(), source })?;
+    let text = decode_xml(bytes, path)?;
     let doc = roxmltree::Document::parse(&text)
         .map_err(|source| ExternalLoadsError::Xml { path: p(), source })?;
     let loads = doc

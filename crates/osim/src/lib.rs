@@ -6,4 +6,5 @@ pub mod c3d;
 pub mod external_loads;
 pub mod setup;
 pub mod table;
+pub mod text;
 pub mod trc;

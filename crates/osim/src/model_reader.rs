@@ -33,6 +33,8 @@ pub enum ModelError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error(transparent)]
+    Encoding(#[from] crate::text::InvalidUtf8),
     #[error("`{path}` is not well-formed XML: {message}")]
     Xml { path: PathBuf, message: String },
     #[error("`{path}`, line {line}, <{element}>: {what}")]
@@ -49,13 +51,13 @@ pub enum ModelError {
     },
 }
 
-/// Reads an `.osim` model file.
+/// Reads an `.osim` model file (UTF-8, or Latin-1 if its XML declaration says ISO-8859-1).
 pub fn read_model(path: &Path) -> Result<Model, ModelError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Read {
+    let bytes = std::fs::read(path).map_err(|source| ModelError::Read {
         path: path.to_path_buf(),
         source,
     })?;
-    parse_model(&text, path)
+    parse_model(&crate::text::decode_xml(bytes, path)?, path)
 }
 
 /// Parses `.osim` text; `path` is used in messages only.

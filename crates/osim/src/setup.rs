@@ -15,6 +15,8 @@ pub enum SetupError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error(transparent)]
+    Encoding(#[from] crate::text::InvalidUtf8),
     #[error("`{path}` is not valid XML: {message}")]
     Xml { path: PathBuf, message: String },
     #[error("`{path}`: expected a <{expected}> element, found none")]
@@ -180,10 +182,11 @@ fn parse_bool(t: &str) -> Option<bool> {
 
 /// Reads a setup file and dispatches on the tool it holds.
 pub fn read_tool_setup(path: &Path) -> Result<ToolSetup, SetupError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SetupError::Io {
+    let bytes = std::fs::read(path).map_err(|source| SetupError::Io {
         path: path.to_path_buf(),
         source,
     })?;
+    let text = crate::text::decode_xml(bytes, path)?;
     let xml = roxmltree::Document::parse(&text).map_err(|e| SetupError::Xml {
         path: path.to_path_buf(),
         message: e.to_string(),

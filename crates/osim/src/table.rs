@@ -9,6 +9,7 @@
 //! labels. `nRows`/`datarows` is only a hint, as in OpenSim's `Storage` (which reads to the end of
 //! the file): Hamner's `subject02_running_grf.mot` declares 901 rows and holds 601.
 
+use crate::text::decode_utf8_or_latin1;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -280,23 +281,27 @@ pub fn read_table(path: &Path) -> Result<Table, TableError> {
     read_table_with(path, &TableReadSettings::default())
 }
 
-/// Reads a table with explicit settings.
+/// Reads a table with explicit settings. The text is UTF-8, or Latin-1 when it is not valid
+/// UTF-8 (see [`crate::text`]); the extension is checked before the file is read.
 pub fn read_table_with(path: &Path, settings: &TableReadSettings) -> Result<Table, TableError> {
-    let text = std::fs::read_to_string(path).map_err(|source| TableError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(|e| e.to_ascii_lowercase());
-    match ext.as_deref() {
-        Some("sto") | Some("mot") => parse_sto(&text, path, settings),
-        Some("csv") => parse_csv(&text, path, settings),
-        _ => Err(TableError::UnknownExtension {
-            path: path.to_path_buf(),
-        }),
-    }
+    let parse = match ext.as_deref() {
+        Some("sto") | Some("mot") => parse_sto,
+        Some("csv") => parse_csv,
+        _ => {
+            return Err(TableError::UnknownExtension {
+                path: path.to_path_buf(),
+            })
+        }
+    };
+    let bytes = std::fs::read(path).map_err(|source| TableError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse(&decode_utf8_or_latin1(bytes), path, settings)
 }
 
 /// Parses the text of a `.sto`/`.mot` file; `path` is used in messages only.

@@ -7,6 +7,7 @@
 //! its last markers are missing (exporters drop trailing empty cells).
 
 use crate::table::write_atomic;
+use crate::text::decode_utf8_or_latin1;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -256,13 +257,13 @@ impl MarkerTable {
     }
 }
 
-/// Reads a `.trc` file.
+/// Reads a `.trc` file: UTF-8, or Latin-1 when it is not valid UTF-8 (see [`crate::text`]).
 pub fn read_trc(path: &Path) -> Result<MarkerTable, TrcError> {
-    let text = std::fs::read_to_string(path).map_err(|source| TrcError::Read {
+    let bytes = std::fs::read(path).map_err(|source| TrcError::Read {
         path: path.to_path_buf(),
         source,
     })?;
-    parse_trc(&text, path)
+    parse_trc(&decode_utf8_or_latin1(bytes), path)
 }
 
 /// Parses `.trc` text; `path` is used in messages only.

@@ -319,3 +319,157 @@ fn reads_and_round_trips_every_shared_trc() {
     }
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+// ---------------------------------------------------------------------------------------------
+// Text encodings.
+
+use osim::trc::read_trc;
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("osim_tables_{}_{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// `text` written as UTF-8 and as Latin-1 (every character of `text` is below U+0100).
+fn write_twins(dir: &Path, stem: &str, ext: &str, text: &str) -> (PathBuf, PathBuf) {
+    let utf8 = dir.join(format!("{stem}_utf8.{ext}"));
+    let latin1 = dir.join(format!("{stem}_latin1.{ext}"));
+    std::fs::write(&utf8, text).unwrap();
+    let bytes: Vec<u8> = text
+        .chars()
+        .map(|c| u8::try_from(u32::from(c)).unwrap())
+        .collect();
+    assert!(
+        std::str::from_utf8(&bytes).is_err(),
+        "the Latin-1 twin must not be valid UTF-8"
+    );
+    std::fs::write(&latin1, bytes).unwrap();
+    (utf8, latin1)
+}
+
+/// A `.trc` whose header holds Latin-1 `µ` and `°` (in the source file name of line 1 and in a
+/// marker name, as Vicon and Qualisys exports in European labs write them) reads exactly as
+/// its UTF-8 twin: same marker names and header text (`°` decodes to U+00B0 either way), and
+/// every coordinate and time bit for bit (the numeric data are ASCII, decoded unchanged).
+#[test]
+fn latin1_trc_header_reads_like_its_utf8_twin() {
+    let dir = scratch("latin1_trc");
+    let text = "PathFileType\t4\t(X/Y/Z)\tC:\\Mesures\\µ-essai.trc\n\
+DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n\
+200\t200\t3\t2\tmm\t200\t1\t3\n\
+Frame#\tTime\tGenou_90°\t\t\tR.ASIS\t\t\n\
+\t\tX1\tY1\tZ1\tX2\tY2\tZ2\n\
+\n\
+1\t0.000\t101.25\t-2.5e1\t1000.125\t7\t8\t9\n\
+2\t0.005\t\t\t\t7.5\t8.5\t9.5\n\
+3\t0.010\t101.5\t-24.75\t1000.0625\t7.25\t8.25\t9.25\n";
+    let (utf8, latin1) = write_twins(&dir, "m", "trc", text);
+    let a = read_trc(&utf8).unwrap();
+    let b = read_trc(&latin1).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(b.marker_names, vec!["Genou_90°", "R.ASIS"]);
+    assert_eq!(b.source_file, "C:\\Mesures\\µ-essai.trc");
+    assert_eq!(a.marker_names, b.marker_names);
+    assert_eq!(a.source_file, b.source_file);
+    assert_eq!(a.time, b.time);
+    assert_eq!(a.time, vec![0.0, 0.005, 0.01]);
+    assert_eq!(b.positions[0][0], [101.25, -25.0, 1000.125]);
+    assert!(b.is_missing(1, 0));
+    for (pa, pb) in a
+        .positions
+        .iter()
+        .flatten()
+        .zip(b.positions.iter().flatten())
+    {
+        for k in 0..3 {
+            assert_eq!(pa[k].to_bits(), pb[k].to_bits());
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The same for a `.sto` (free-text and `key=value` header lines with `°`/`µ`, and a column
+/// label with `°`) and a CSV (a label with `µ`): same labels, metadata and every value.
+#[test]
+fn latin1_sto_and_csv_headers_read_like_their_utf8_twins() {
+    let dir = scratch("latin1_sto");
+    let sto = "Coordinates\nversion=1\nnRows=3\nnColumns=3\ninDegrees=yes\n\
+Angles en °, EMG en µV (Vicon Nexus export)\nUnits=°\nendheader\n\
+time\tknee_angle_r\tangle_°\n0\t-5.12860733\t1e-3\n0.01\t-5.5\t2.5\n0.02\t-6.0625\t-0.0\n";
+    let (utf8, latin1) = write_twins(&dir, "c", "sto", sto);
+    let a = read_table(&utf8).unwrap();
+    let b = read_table(&latin1).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(b.column_labels, vec!["knee_angle_r", "angle_°"]);
+    assert_eq!(b.metadata_value("Units"), Some("°"));
+    assert_eq!(
+        b.metadata[0].1, "Angles en °, EMG en µV (Vicon Nexus export)",
+        "free text decoded"
+    );
+    assert_eq!(a, b, "labels, metadata, times and values all equal");
+    assert_eq!(b.column("knee_angle_r").unwrap()[0], -5.12860733);
+    let csv = "time,emg_µV,fz\n0,1.5,700.25\n0.001,-2.25,701\n";
+    let (utf8, latin1) = write_twins(&dir, "e", "csv", csv);
+    let (a, b) = (read_table(&utf8).unwrap(), read_table(&latin1).unwrap());
+    assert_eq!(b.column_labels, vec!["emg_µV", "fz"]);
+    assert_eq!(
+        (a.column_labels, a.time, a.data),
+        (b.column_labels, b.time, b.data)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn loads_xml(declaration: &str, datafile: &str, body: &str) -> String {
+    format!(
+        "{declaration}<OpenSimDocument Version=\"40000\">\n<ExternalLoads name=\"x\">\n<objects>\n\
+         <ExternalForce name=\"right\">\n<applied_to_body>{body}</applied_to_body>\n\
+         <force_identifier>ground_force_v</force_identifier>\n\
+         <point_identifier>ground_force_p</point_identifier>\n</ExternalForce>\n</objects>\n\
+         <datafile>{datafile}</datafile>\n</ExternalLoads>\n</OpenSimDocument>\n"
+    )
+}
+
+/// An XML file that declares UTF-8 (or nothing) but holds a Latin-1 byte is an error naming the
+/// file, line, column and byte offset, said once (no source error repeats it); the same bytes
+/// under an `ISO-8859-1` declaration read, as OpenSim's XML parser reads them.
+#[test]
+fn xml_encoding_errors_name_line_and_byte_offset_once() {
+    let dir = scratch("el_encoding");
+    std::fs::write(
+        dir.join("grf.mot"),
+        "grf\nendheader\ntime\tground_force_vx\tground_force_vy\tground_force_vz\t\
+         ground_force_px\tground_force_py\tground_force_pz\n0\t1\t700\t2\t0.1\t0\t0.2\n",
+    )
+    .unwrap();
+    let xml = dir.join("loads.xml");
+    let utf8 = "<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n";
+    let text = loads_xml(utf8, "grf.mot", "calcn_r").replace("name=\"right\"", "name=\"pied°\"");
+    let latin1: Vec<u8> = text.chars().map(|c| c as u8).collect();
+    std::fs::write(&xml, &latin1).unwrap();
+    let e = read_external_loads(&xml).unwrap_err();
+    let offset = latin1.iter().position(|&b| b == 0xB0).unwrap();
+    let ExternalLoadsError::Encoding(ref inner) = e else {
+        panic!("{e}");
+    };
+    assert_eq!((inner.line, inner.column, inner.offset), (5, 26, offset));
+    let msg = e.to_string();
+    assert!(
+        msg.contains("loads.xml` line 5, column 26 (byte offset")
+            && msg.contains("encoding=\"UTF-8\""),
+        "{msg}"
+    );
+    assert_eq!(msg.matches("loads.xml").count(), 1, "{msg}");
+    assert!(std::error::Error::source(&e).is_none(), "said once");
+    let declared = text.replace("encoding=\"UTF-8\"", "encoding=\"ISO-8859-1\"");
+    let bytes: Vec<u8> = declared.chars().map(|c| c as u8).collect();
+    std::fs::write(&xml, bytes).unwrap();
+    let loads = read_external_loads(&xml).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loads.forces[0].spec.name, "pied°");
+    let model_path = dir.join("m.osim");
+    std::fs::write(&model_path, b"<OpenSimDocument>\n<Model name=\"\xB5\">").unwrap();
+    let e = osim::model_reader::read_model(&model_path).unwrap_err();
+    assert!(
+        matches!(e, osim::model_reader::ModelError::Encoding(ref i) if (i.line, i.column) == (2, 14)),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
