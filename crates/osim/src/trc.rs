@@ -84,7 +84,9 @@ pub enum TrcError {
     },
     #[error("`{path}`: file ends at line {line}, inside the header")]
     TruncatedHeader { path: PathBuf, line: usize },
-    #[error("`{path}` line 1: expected `PathFileType`, found `{found}`")]
+    #[error(
+        "`{path}` line 1: not a .trc file: it starts with `{found}`, a .trc with `PathFileType`"
+    )]
     NotTrc { path: PathBuf, found: String },
     #[error("`{path}` line 3: header `{key}` is missing or has bad value `{value}`")]
     BadHeader {
@@ -100,8 +102,14 @@ pub enum TrcError {
         declared: usize,
         found: usize,
     },
-    #[error("`{path}` line 4: duplicate marker name `{name}`")]
-    DuplicateMarker { path: PathBuf, name: String },
+    #[error("`{path}` line 4: duplicate marker name `{name}` (columns {first} and {second})")]
+    DuplicateMarker {
+        path: PathBuf,
+        name: String,
+        /// 1-based columns of the two names on line 4 (`Frame#` is column 1).
+        first: usize,
+        second: usize,
+    },
     #[error("`{path}` line {line}: {found} cells, more than the {expected} of Frame#, Time and {markers} markers")]
     TooManyCells {
         path: PathBuf,
@@ -123,10 +131,16 @@ pub enum TrcError {
         line: usize,
         marker: String,
     },
-    #[error("`{path}` line {line}: time {time} does not increase (previous {previous})")]
+    #[error(
+        "`{path}` line {line} (frame {frame}): time {time} does not increase (previous frame \
+         {previous_frame} at {previous})"
+    )]
     TimeNotIncreasing {
         path: PathBuf,
         line: usize,
+        /// `Frame#` of this row and of the one before.
+        frame: i64,
+        previous_frame: i64,
         time: f64,
         previous: f64,
     },
@@ -270,17 +284,27 @@ pub fn read_trc(path: &Path) -> Result<MarkerTable, TrcError> {
 pub fn parse_trc(text: &str, path: &Path) -> Result<MarkerTable, TrcError> {
     let p = || path.to_path_buf();
     let lines: Vec<&str> = text.lines().collect();
+    // The file type first, so that another file given as `.trc` is named as such, whatever
+    // its length.
+    let first: Vec<&str> = lines.first().copied().unwrap_or("").split('\t').collect();
+    let word = first[0].split_whitespace().next().unwrap_or("");
+    if word != "PathFileType" {
+        const SHOWN: usize = 40;
+        let line = lines.first().copied().unwrap_or("").trim();
+        let mut found: String = line
+            .chars()
+            .take(SHOWN)
+            .flat_map(char::escape_debug)
+            .collect();
+        if line.chars().count() > SHOWN {
+            found.push('…');
+        }
+        return Err(TrcError::NotTrc { path: p(), found });
+    }
     if lines.len() < 5 {
         return Err(TrcError::TruncatedHeader {
             path: p(),
             line: lines.len(),
-        });
-    }
-    let first: Vec<&str> = lines[0].split('\t').collect();
-    if first[0].trim() != "PathFileType" {
-        return Err(TrcError::NotTrc {
-            path: p(),
-            found: first[0].trim().to_string(),
         });
     }
     let source_file = first.get(3).map(|s| s.trim()).unwrap_or("").to_string();
@@ -316,12 +340,15 @@ pub fn parse_trc(text: &str, path: &Path) -> Result<MarkerTable, TrcError> {
     })?;
 
     let name_cells: Vec<&str> = lines[3].split('\t').map(str::trim).collect();
-    let marker_names: Vec<String> = name_cells
+    // (1-based column, name) of each marker name on line 4.
+    let named: Vec<(usize, &str)> = name_cells
         .iter()
+        .enumerate()
         .skip(2)
-        .filter(|s| !s.is_empty())
-        .map(|s| s.to_string())
+        .filter(|(_, s)| !s.is_empty())
+        .map(|(i, s)| (i + 1, *s))
         .collect();
+    let marker_names: Vec<String> = named.iter().map(|(_, s)| s.to_string()).collect();
     if marker_names.len() != num_markers {
         return Err(TrcError::MarkerCountMismatch {
             path: p(),
@@ -329,11 +356,13 @@ pub fn parse_trc(text: &str, path: &Path) -> Result<MarkerTable, TrcError> {
             found: marker_names.len(),
         });
     }
-    for (i, m) in marker_names.iter().enumerate() {
-        if marker_names[..i].contains(m) {
+    for (i, &(column, name)) in named.iter().enumerate() {
+        if let Some(&(first, _)) = named[..i].iter().find(|(_, n)| *n == name) {
             return Err(TrcError::DuplicateMarker {
                 path: p(),
-                name: m.clone(),
+                name: name.to_string(),
+                first,
+                second: column,
             });
         }
     }
@@ -388,11 +417,15 @@ pub fn parse_trc(text: &str, path: &Path) -> Result<MarkerTable, TrcError> {
         let time = parse(1)?
             .filter(|v| v.is_finite())
             .ok_or_else(|| bad_value(1))?;
-        if let Some(&previous) = table.time.last() {
+        if let (Some(&previous), Some(&previous_frame)) =
+            (table.time.last(), table.frame_numbers.last())
+        {
             if time <= previous {
                 return Err(TrcError::TimeNotIncreasing {
                     path: p(),
                     line,
+                    frame,
+                    previous_frame,
                     time,
                     previous,
                 });

@@ -473,3 +473,159 @@ fn xml_encoding_errors_name_line_and_byte_offset_once() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+// ---------------------------------------------------------------------------------------------
+// Bad input.
+
+use osim::table::TableError;
+use osim::trc::TrcError;
+
+/// Bad `.trc` files, each named with its place: duplicate marker names (line 4, both columns),
+/// a time that does not increase (line and frame), and files that are not `.trc` at all (a
+/// `.sto`, random text, a C3D's binary header, an empty file) given as `.trc`.
+#[test]
+fn bad_trc_files_are_named() {
+    let dir = scratch("bad_trc");
+    let head = "PathFileType\t4\t(X/Y/Z)\tx.trc\n\
+DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n\
+100\t100\t3\t2\tmm\t100\t1\t3\n";
+    let path = dir.join("x.trc");
+    let read = |text: &[u8]| {
+        std::fs::write(&path, text).unwrap();
+        read_trc(&path).unwrap_err()
+    };
+    let e = read(
+        format!("{head}Frame#\tTime\tLASI\t\t\tLASI\t\t\n\t\tX1\tY1\tZ1\tX2\tY2\tZ2\n\n")
+            .as_bytes(),
+    );
+    assert!(
+        matches!(e, TrcError::DuplicateMarker { ref name, first: 3, second: 6, .. } if name == "LASI"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("x.trc` line 4"), "{e}");
+    let rows = "1\t0.00\t1\t2\t3\t4\t5\t6\n2\t0.01\t1\t2\t3\t4\t5\t6\n3\t0.01\t1\t2\t3\t4\t5\t6\n";
+    let e = read(
+        format!("{head}Frame#\tTime\tLASI\t\t\tRASI\t\t\n\t\tX1\tY1\tZ1\tX2\tY2\tZ2\n\n{rows}")
+            .as_bytes(),
+    );
+    assert!(
+        matches!(
+            e,
+            TrcError::TimeNotIncreasing {
+                line: 9,
+                frame: 3,
+                previous_frame: 2,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("line 9 (frame 3)"), "{e}");
+    let sto = std::fs::read(data_dir().join("moco_2d_walking/referenceCoordinates.sto")).unwrap();
+    let short_text = b"hello\nworld\n".to_vec();
+    let mut c3d_header = vec![2u8, 0x50, 3, 0, 1, 0];
+    c3d_header.resize(512, 0);
+    for (bytes, shown) in [
+        (sto, "version=1"),
+        (short_text, "hello"),
+        (c3d_header, "\\u{2}P"),
+        (Vec::new(), "``"),
+    ] {
+        let e = read(&bytes);
+        assert!(matches!(e, TrcError::NotTrc { .. }), "{e}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("x.trc` line 1: not a .trc file") && msg.contains(shown),
+            "{msg}"
+        );
+        assert!(msg.len() < 300, "the start of the file is shown cut: {msg}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Bad `.sto`/`.mot`/CSV files: an empty column label (tab-separated and CSV) names its line
+/// and column; an unknown extension is named before the file is read (even a missing file).
+#[test]
+fn bad_tables_are_named() {
+    let dir = scratch("bad_sto");
+    let path = dir.join("empty_label.mot");
+    std::fs::write(
+        &path,
+        "grf\nversion=1\nendheader\ntime\tground_force_vx\t\tground_force_vz\n0\t1\t2\t3\n",
+    )
+    .unwrap();
+    let e = read_table(&path).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            TableError::EmptyLabel {
+                line: 4,
+                column: 3,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("empty_label.mot` line 4"), "{e}");
+    let path = dir.join("empty_label.csv");
+    std::fs::write(&path, "time,a,,b\n0,1,2,3\n").unwrap();
+    let e = read_table(&path).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            TableError::EmptyLabel {
+                line: 1,
+                column: 3,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    for name in ["grf.txt", "grf", "grf.trc", "missing.xlsx"] {
+        let path = dir.join(name);
+        if name != "missing.xlsx" {
+            std::fs::write(&path, "grf\nendheader\ntime\ta\n0\t1\n").unwrap();
+        }
+        let e = read_table(&path).unwrap_err();
+        assert!(
+            matches!(e, TableError::UnknownExtension { .. }),
+            "{name}: {e}"
+        );
+        assert!(e.to_string().contains(name), "{e}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Non-finite values in the data an ExternalLoads file names are an error naming the XML, the
+/// data file, its line, column and label.
+#[test]
+fn external_loads_with_non_finite_data_are_named() {
+    let dir = scratch("el_nan");
+    let labels = "time\tground_force_vx\tground_force_vy\tground_force_vz\tground_force_px\tground_force_py\tground_force_pz";
+    for (bad, shown) in [("NaN", "NaN"), ("inf", "inf"), ("-Infinity", "-Infinity")] {
+        std::fs::write(
+            dir.join("grf.mot"),
+            format!(
+                "grf\nendheader\n{labels}\n0\t1\t700\t2\t0.1\t0\t0.2\n0.01\t1\t{bad}\t2\t0.1\t0\t0.2\n"
+            ),
+        )
+        .unwrap();
+        let xml = dir.join("loads.xml");
+        std::fs::write(&xml, loads_xml("", "grf.mot", "calcn_r")).unwrap();
+        let e = read_external_loads(&xml).unwrap_err();
+        let ExternalLoadsError::Data { ref source, .. } = e else {
+            panic!("{e}");
+        };
+        assert!(
+            matches!(source, TableError::NonFinite { line: 5, column: 3, label, text, .. }
+                if label == "ground_force_vy" && text == shown),
+            "{e}"
+        );
+        let msg = e.to_string();
+        assert!(
+            msg.contains("loads.xml") && msg.contains("grf.mot` line 5, column 3"),
+            "{msg}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
