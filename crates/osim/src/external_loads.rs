@@ -9,6 +9,7 @@
 
 use crate::table::{read_table, Table, TableError};
 use crate::text::{decode_xml, InvalidUtf8};
+use model::multibody::Model;
 use std::path::{Path, PathBuf};
 
 /// One `<ExternalForce>` as written in the XML (names verbatim, trimmed).
@@ -45,6 +46,8 @@ pub struct ExternalForce {
     pub force_columns: Option<[usize; 3]>,
     pub point_columns: Option<[usize; 3]>,
     pub torque_columns: Option<[usize; 3]>,
+    /// 1-based line of the `<ExternalForce>` element in the XML (`None` when bound in code).
+    pub xml_line: Option<usize>,
     force: Option<[Interpolant; 3]>,
     point: Option<[Interpolant; 3]>,
     torque: Option<[Interpolant; 3]>,
@@ -96,12 +99,33 @@ pub enum ExternalLoadsError {
         element: String,
         value: String,
     },
+    #[error(transparent)]
+    UnknownBody(Box<UnknownBody>),
     #[error("`{path}`: data file: {source}")]
     Data {
         path: PathBuf,
         #[source]
         source: TableError,
     },
+}
+
+/// An external force names a body that the model lacks (see [`ExternalLoads::check_bodies`]).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error(
+    "`{path}` line {line}: ExternalForce `{force}`: <{element}> `{body}` is not a body of model \
+     `{model}` (bodies: {available})"
+)]
+pub struct UnknownBody {
+    pub path: PathBuf,
+    /// Line of the `<ExternalForce>` element (0 for a force bound in code).
+    pub line: usize,
+    pub force: String,
+    /// `applied_to_body`, `force_expressed_in_body` or `point_expressed_in_body`.
+    pub element: &'static str,
+    pub body: String,
+    pub model: String,
+    /// The model's body names, comma separated.
+    pub available: String,
 }
 
 fn child_text<'a>(node: roxmltree::Node<'a, 'a>, name: &str) -> Option<&'a str> {
@@ -177,7 +201,9 @@ pub fn read_external_loads(path: &Path) -> Result<ExternalLoads, ExternalLoadsEr
                 .map(str::to_string),
             enabled,
         };
-        forces.push(bind(spec, &data, path)?);
+        let mut force = bind(spec, &data, path)?;
+        force.xml_line = Some(doc.text_pos_at(node.range().start).row as usize);
+        forces.push(force);
     }
     Ok(ExternalLoads {
         name: loads.attribute("name").unwrap_or("").to_string(),
@@ -254,6 +280,7 @@ pub fn bind(
         force_columns,
         point_columns,
         torque_columns,
+        xml_line: None,
     })
 }
 
@@ -276,6 +303,38 @@ impl ExternalLoads {
     /// The external force by name.
     pub fn force(&self, name: &str) -> Option<&ExternalForce> {
         self.forces.iter().find(|f| f.spec.name == name)
+    }
+
+    /// Checks that every enabled force names bodies of `model`: `applied_to_body`,
+    /// `force_expressed_in_body` and `point_expressed_in_body` (`ground` is `bodies[0]`), as
+    /// OpenSim's `ExternalForce::extendConnectToModel` does. The error names the XML file, the
+    /// line of the `<ExternalForce>`, the element and the model's bodies.
+    pub fn check_bodies(&self, model: &Model) -> Result<(), ExternalLoadsError> {
+        for f in self.forces.iter().filter(|f| f.spec.enabled) {
+            for (element, body) in [
+                ("applied_to_body", &f.spec.applied_to_body),
+                ("force_expressed_in_body", &f.spec.force_expressed_in_body),
+                ("point_expressed_in_body", &f.spec.point_expressed_in_body),
+            ] {
+                if model.body_id(body).is_none() {
+                    return Err(ExternalLoadsError::UnknownBody(Box::new(UnknownBody {
+                        path: self.source.clone(),
+                        line: f.xml_line.unwrap_or(0),
+                        force: f.spec.name.clone(),
+                        element,
+                        body: body.clone(),
+                        model: model.name.clone(),
+                        available: model
+                            .bodies
+                            .iter()
+                            .map(|b| b.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", "),
+                    })));
+                }
+            }
+        }
+        Ok(())
     }
 }
 

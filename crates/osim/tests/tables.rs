@@ -629,3 +629,56 @@ fn external_loads_with_non_finite_data_are_named() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The real gait10dof18musc loads pass the body check against their model; a force applied to
+/// a body the model lacks, or expressed in one, is named with the XML file, the line of its
+/// `<ExternalForce>`, the element and the model's bodies.
+#[test]
+fn external_force_on_a_body_absent_from_the_model_is_named() {
+    let d = data_dir().join("gait10dof18musc_walking");
+    let model = osim::model_reader::read_model(&d.join("subject01.osim")).unwrap();
+    let real = read_external_loads(&d.join("subject01_walk_grf.xml")).unwrap();
+    real.check_bodies(&model).unwrap();
+    assert_eq!(real.forces[0].xml_line, Some(5));
+    assert_eq!(real.forces[1].xml_line, Some(23));
+    let xml = std::fs::read_to_string(d.join("subject01_walk_grf.xml")).unwrap();
+    let datafile = d.join("subject01_walk_grf.mot");
+    let xml = xml.replace(
+        "<datafile>subject01_walk_grf.mot</datafile>",
+        &format!("<datafile>{}</datafile>", datafile.display()),
+    );
+    let dir = scratch("el_body");
+    let path = dir.join("loads.xml");
+    for (from, to, element, force, line) in [
+        (
+            "<applied_to_body>calcn_l</applied_to_body>",
+            "<applied_to_body>calcn_left</applied_to_body>",
+            "applied_to_body",
+            "left",
+            23,
+        ),
+        (
+            "<point_expressed_in_body>ground</point_expressed_in_body>",
+            "<point_expressed_in_body>Ground</point_expressed_in_body>",
+            "point_expressed_in_body",
+            "right",
+            5,
+        ),
+    ] {
+        std::fs::write(&path, xml.replacen(from, to, 1)).unwrap();
+        let loads = read_external_loads(&path).unwrap();
+        let e = loads.check_bodies(&model).unwrap_err();
+        assert!(
+            matches!(e, ExternalLoadsError::UnknownBody(ref b)
+                if b.line == line && b.element == element && b.force == force),
+            "{e}"
+        );
+        let msg = e.to_string();
+        assert!(
+            msg.contains(&format!("loads.xml` line {line}: ExternalForce"))
+                && msg.contains("bodies: ground, pelvis"),
+            "{msg}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
