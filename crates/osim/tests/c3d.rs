@@ -1,6 +1,7 @@
 //! C3D: the real Dorn static trial against its published `.trc` conversion, physical sanity of
-//! its force plates, and synthetic files (all processor types, integer and float data, plate
-//! types 2, 3 and 4 with a known wrench, bad input).
+//! its force plates, synthetic files (all processor types, integer and float data, plate
+//! types 2, 3 and 4 with a known wrench, bad input), and plate types 2, 3 and 4 against an
+//! independent reader (ezc3d, `tests/reference/c3d`).
 
 use osim::c3d::*;
 use osim::table::read_table;
@@ -770,4 +771,89 @@ fn plates_without_data_are_named() {
         "nothing is written when the conversion fails"
     );
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Against an independent reader.
+
+/// Largest |a − b| over all samples and components.
+fn worst(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .flat_map(|(p, q)| (0..3).map(move |k| (p[k] - q[k]).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// The force plates of three C3D files written by ezc3d 1.7.2 (TYPE 2, TYPE 3 Kistler with
+/// eight channels listed out of analog order, TYPE 4 with a non-symmetric calibration matrix;
+/// plates turned and off the lab origin, ORIGIN with x, y offsets, non-trivial analog scales)
+/// read as ezc3d's own force-platform processing reads them: force, centre of pressure, free
+/// moment and the moment about the plate's surface centre, at every analog sample
+/// (`tests/reference/c3d/make_c3d_reference.py` made the files and ezc3d's values).
+///
+/// Conventions compared like with like: ezc3d reports lengths in `POINT:UNITS` (mm) and moments
+/// in N·mm, ours SI, so its values are scaled by 1e-3; both give the force as the signals rotated
+/// into the lab (ours with the default `signals_are_action_on_plate: false`), the centre of
+/// pressure on the plate surface in the lab frame, and the free moment as a lab-axes vector
+/// (ezc3d's `Tz`). ezc3d's `moment` is the moment about the surface centre (the mean of the
+/// corners) in lab axes, which ours does not report: it is rebuilt as (COP − centre) × F + T.
+/// Every sample has |Fz| > 260 N, above our 10 N COP threshold (ezc3d has none).
+///
+/// Tolerances: both readers start from the same f32 values in the file and compute in f64
+/// (the agreement measured shows that ezc3d applies SCALE and GEN_SCALE in double too), so they
+/// differ only by the rounding of a different order of operations. Measured worst differences
+/// over the three files: force 2.3e-13 N (one ulp at 1.1 kN), COP 2.2e-16 m, free moment
+/// 7.3e-15 N·m, moment 1.1e-13 N·m; the bounds are about 4× those. Both are IEEE f64 arithmetic
+/// on fixed inputs, so the result does not depend on the machine. A transposed calibration
+/// matrix, a swapped Kistler channel, a missing ORIGIN transport or a mm/m slip misses by
+/// newtons or millimetres (each tried: 43 N, 17.8 N·m, 16 mm).
+#[test]
+fn force_plates_match_ezc3d() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/reference/c3d");
+    let (tol_f, tol_cop, tol_tz, tol_m) = (1e-12, 1e-15, 3e-14, 5e-13);
+    for (name, plate_type) in [("type2", 2), ("type3", 3), ("type4", 4)] {
+        let text = std::fs::read_to_string(dir.join(format!("{name}.json"))).unwrap();
+        let reference: serde_json::Value = serde_json::from_str(&text).unwrap();
+        assert_eq!(reference["plate_type"], plate_type);
+        assert_eq!(reference["unit_force"], "N");
+        assert_eq!(reference["unit_moment"], "Nmm");
+        assert_eq!(reference["unit_position"], "mm");
+        let series = |key: &str, scale: f64| -> Vec<[f64; 3]> {
+            reference[key]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|v| std::array::from_fn(|k| v[k].as_f64().unwrap() * scale))
+                .collect()
+        };
+        let c = read_c3d(&dir.join(format!("{name}.c3d"))).unwrap();
+        assert_eq!(c.force_plates.len(), 1);
+        let plate = &c.force_plates[0];
+        assert_eq!(plate.plate_type, plate_type);
+        let w = c.plate_wrench(0, &PlateSettings::default()).unwrap();
+        let force = series("force", 1.0);
+        assert_eq!(
+            w.force.len(),
+            force.len(),
+            "{name}: one value per analog sample"
+        );
+        assert_eq!(force.len(), 30);
+        let centre: [f64; 3] =
+            std::array::from_fn(|k| plate.corners.iter().map(|p| p[k]).sum::<f64>() / 4.0 * 1e-3);
+        let moment: Vec<[f64; 3]> = (0..w.force.len())
+            .map(|i| {
+                let m = cross(sub(w.cop[i], centre), w.force[i]);
+                [0, 1, 2].map(|k| m[k] + w.torque[i][k])
+            })
+            .collect();
+        let d_f = worst(&w.force, &force);
+        let d_cop = worst(&w.cop, &series("center_of_pressure", 1e-3));
+        let d_tz = worst(&w.torque, &series("free_moment", 1e-3));
+        let d_m = worst(&moment, &series("moment", 1e-3));
+        assert!(d_f < tol_f, "{name}: force differs by {d_f} N");
+        assert!(d_cop < tol_cop, "{name}: COP differs by {d_cop} m");
+        assert!(d_tz < tol_tz, "{name}: free moment differs by {d_tz} N·m");
+        assert!(d_m < tol_m, "{name}: moment differs by {d_m} N·m");
+    }
 }
