@@ -319,3 +319,366 @@ fn reads_and_round_trips_every_shared_trc() {
     }
     std::fs::remove_dir_all(&out).unwrap();
 }
+
+// ---------------------------------------------------------------------------------------------
+// Text encodings.
+
+use osim::trc::read_trc;
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("osim_tables_{}_{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// `text` written as UTF-8 and as Latin-1 (every character of `text` is below U+0100).
+fn write_twins(dir: &Path, stem: &str, ext: &str, text: &str) -> (PathBuf, PathBuf) {
+    let utf8 = dir.join(format!("{stem}_utf8.{ext}"));
+    let latin1 = dir.join(format!("{stem}_latin1.{ext}"));
+    std::fs::write(&utf8, text).unwrap();
+    let bytes: Vec<u8> = text
+        .chars()
+        .map(|c| u8::try_from(u32::from(c)).unwrap())
+        .collect();
+    assert!(
+        std::str::from_utf8(&bytes).is_err(),
+        "the Latin-1 twin must not be valid UTF-8"
+    );
+    std::fs::write(&latin1, bytes).unwrap();
+    (utf8, latin1)
+}
+
+/// A `.trc` whose header holds Latin-1 `µ` and `°` (in the source file name of line 1 and in a
+/// marker name, as Vicon and Qualisys exports in European labs write them) reads exactly as
+/// its UTF-8 twin: same marker names and header text (`°` decodes to U+00B0 either way), and
+/// every coordinate and time bit for bit (the numeric data are ASCII, decoded unchanged).
+#[test]
+fn latin1_trc_header_reads_like_its_utf8_twin() {
+    let dir = scratch("latin1_trc");
+    let text = "PathFileType\t4\t(X/Y/Z)\tC:\\Mesures\\µ-essai.trc\n\
+DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n\
+200\t200\t3\t2\tmm\t200\t1\t3\n\
+Frame#\tTime\tGenou_90°\t\t\tR.ASIS\t\t\n\
+\t\tX1\tY1\tZ1\tX2\tY2\tZ2\n\
+\n\
+1\t0.000\t101.25\t-2.5e1\t1000.125\t7\t8\t9\n\
+2\t0.005\t\t\t\t7.5\t8.5\t9.5\n\
+3\t0.010\t101.5\t-24.75\t1000.0625\t7.25\t8.25\t9.25\n";
+    let (utf8, latin1) = write_twins(&dir, "m", "trc", text);
+    let a = read_trc(&utf8).unwrap();
+    let b = read_trc(&latin1).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(b.marker_names, vec!["Genou_90°", "R.ASIS"]);
+    assert_eq!(b.source_file, "C:\\Mesures\\µ-essai.trc");
+    assert_eq!(a.marker_names, b.marker_names);
+    assert_eq!(a.source_file, b.source_file);
+    assert_eq!(a.time, b.time);
+    assert_eq!(a.time, vec![0.0, 0.005, 0.01]);
+    assert_eq!(b.positions[0][0], [101.25, -25.0, 1000.125]);
+    assert!(b.is_missing(1, 0));
+    for (pa, pb) in a
+        .positions
+        .iter()
+        .flatten()
+        .zip(b.positions.iter().flatten())
+    {
+        for k in 0..3 {
+            assert_eq!(pa[k].to_bits(), pb[k].to_bits());
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The same for a `.sto` (free-text and `key=value` header lines with `°`/`µ`, and a column
+/// label with `°`) and a CSV (a label with `µ`): same labels, metadata and every value.
+#[test]
+fn latin1_sto_and_csv_headers_read_like_their_utf8_twins() {
+    let dir = scratch("latin1_sto");
+    let sto = "Coordinates\nversion=1\nnRows=3\nnColumns=3\ninDegrees=yes\n\
+Angles en °, EMG en µV (Vicon Nexus export)\nUnits=°\nendheader\n\
+time\tknee_angle_r\tangle_°\n0\t-5.12860733\t1e-3\n0.01\t-5.5\t2.5\n0.02\t-6.0625\t-0.0\n";
+    let (utf8, latin1) = write_twins(&dir, "c", "sto", sto);
+    let a = read_table(&utf8).unwrap();
+    let b = read_table(&latin1).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(b.column_labels, vec!["knee_angle_r", "angle_°"]);
+    assert_eq!(b.metadata_value("Units"), Some("°"));
+    assert_eq!(
+        b.metadata[0].1, "Angles en °, EMG en µV (Vicon Nexus export)",
+        "free text decoded"
+    );
+    assert_eq!(a, b, "labels, metadata, times and values all equal");
+    assert_eq!(b.column("knee_angle_r").unwrap()[0], -5.12860733);
+    let csv = "time,emg_µV,fz\n0,1.5,700.25\n0.001,-2.25,701\n";
+    let (utf8, latin1) = write_twins(&dir, "e", "csv", csv);
+    let (a, b) = (read_table(&utf8).unwrap(), read_table(&latin1).unwrap());
+    assert_eq!(b.column_labels, vec!["emg_µV", "fz"]);
+    assert_eq!(
+        (a.column_labels, a.time, a.data),
+        (b.column_labels, b.time, b.data)
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn loads_xml(declaration: &str, datafile: &str, body: &str) -> String {
+    format!(
+        "{declaration}<OpenSimDocument Version=\"40000\">\n<ExternalLoads name=\"x\">\n<objects>\n\
+         <ExternalForce name=\"right\">\n<applied_to_body>{body}</applied_to_body>\n\
+         <force_identifier>ground_force_v</force_identifier>\n\
+         <point_identifier>ground_force_p</point_identifier>\n</ExternalForce>\n</objects>\n\
+         <datafile>{datafile}</datafile>\n</ExternalLoads>\n</OpenSimDocument>\n"
+    )
+}
+
+/// An XML file that declares UTF-8 (or nothing) but holds a Latin-1 byte is an error naming the
+/// file, line, column and byte offset, said once (no source error repeats it); the same bytes
+/// under an `ISO-8859-1` declaration read, as OpenSim's XML parser reads them.
+#[test]
+fn xml_encoding_errors_name_line_and_byte_offset_once() {
+    let dir = scratch("el_encoding");
+    std::fs::write(
+        dir.join("grf.mot"),
+        "grf\nendheader\ntime\tground_force_vx\tground_force_vy\tground_force_vz\t\
+         ground_force_px\tground_force_py\tground_force_pz\n0\t1\t700\t2\t0.1\t0\t0.2\n",
+    )
+    .unwrap();
+    let xml = dir.join("loads.xml");
+    let utf8 = "<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n";
+    let text = loads_xml(utf8, "grf.mot", "calcn_r").replace("name=\"right\"", "name=\"pied°\"");
+    let latin1: Vec<u8> = text.chars().map(|c| c as u8).collect();
+    std::fs::write(&xml, &latin1).unwrap();
+    let e = read_external_loads(&xml).unwrap_err();
+    let offset = latin1.iter().position(|&b| b == 0xB0).unwrap();
+    let ExternalLoadsError::Encoding(ref inner) = e else {
+        panic!("{e}");
+    };
+    assert_eq!((inner.line, inner.column, inner.offset), (5, 26, offset));
+    let msg = e.to_string();
+    assert!(
+        msg.contains("loads.xml` line 5, column 26 (byte offset")
+            && msg.contains("encoding=\"UTF-8\""),
+        "{msg}"
+    );
+    assert_eq!(msg.matches("loads.xml").count(), 1, "{msg}");
+    assert!(std::error::Error::source(&e).is_none(), "said once");
+    let declared = text.replace("encoding=\"UTF-8\"", "encoding=\"ISO-8859-1\"");
+    let bytes: Vec<u8> = declared.chars().map(|c| c as u8).collect();
+    std::fs::write(&xml, bytes).unwrap();
+    let loads = read_external_loads(&xml).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(loads.forces[0].spec.name, "pied°");
+    let model_path = dir.join("m.osim");
+    std::fs::write(&model_path, b"<OpenSimDocument>\n<Model name=\"\xB5\">").unwrap();
+    let e = osim::model_reader::read_model(&model_path).unwrap_err();
+    assert!(
+        matches!(e, osim::model_reader::ModelError::Encoding(ref i) if (i.line, i.column) == (2, 14)),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bad input.
+
+use osim::table::TableError;
+use osim::trc::TrcError;
+
+/// Bad `.trc` files, each named with its place: duplicate marker names (line 4, both columns),
+/// a time that does not increase (line and frame), and files that are not `.trc` at all (a
+/// `.sto`, random text, a C3D's binary header, an empty file) given as `.trc`.
+#[test]
+fn bad_trc_files_are_named() {
+    let dir = scratch("bad_trc");
+    let head = "PathFileType\t4\t(X/Y/Z)\tx.trc\n\
+DataRate\tCameraRate\tNumFrames\tNumMarkers\tUnits\tOrigDataRate\tOrigDataStartFrame\tOrigNumFrames\n\
+100\t100\t3\t2\tmm\t100\t1\t3\n";
+    let path = dir.join("x.trc");
+    let read = |text: &[u8]| {
+        std::fs::write(&path, text).unwrap();
+        read_trc(&path).unwrap_err()
+    };
+    let e = read(
+        format!("{head}Frame#\tTime\tLASI\t\t\tLASI\t\t\n\t\tX1\tY1\tZ1\tX2\tY2\tZ2\n\n")
+            .as_bytes(),
+    );
+    assert!(
+        matches!(e, TrcError::DuplicateMarker { ref name, first: 3, second: 6, .. } if name == "LASI"),
+        "{e}"
+    );
+    assert!(e.to_string().contains("x.trc` line 4"), "{e}");
+    let rows = "1\t0.00\t1\t2\t3\t4\t5\t6\n2\t0.01\t1\t2\t3\t4\t5\t6\n3\t0.01\t1\t2\t3\t4\t5\t6\n";
+    let e = read(
+        format!("{head}Frame#\tTime\tLASI\t\t\tRASI\t\t\n\t\tX1\tY1\tZ1\tX2\tY2\tZ2\n\n{rows}")
+            .as_bytes(),
+    );
+    assert!(
+        matches!(
+            e,
+            TrcError::TimeNotIncreasing {
+                line: 9,
+                frame: 3,
+                previous_frame: 2,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("line 9 (frame 3)"), "{e}");
+    let sto = std::fs::read(data_dir().join("moco_2d_walking/referenceCoordinates.sto")).unwrap();
+    let short_text = b"hello\nworld\n".to_vec();
+    let mut c3d_header = vec![2u8, 0x50, 3, 0, 1, 0];
+    c3d_header.resize(512, 0);
+    for (bytes, shown) in [
+        (sto, "version=1"),
+        (short_text, "hello"),
+        (c3d_header, "\\u{2}P"),
+        (Vec::new(), "``"),
+    ] {
+        let e = read(&bytes);
+        assert!(matches!(e, TrcError::NotTrc { .. }), "{e}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("x.trc` line 1: not a .trc file") && msg.contains(shown),
+            "{msg}"
+        );
+        assert!(msg.len() < 300, "the start of the file is shown cut: {msg}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Bad `.sto`/`.mot`/CSV files: an empty column label (tab-separated and CSV) names its line
+/// and column; an unknown extension is named before the file is read (even a missing file).
+#[test]
+fn bad_tables_are_named() {
+    let dir = scratch("bad_sto");
+    let path = dir.join("empty_label.mot");
+    std::fs::write(
+        &path,
+        "grf\nversion=1\nendheader\ntime\tground_force_vx\t\tground_force_vz\n0\t1\t2\t3\n",
+    )
+    .unwrap();
+    let e = read_table(&path).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            TableError::EmptyLabel {
+                line: 4,
+                column: 3,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("empty_label.mot` line 4"), "{e}");
+    let path = dir.join("empty_label.csv");
+    std::fs::write(&path, "time,a,,b\n0,1,2,3\n").unwrap();
+    let e = read_table(&path).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            TableError::EmptyLabel {
+                line: 1,
+                column: 3,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    for name in ["grf.txt", "grf", "grf.trc", "missing.xlsx"] {
+        let path = dir.join(name);
+        if name != "missing.xlsx" {
+            std::fs::write(&path, "grf\nendheader\ntime\ta\n0\t1\n").unwrap();
+        }
+        let e = read_table(&path).unwrap_err();
+        assert!(
+            matches!(e, TableError::UnknownExtension { .. }),
+            "{name}: {e}"
+        );
+        assert!(e.to_string().contains(name), "{e}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Non-finite values in the data an ExternalLoads file names are an error naming the XML, the
+/// data file, its line, column and label.
+#[test]
+fn external_loads_with_non_finite_data_are_named() {
+    let dir = scratch("el_nan");
+    let labels = "time\tground_force_vx\tground_force_vy\tground_force_vz\tground_force_px\tground_force_py\tground_force_pz";
+    for (bad, shown) in [("NaN", "NaN"), ("inf", "inf"), ("-Infinity", "-Infinity")] {
+        std::fs::write(
+            dir.join("grf.mot"),
+            format!(
+                "grf\nendheader\n{labels}\n0\t1\t700\t2\t0.1\t0\t0.2\n0.01\t1\t{bad}\t2\t0.1\t0\t0.2\n"
+            ),
+        )
+        .unwrap();
+        let xml = dir.join("loads.xml");
+        std::fs::write(&xml, loads_xml("", "grf.mot", "calcn_r")).unwrap();
+        let e = read_external_loads(&xml).unwrap_err();
+        let ExternalLoadsError::Data { ref source, .. } = e else {
+            panic!("{e}");
+        };
+        assert!(
+            matches!(source, TableError::NonFinite { line: 5, column: 3, label, text, .. }
+                if label == "ground_force_vy" && text == shown),
+            "{e}"
+        );
+        let msg = e.to_string();
+        assert!(
+            msg.contains("loads.xml") && msg.contains("grf.mot` line 5, column 3"),
+            "{msg}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The real gait10dof18musc loads pass the body check against their model; a force applied to
+/// a body the model lacks, or expressed in one, is named with the XML file, the line of its
+/// `<ExternalForce>`, the element and the model's bodies.
+#[test]
+fn external_force_on_a_body_absent_from_the_model_is_named() {
+    let d = data_dir().join("gait10dof18musc_walking");
+    let model = osim::model_reader::read_model(&d.join("subject01.osim")).unwrap();
+    let real = read_external_loads(&d.join("subject01_walk_grf.xml")).unwrap();
+    real.check_bodies(&model).unwrap();
+    assert_eq!(real.forces[0].xml_line, Some(5));
+    assert_eq!(real.forces[1].xml_line, Some(23));
+    let xml = std::fs::read_to_string(d.join("subject01_walk_grf.xml")).unwrap();
+    let datafile = d.join("subject01_walk_grf.mot");
+    let xml = xml.replace(
+        "<datafile>subject01_walk_grf.mot</datafile>",
+        &format!("<datafile>{}</datafile>", datafile.display()),
+    );
+    let dir = scratch("el_body");
+    let path = dir.join("loads.xml");
+    for (from, to, element, force, line) in [
+        (
+            "<applied_to_body>calcn_l</applied_to_body>",
+            "<applied_to_body>calcn_left</applied_to_body>",
+            "applied_to_body",
+            "left",
+            23,
+        ),
+        (
+            "<point_expressed_in_body>ground</point_expressed_in_body>",
+            "<point_expressed_in_body>Ground</point_expressed_in_body>",
+            "point_expressed_in_body",
+            "right",
+            5,
+        ),
+    ] {
+        std::fs::write(&path, xml.replacen(from, to, 1)).unwrap();
+        let loads = read_external_loads(&path).unwrap();
+        let e = loads.check_bodies(&model).unwrap_err();
+        assert!(
+            matches!(e, ExternalLoadsError::UnknownBody(ref b)
+                if b.line == line && b.element == element && b.force == force),
+            "{e}"
+        );
+        let msg = e.to_string();
+        assert!(
+            msg.contains(&format!("loads.xml` line {line}: ExternalForce"))
+                && msg.contains("bodies: ground, pelvis"),
+            "{msg}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
