@@ -341,6 +341,10 @@ pub fn inverse_dynamics(
         .map(|f| (f.name().to_string(), f.type_name().to_string()))
         .collect();
 
+    if let Some(l) = loads {
+        // Names the loads file, the line of the force and the model's bodies.
+        l.check_bodies(model)?;
+    }
     let mut bound = Vec::new();
     for f in loads.map(|l| l.forces.as_slice()).unwrap_or(&[]) {
         if !f.spec.enabled {

@@ -221,3 +221,38 @@ fn bad_kinematics_give_clear_errors() {
         Err(InverseDynamicsError::EmptyTimeRange { .. })
     ));
 }
+
+#[test]
+fn external_loads_on_a_body_the_model_lacks_are_named_by_file_and_line() {
+    let model = read_model(&data("gait10dof18musc_walking/subject01.osim")).unwrap();
+    let table = read_table(&data("gait10dof18musc_walking/id_kinematics_opensim46.csv")).unwrap();
+    let kin = Kinematics::from_table(&model, &table).unwrap();
+    // The shipped loads, with the left foot's body misspelt (line 27 of the XML).
+    let dir = std::env::temp_dir().join(format!("sprintsim_id_body_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let xml = std::fs::read_to_string(data("gait10dof18musc_walking/subject01_walk_grf.xml"))
+        .unwrap()
+        .replace(
+            "<applied_to_body>calcn_l</applied_to_body>",
+            "<applied_to_body>calcn_left</applied_to_body>",
+        );
+    std::fs::write(dir.join("loads.xml"), xml).unwrap();
+    std::fs::copy(
+        data("gait10dof18musc_walking/subject01_walk_grf.mot"),
+        dir.join("subject01_walk_grf.mot"),
+    )
+    .unwrap();
+    let loads = read_external_loads(&dir.join("loads.xml")).unwrap();
+    let e = inverse_dynamics(
+        &model,
+        &kin,
+        Some(&loads),
+        &InverseDynamicsSettings::default(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("loads.xml"), "{e}");
+    assert!(e.contains("calcn_left"), "{e}");
+    assert!(e.contains("line 23"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
