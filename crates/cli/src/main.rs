@@ -40,9 +40,27 @@ fn main() {
         Ok(code) => code,
         Err(e) => {
             drop(shell);
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_chain(&e));
             2
         }
     };
     std::process::exit(code);
+}
+
+/// The error and its causes joined by `: `, each cause said once: the libraries' messages
+/// often end with their cause's text already (so that a library user printing one error sees
+/// the reason), and anyhow's `{:#}` would repeat it.
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let part = cause.to_string();
+        if text.contains(&part) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&part);
+    }
+    text
 }

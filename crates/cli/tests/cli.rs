@@ -63,6 +63,10 @@ fn bad_input_exits_2_with_the_place_named() {
     assert!(err.contains("truncated.osim"), "{err}");
     let out = sprintsim(&["model", "info", s(&dir.join("missing.osim"))]);
     assert_eq!(out.status.code(), Some(2));
+    // The reason is said once, though the library's message and its cause both carry it.
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(err.contains("missing.osim"), "{err}");
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
     // A motion for another model: its coordinate is named.
     let out = sprintsim(&[
         "-q",
