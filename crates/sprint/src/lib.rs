@@ -9,6 +9,7 @@ pub mod moco2d;
 pub mod output;
 pub mod plot;
 pub mod report;
+pub mod residuals;
 pub mod study;
 pub mod toml_file;
 pub mod tracking;

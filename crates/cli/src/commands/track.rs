@@ -91,6 +91,7 @@ pub fn exec_track(args: TrackArgs, shell: &mut Shell) -> anyhow::Result<i32> {
             let outcome =
                 sprint::run_tracking(&study, &args.output, &mut ShellProgress(shell), Some(stop))?;
             print!("{}", outcome.rmse.format(Some(&RmseTable::ABSTRACT_2018)));
+            print!("{}", outcome.residuals.format());
             finish(&outcome.solver, &args.output, stop, shell)
         }
     }
@@ -131,6 +132,7 @@ pub fn exec_demo(args: DemoArgs, shell: &mut Shell) -> anyhow::Result<i32> {
     let stop = ocp::interrupt::sigint_flag();
     let outcome = sprint::demo::run_demo(&args.output, &mut ShellProgress(shell), Some(stop))?;
     print!("{}", outcome.tracking.rmse.format(None));
+    print!("{}", outcome.tracking.residuals.format());
     let r = &outcome.recovery;
     println!(
         "contact recovery: stiffness {:.0} (known {:.0}, start {:.0}, error {:.2} %), dissipation {:.4} (known {:.4}, start {:.4}, error {:.2} %), sphere centres within {:.2} mm",

@@ -39,6 +39,7 @@ pub use problem::{build_problem, FreeContact, TrackingFunctions};
 use crate::output::{write_atomic, WriteError};
 use crate::plot::{Figure, Series};
 use crate::report::{rmse_table, RmseInput, RmseTable};
+use crate::residuals::Residuals;
 use crate::study::{DynamicsForm, Scheme, Study, StudyError};
 use experiment::{foot_word, is_rotational};
 use ocp::{
@@ -144,6 +145,8 @@ pub struct TrackingOutcome {
     /// `true` only when IPOPT converged (exit status 0 of `sprintsim track`).
     pub converged: bool,
     pub rmse: RmseTable,
+    /// The pelvis residual actuators' peak and RMS, with the Hicks et al. verdict.
+    pub residuals: Residuals,
     pub solver: SolverSummary,
     pub contact: CalibratedContact,
     pub window: (f64, f64),
@@ -571,6 +574,12 @@ fn write_outputs(
     write_atomic(&path, rmse_text.as_bytes())?;
     files.push(path);
 
+    // Pelvis residuals against the measured external force and the solved COM height.
+    let residuals = pelvis_residuals(exp, &s, &exp_grf_all);
+    let path = dir.join("residuals.txt");
+    write_atomic(&path, residuals.format().as_bytes())?;
+    files.push(path);
+
     // Calibrated contact: JSON and the updated model.
     let params = f.contact_parameters(&s.p);
     let contact = CalibratedContact {
@@ -722,6 +731,7 @@ fn write_outputs(
         study: &'a str,
         rmse: &'a RmseTable,
         rmse_table1_2018: &'a RmseTable,
+        residuals: &'a Residuals,
         solver: &'a SolverSummary,
         contact: &'a CalibratedContact,
         window_s: [f64; 2],
@@ -734,6 +744,7 @@ fn write_outputs(
         study: name,
         rmse: &rmse,
         rmse_table1_2018: &RmseTable::ABSTRACT_2018,
+        residuals: &residuals,
         solver: &solver,
         contact: &contact,
         window_s: [exp.window.0, exp.window.1],
@@ -749,12 +760,50 @@ fn write_outputs(
     Ok(TrackingOutcome {
         converged: solver.converged,
         rmse,
+        residuals,
         solver,
         contact,
         window: exp.window,
         files,
         rmse_text,
     })
+}
+
+/// The residuals of the ground-to-pelvis coordinates' torques. The peak external force is
+/// that of the measured GRF, all feet summed, at the nodes; the COM height its mean over the
+/// solved motion's nodes, above the floor.
+fn pelvis_residuals(exp: &Experiment, s: &Solved, exp_grf_all: &[Vec<f64>]) -> Residuals {
+    let model = &exp.model;
+    let labels: Vec<(usize, &str, bool)> = (0..exp.nq())
+        .filter(|&i| model.joints[model.coordinates[i].joint.0].parent.0 == 0)
+        .map(|i| {
+            (
+                i,
+                model.coordinates[i].name.as_str(),
+                is_rotational(model, i),
+            )
+        })
+        .collect();
+    let peak_force = exp_grf_all
+        .iter()
+        .map(|row| {
+            let mut total = [0.0; 3];
+            for (k, v) in row.iter().enumerate() {
+                total[k % 3] += v;
+            }
+            total.iter().map(|x| x * x).sum::<f64>().sqrt()
+        })
+        .fold(0.0, f64::max);
+    let mut data = model::multibody::Data::<f64>::new(model);
+    let heights: Vec<f64> =
+        s.q.iter()
+            .map(|q| {
+                model::multibody::forward_kinematics_position(model, &mut data, q);
+                model::multibody::center_of_mass(model, &data).y - exp.contact.floor_height_m
+            })
+            .collect();
+    let com_height = heights.iter().sum::<f64>() / heights.len().max(1) as f64;
+    Residuals::new(&labels, &s.tau_time, &s.tau, peak_force, com_height)
 }
 
 fn to_json<T: Serialize>(value: &T) -> String {
