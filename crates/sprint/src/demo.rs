@@ -129,6 +129,9 @@ pub fn demo_study(dir: &Path) -> Study {
     // effort term is kept small so it cannot buy lower torques with other contact parameters.
     s.weights.velocities = 1.0;
     s.weights.torques = 1e-5;
+    // The committed twin data were synthesised with free pelvis actuators, which carry much
+    // of the stance (the residual table says how much); the demo tracks them the same way.
+    s.residuals.mode = crate::study::ResidualMode::Free;
     s.contact.spheres = DEMO_SPHERES.iter().map(|n| n.to_string()).collect();
     s.contact.floor_height_m = Some(0.0);
     s.contact.free.position_box_m = [0.01, 0.01, 0.0];

@@ -19,6 +19,27 @@ pub const HICKS_FORCE_FRACTION: f64 = 0.05;
 /// Hicks et al. 2015: residual moments ≤ this fraction of COM height × peak external force.
 pub const HICKS_MOMENT_FRACTION: f64 = 0.01;
 
+/// What the Hicks et al. thresholds scale with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ResidualScale {
+    /// Largest |net external force| over the window (N): the measured GRF of all feet summed.
+    pub peak_external_force_n: f64,
+    /// Mean height of the whole-body centre of mass above the floor over the window (m).
+    pub com_height_m: f64,
+}
+
+impl ResidualScale {
+    /// The largest force a residual may have (N).
+    pub fn force_threshold_n(&self) -> f64 {
+        HICKS_FORCE_FRACTION * self.peak_external_force_n
+    }
+
+    /// The largest moment a residual may have (N·m).
+    pub fn moment_threshold_nm(&self) -> f64 {
+        HICKS_MOMENT_FRACTION * self.com_height_m * self.peak_external_force_n
+    }
+}
+
 /// Peak and RMS of one pelvis coordinate's residual.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CoordinateResidual {
@@ -36,10 +57,7 @@ pub struct CoordinateResidual {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Residuals {
     pub coordinates: Vec<CoordinateResidual>,
-    /// Largest |net external force| over the window (N): the measured GRF of all feet summed.
-    pub peak_external_force_n: f64,
-    /// Mean height of the whole-body centre of mass above the floor over the window (m).
-    pub com_height_m: f64,
+    pub scale: ResidualScale,
     /// Largest residual force / peak external force.
     pub force_peak_fraction_of_peak_grf: f64,
     /// Largest residual moment / (COM height × peak external force).
@@ -53,8 +71,7 @@ impl Residuals {
         pelvis: &[(usize, &str, bool)],
         time: &[f64],
         tau: &[Vec<f64>],
-        peak_external_force_n: f64,
-        com_height_m: f64,
+        scale: ResidualScale,
     ) -> Residuals {
         let coordinates: Vec<CoordinateResidual> = pelvis
             .iter()
@@ -76,25 +93,22 @@ impl Residuals {
         };
         let ratio = |a: f64, b: f64| if b > 0.0 { a / b } else { f64::INFINITY };
         Residuals {
-            force_peak_fraction_of_peak_grf: ratio(largest(false), peak_external_force_n),
+            force_peak_fraction_of_peak_grf: ratio(largest(false), scale.peak_external_force_n),
             moment_peak_fraction_of_com_height_peak_grf: ratio(
                 largest(true),
-                com_height_m * peak_external_force_n,
+                scale.com_height_m * scale.peak_external_force_n,
             ),
             coordinates,
-            peak_external_force_n,
-            com_height_m,
+            scale,
         }
     }
 
-    /// The largest force a residual may have (N).
     pub fn force_threshold_n(&self) -> f64 {
-        HICKS_FORCE_FRACTION * self.peak_external_force_n
+        self.scale.force_threshold_n()
     }
 
-    /// The largest moment a residual may have (N·m).
     pub fn moment_threshold_nm(&self) -> f64 {
-        HICKS_MOMENT_FRACTION * self.com_height_m * self.peak_external_force_n
+        self.scale.moment_threshold_nm()
     }
 
     /// Whether every residual is within the Hicks et al. thresholds.
@@ -137,9 +151,9 @@ impl Residuals {
                 "exceeds the thresholds: the pelvis actuators carry part of the motion"
             },
             100.0 * self.force_peak_fraction_of_peak_grf,
-            self.peak_external_force_n,
+            self.scale.peak_external_force_n,
             100.0 * self.moment_peak_fraction_of_com_height_peak_grf,
-            self.com_height_m
+            self.scale.com_height_m
         );
         s
     }
@@ -160,8 +174,8 @@ impl Serialize for Residuals {
             "moment_peak_fraction_of_com_height_peak_grf",
             &self.moment_peak_fraction_of_com_height_peak_grf,
         )?;
-        m.serialize_entry("peak_external_force_n", &self.peak_external_force_n)?;
-        m.serialize_entry("com_height_m", &self.com_height_m)?;
+        m.serialize_entry("peak_external_force_n", &self.scale.peak_external_force_n)?;
+        m.serialize_entry("com_height_m", &self.scale.com_height_m)?;
         m.serialize_entry("force_threshold_n", &self.force_threshold_n())?;
         m.serialize_entry("moment_threshold_nm", &self.moment_threshold_nm())?;
         m.serialize_entry("within_hicks_thresholds", &self.within_thresholds())?;
@@ -202,7 +216,11 @@ mod tests {
             vec![30.0, 0.0, 99.0],
         ];
         let pelvis = [(0, "pelvis_ty", false), (1, "pelvis_tilt", true)];
-        let r = Residuals::new(&pelvis, &time, &tau, 1000.0, 1.0);
+        let scale = ResidualScale {
+            peak_external_force_n: 1000.0,
+            com_height_m: 1.0,
+        };
+        let r = Residuals::new(&pelvis, &time, &tau, scale);
         assert_eq!(r.coordinates[0].peak, 30.0);
         assert!((r.coordinates[0].rms - 30.0).abs() < 1e-12);
         assert_eq!(r.coordinates[1].peak, 6.0);
@@ -219,7 +237,7 @@ mod tests {
             .iter()
             .map(|r| vec![r[0], 11.0 * r[1] / 6.0, r[2]])
             .collect();
-        let r = Residuals::new(&pelvis, &time, &tau, 1000.0, 1.0);
+        let r = Residuals::new(&pelvis, &time, &tau, scale);
         assert!(!r.within_thresholds());
         let text = r.format();
         assert!(text

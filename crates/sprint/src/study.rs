@@ -61,6 +61,13 @@
 //! torque_max_nm = 1000.0           # |torque| bound, rotational coordinates
 //! force_max_n = 2500.0             # |force| bound, translational coordinates (pelvis residuals)
 //!
+//! [residuals]                     # the six ground-to-pelvis actuators (sprint::residuals)
+//! mode = "penalised"               # "free" (bounded as joints, effort only), "penalised" or
+//!                                  #   "none" (no pelvis actuators, the 2022 paper's choice)
+//! weight = 1.0                     # penalised: weight of Σ (τ / Hicks threshold)²
+//! # force_max_n = 50.0             # penalised: bounds (N, N·m); absent: the Hicks thresholds
+//! # moment_max_nm = 10.0           #   (5 % of peak GRF; 1 % of COM height × peak GRF)
+//!
 //! [contact]
 //! spheres = []                     # ContactSphere names used; [] = every sphere of the model's
 //!                                  #   smooth sphere–half-space forces
@@ -182,6 +189,7 @@ pub struct Study {
     pub filter: FilterSection,
     pub weights: WeightsSection,
     pub bounds: BoundsSection,
+    pub residuals: ResidualsSection,
     pub contact: ContactSection,
     /// IPOPT options, passed verbatim.
     pub ipopt: BTreeMap<String, IpoptValue>,
@@ -203,6 +211,7 @@ impl Default for Study {
             filter: FilterSection::default(),
             weights: WeightsSection::default(),
             bounds: BoundsSection::default(),
+            residuals: ResidualsSection::default(),
             contact: ContactSection::default(),
             ipopt: BTreeMap::new(),
             source: PathBuf::new(),
@@ -452,6 +461,47 @@ impl Default for BoundsSection {
             grf_max_n: 2500.0,
             torque_max_nm: 1000.0,
             force_max_n: 2500.0,
+        }
+    }
+}
+
+/// How the six ground-to-pelvis coordinates are actuated (`[residuals] mode`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ResidualMode {
+    /// Pelvis actuators bounded like any joint's (`bounds.torque_max_nm`, `bounds.force_max_n`)
+    /// and counted only in the effort term: they may carry the athlete.
+    Free,
+    /// Pelvis actuators penalised by `weight · Σ (τ / threshold)²` over the window (normalised
+    /// like every term) and bounded by `force_max_n` / `moment_max_nm`, both defaulting to the
+    /// Hicks et al. 2015 thresholds from the data (5 % of the peak external force; 1 % of COM
+    /// height × that force). The default: a study never leaves them free silently.
+    #[default]
+    Penalised,
+    /// No pelvis actuators: only the ground moves the pelvis (the 2022 paper's choice).
+    None,
+}
+
+/// `[residuals]`: the pelvis residual actuators.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ResidualsSection {
+    pub mode: ResidualMode,
+    /// Weight of the penalty (`penalised`).
+    pub weight: f64,
+    /// Bound on each residual force (N), `penalised`; absent: the Hicks threshold.
+    pub force_max_n: Option<f64>,
+    /// Bound on each residual moment (N·m), `penalised`; absent: the Hicks threshold.
+    pub moment_max_nm: Option<f64>,
+}
+
+impl Default for ResidualsSection {
+    fn default() -> Self {
+        ResidualsSection {
+            mode: ResidualMode::Penalised,
+            weight: 1.0,
+            force_max_n: None,
+            moment_max_nm: None,
         }
     }
 }
@@ -706,6 +756,14 @@ impl Study {
         self.positive("bounds.grf_max_n", b.grf_max_n)?;
         self.positive("bounds.torque_max_nm", b.torque_max_nm)?;
         self.positive("bounds.force_max_n", b.force_max_n)?;
+        let r = &self.residuals;
+        self.non_negative("residuals.weight", r.weight)?;
+        if let Some(v) = r.force_max_n {
+            self.positive("residuals.force_max_n", v)?;
+        }
+        if let Some(v) = r.moment_max_nm {
+            self.positive("residuals.moment_max_nm", v)?;
+        }
 
         self.validate_contact()?;
 

@@ -305,3 +305,63 @@ fn regenerate_demo_data() {
     let truth = sprint::demo::synthesise_demo_data(&dir, &mut QuietProgress).unwrap();
     assert_eq!(truth.spheres.len(), 6);
 }
+
+/// `[residuals] mode` sets the six pelvis actuators' bounds and penalty and nothing else:
+/// free as any joint, penalised within the Hicks thresholds of the data (5 % of the peak
+/// measured force; 1 % of COM height × that force) with one penalty row each, none fixed at 0.
+#[test]
+fn residual_modes_bound_and_penalise_only_the_pelvis_actuators() {
+    use sprint::study::ResidualMode;
+    use sprint::tracking::{build_problem, TrackingFunctions};
+    let dir = temp_dir("residual_modes");
+    let mut study = demo_files(&dir);
+    study.source = dir.join("demo_study.toml");
+    let exp = Experiment::load(&study).unwrap();
+    let scale = exp.residual_scale();
+    // The demo stance: about 1.3 body weights at peak, COM about 1 m high.
+    let bw = exp.body_weight_n;
+    assert!(
+        (1.0..2.0).contains(&(scale.peak_external_force_n / bw)),
+        "{scale:?}"
+    );
+    assert!((0.8..1.2).contains(&scale.com_height_m), "{scale:?}");
+    let bounds_of = |mode: ResidualMode| {
+        let mut s = study.clone();
+        s.residuals.mode = mode;
+        let f = TrackingFunctions::new(&exp, &s);
+        let (p, _) = build_problem(&f, &s);
+        let bound = |name: &str| p.controls.iter().find(|c| c.name == name).unwrap().bounds;
+        let penalties = p
+            .integrals
+            .iter()
+            .filter(|n| n.starts_with("residual_"))
+            .count();
+        (
+            bound("pelvis_ty_force"),
+            bound("pelvis_tilt_moment"),
+            bound("knee_angle_r_moment"),
+            penalties,
+        )
+    };
+    let (ty, tilt, knee, n) = bounds_of(ResidualMode::Free);
+    assert_eq!((ty.upper, tilt.upper, n), (2500.0, 1000.0, 0));
+    let (ty_p, tilt_p, knee_p, n_p) = bounds_of(ResidualMode::Penalised);
+    assert!(
+        (ty_p.upper - scale.force_threshold_n()).abs() < 1e-9,
+        "{ty_p:?}"
+    );
+    assert!(
+        (tilt_p.upper - scale.moment_threshold_nm()).abs() < 1e-9,
+        "{tilt_p:?}"
+    );
+    assert_eq!(n_p, 6);
+    let (ty_n, tilt_n, knee_n, n_n) = bounds_of(ResidualMode::None);
+    assert_eq!(
+        (ty_n.lower, ty_n.upper, tilt_n.upper, n_n),
+        (0.0, 0.0, 0.0, 0)
+    );
+    // The joints are untouched by the mode.
+    assert_eq!(knee, knee_p);
+    assert_eq!(knee, knee_n);
+    std::fs::remove_dir_all(&dir).ok();
+}

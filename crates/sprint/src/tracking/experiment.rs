@@ -87,6 +87,45 @@ impl Experiment {
         self.model.nq()
     }
 
+    /// The coordinates of the joints whose parent is ground (the pelvis's six).
+    pub fn pelvis_coordinates(&self) -> Vec<usize> {
+        let m = &self.model;
+        (0..self.nq())
+            .filter(|&i| m.joints[m.coordinates[i].joint.0].parent.0 == 0)
+            .collect()
+    }
+
+    /// What the Hicks et al. residual thresholds scale with: the peak of the measured net
+    /// external force (every foot's GRF summed) and the mean centre-of-mass height above the
+    /// floor, over the splined data's samples in the window.
+    pub fn residual_scale(&self) -> crate::residuals::ResidualScale {
+        let nq = self.nq();
+        let peak = self
+            .targets
+            .iter()
+            .map(|row| {
+                let mut total = [0.0; 3];
+                for (k, v) in row[3 * nq..].iter().enumerate() {
+                    total[k % 3] += v;
+                }
+                total.iter().map(|x| x * x).sum::<f64>().sqrt()
+            })
+            .fold(0.0, f64::max);
+        let mut data = model::multibody::Data::<f64>::new(&self.model);
+        let height: f64 = self
+            .targets
+            .iter()
+            .map(|row| {
+                model::multibody::forward_kinematics_position(&self.model, &mut data, &row[..nq]);
+                model::multibody::center_of_mass(&self.model, &data).y - self.contact.floor_height_m
+            })
+            .sum();
+        crate::residuals::ResidualScale {
+            peak_external_force_n: peak,
+            com_height_m: height / self.targets.len().max(1) as f64,
+        }
+    }
+
     /// The target row at (or nearest to) time `t`.
     pub fn targets_at(&self, t: f64) -> &[f64] {
         let k = self.target_times.partition_point(|&x| x < t);

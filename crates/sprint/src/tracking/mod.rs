@@ -574,8 +574,8 @@ fn write_outputs(
     write_atomic(&path, rmse_text.as_bytes())?;
     files.push(path);
 
-    // Pelvis residuals against the measured external force and the solved COM height.
-    let residuals = pelvis_residuals(exp, &s, &exp_grf_all);
+    // Pelvis residuals against the measured external force and COM height.
+    let residuals = pelvis_residuals(exp, &s);
     let path = dir.join("residuals.txt");
     write_atomic(&path, residuals.format().as_bytes())?;
     files.push(path);
@@ -769,13 +769,13 @@ fn write_outputs(
     })
 }
 
-/// The residuals of the ground-to-pelvis coordinates' torques. The peak external force is
-/// that of the measured GRF, all feet summed, at the nodes; the COM height its mean over the
-/// solved motion's nodes, above the floor.
-fn pelvis_residuals(exp: &Experiment, s: &Solved, exp_grf_all: &[Vec<f64>]) -> Residuals {
+/// The residuals of the ground-to-pelvis coordinates' torques, scaled by the experiment
+/// ([`Experiment::residual_scale`]).
+fn pelvis_residuals(exp: &Experiment, s: &Solved) -> Residuals {
     let model = &exp.model;
-    let labels: Vec<(usize, &str, bool)> = (0..exp.nq())
-        .filter(|&i| model.joints[model.coordinates[i].joint.0].parent.0 == 0)
+    let labels: Vec<(usize, &str, bool)> = exp
+        .pelvis_coordinates()
+        .into_iter()
         .map(|i| {
             (
                 i,
@@ -784,26 +784,7 @@ fn pelvis_residuals(exp: &Experiment, s: &Solved, exp_grf_all: &[Vec<f64>]) -> R
             )
         })
         .collect();
-    let peak_force = exp_grf_all
-        .iter()
-        .map(|row| {
-            let mut total = [0.0; 3];
-            for (k, v) in row.iter().enumerate() {
-                total[k % 3] += v;
-            }
-            total.iter().map(|x| x * x).sum::<f64>().sqrt()
-        })
-        .fold(0.0, f64::max);
-    let mut data = model::multibody::Data::<f64>::new(model);
-    let heights: Vec<f64> =
-        s.q.iter()
-            .map(|q| {
-                model::multibody::forward_kinematics_position(model, &mut data, q);
-                model::multibody::center_of_mass(model, &data).y - exp.contact.floor_height_m
-            })
-            .collect();
-    let com_height = heights.iter().sum::<f64>() / heights.len().max(1) as f64;
-    Residuals::new(&labels, &s.tau_time, &s.tau, peak_force, com_height)
+    Residuals::new(&labels, &s.tau_time, &s.tau, exp.residual_scale())
 }
 
 fn to_json<T: Serialize>(value: &T) -> String {

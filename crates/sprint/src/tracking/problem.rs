@@ -24,7 +24,7 @@
 //! τ_max the torque or force bound (2022 paper's normalisation of tracking terms by data range).
 
 use super::experiment::{is_rotational, Experiment, MIN_POSITION_RANGE, MIN_SPEED_RANGE};
-use crate::study::{DynamicsForm, Foot, Study};
+use crate::study::{DynamicsForm, Foot, ResidualMode, Study};
 use model::contact::{
     smooth_sphere_half_space_force, HalfSpace, SmoothContactParameters, SphereKinematics,
 };
@@ -62,6 +62,12 @@ pub struct TrackingFunctions<'e> {
     /// Per GRF axis (x fore–aft, y vertical, z medio-lateral): the study's `grf_axis_factors`.
     grf_axis_factors: [f64; 3],
     w_tau: Option<f64>,
+    /// `[residuals] mode = "penalised"`: the weight with its 1/(T n) factor, and each pelvis
+    /// coordinate with 1/threshold.
+    w_residual: Option<f64>,
+    residual_scale: Vec<(usize, f64)>,
+    /// Bounds of each coordinate's actuator (the pelvis's set by the residual mode).
+    pub tau_bounds: Vec<Bounds>,
     /// Index of the first parameter of each free group.
     p_positions: usize,
     p_stiffness: usize,
@@ -80,8 +86,13 @@ struct Workspace<T> {
 pub enum Integral {
     Coordinate(usize),
     Speed(usize),
-    Grf { foot: usize, axis: usize },
+    Grf {
+        foot: usize,
+        axis: usize,
+    },
     Torque(usize),
+    /// The penalty of a pelvis residual (`penalised` mode), by coordinate.
+    Residual(usize),
 }
 
 impl<'e> TrackingFunctions<'e> {
@@ -114,6 +125,44 @@ impl<'e> TrackingFunctions<'e> {
         };
         let ns = exp.contact.spheres.len();
         let p_stiffness = if free.positions { 3 * ns } else { 0 };
+        let pelvis = exp.pelvis_coordinates();
+        let scale = exp.residual_scale();
+        let r = &study.residuals;
+        let hicks = |i: usize| {
+            if is_rotational(&exp.model, i) {
+                (scale.moment_threshold_nm(), r.moment_max_nm)
+            } else {
+                (scale.force_threshold_n(), r.force_max_n)
+            }
+        };
+        let tau_bounds = (0..nq)
+            .map(|i| {
+                let joint = if is_rotational(&exp.model, i) {
+                    b.torque_max_nm
+                } else {
+                    b.force_max_n
+                };
+                if !pelvis.contains(&i) {
+                    return Bounds::new(-joint, joint);
+                }
+                match r.mode {
+                    ResidualMode::Free => Bounds::new(-joint, joint),
+                    ResidualMode::Penalised => {
+                        let (threshold, bound) = hicks(i);
+                        let m = bound.unwrap_or(threshold);
+                        Bounds::new(-m, m)
+                    }
+                    ResidualMode::None => Bounds::fixed(0.0),
+                }
+            })
+            .collect();
+        let (w_residual, residual_scale) = match r.mode {
+            ResidualMode::Penalised => (
+                per(r.weight, pelvis.len()),
+                pelvis.iter().map(|&i| (i, 1.0 / hicks(i).0)).collect(),
+            ),
+            _ => (None, Vec::new()),
+        };
         let p_dissipation = p_stiffness + usize::from(free.stiffness);
         TrackingFunctions {
             exp,
@@ -145,6 +194,9 @@ impl<'e> TrackingFunctions<'e> {
             },
             grf_axis_factors: w.grf_axis_factors,
             w_tau: per(w.torques, nq),
+            w_residual,
+            residual_scale,
+            tau_bounds,
             p_positions: 0,
             p_stiffness,
             p_dissipation,
@@ -167,6 +219,13 @@ impl<'e> TrackingFunctions<'e> {
         }
         if self.w_tau.is_some() {
             v.extend((0..self.nq).map(Integral::Torque));
+        }
+        if self.w_residual.is_some() {
+            v.extend(
+                self.residual_scale
+                    .iter()
+                    .map(|&(i, _)| Integral::Residual(i)),
+            );
         }
         v
     }
@@ -375,6 +434,13 @@ impl OcpFunctions for TrackingFunctions<'_> {
                 o += 1;
             }
         }
+        if let Some(w) = self.w_residual {
+            for &(i, inv_threshold) in &self.residual_scale {
+                let e = pt.u[i] * inv_threshold;
+                out[o] = e * e * w;
+                o += 1;
+            }
+        }
     }
 }
 
@@ -456,15 +522,9 @@ pub fn build_problem(f: &TrackingFunctions<'_>, study: &Study) -> (OcpProblem, G
         let b = widen(exp.qdot_min[i], exp.qdot_max[i], MIN_SPEED_RANGE, margin);
         p.add_state(&format!("{name}_u"), b, Bounds::FREE, Bounds::FREE);
     }
-    let mut tau_bounds = Vec::new();
-    for i in 0..nq {
-        let m = if is_rotational(&exp.model, i) {
-            study.bounds.torque_max_nm
-        } else {
-            study.bounds.force_max_n
-        };
-        tau_bounds.push(Bounds::new(-m, m));
-        p.add_control(&torque_label(exp, i), Bounds::new(-m, m));
+    let tau_bounds = &f.tau_bounds;
+    for (i, b) in tau_bounds.iter().enumerate() {
+        p.add_control(&torque_label(exp, i), *b);
     }
     if f.implicit() {
         for (i, name) in names.iter().enumerate() {
@@ -527,6 +587,7 @@ pub fn build_problem(f: &TrackingFunctions<'_>, study: &Study) -> (OcpProblem, G
             Integral::Speed(i) => format!("track_{}_u", names[i]),
             Integral::Grf { foot, axis } => format!("track_{}", grf_label(exp.feet[foot], axis)),
             Integral::Torque(i) => format!("effort_{}", torque_label(exp, i)),
+            Integral::Residual(i) => format!("residual_{}", torque_label(exp, i)),
         };
         p.add_integral(&name);
     }
