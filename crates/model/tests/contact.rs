@@ -22,7 +22,8 @@ fn v3(v: &Value) -> Vec3<f64> {
 
 /// Force on the sphere and torque about the body origin equal OpenSim's `getRecordValues` at 40
 /// seeded states (8 at rest, the rest moving and rotating; indentation −10…+15 mm), to
-/// 1e-8 relative + 1e-9 N absolute: the same expressions in a different order of operations.
+/// 1e-13 relative + 1e-13 N absolute: the same expressions in a different order of operations
+/// (measured: 8.7e-15 relative at worst, 6.6e-15 N at a 0.75 N force).
 #[test]
 fn matches_opensim_smooth_sphere_half_space_force() {
     let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -57,7 +58,7 @@ fn matches_opensim_smooth_sphere_half_space_force() {
         let want = v3(&s["sphere_force"]);
         let torque = (f.point_in_world - v3(&s["body_origin"])).cross(&f.force_in_world);
         let want_torque = v3(&s["sphere_torque"]);
-        let tol = 1e-8 * want.norm() + 1e-9;
+        let tol = 1e-13 * want.norm() + 1e-13;
         assert!(
             (f.force_in_world - want).norm() < tol,
             "sample {i}: {:?} vs {want:?}",
@@ -173,8 +174,10 @@ fn sprint_model_half_space_normal() {
 /// End to end on the sprint model: the right foot's six calibrated spheres on a floor at y = 0
 /// during stance (12 frames of the trial) give OpenSim's `SmoothSphereHalfSpaceForce` forces
 /// (`tests/reference/opensim_sprint_contact.py`) through our forward kinematics and
-/// [`SphereKinematics::from_body`], to 0.05 N + 1e-4 relative (kinematic differences of ~1e-7 m
-/// times contact stiffnesses of ~1e5 N/m). Total vertical force peaks above body weight.
+/// [`SphereKinematics::from_body`], to 2e-3 N + 2e-5 relative (kinematic differences of ~1e-7 m,
+/// the size `tests/muscle.rs` sees in the paths, times contact stiffnesses of ~1e4–1e5 N/m;
+/// measured: 4.2e-3 N at 963 N, 3.3e-4 N at 88 N, at worst 0.37 of this bound). Total vertical
+/// force peaks above body weight.
 #[test]
 fn sprint_foot_contact_matches_opensim() {
     use model::multibody::{forward_kinematics, Data};
@@ -221,7 +224,7 @@ fn sprint_foot_contact_matches_opensim() {
             let want = v3(&s["sphere_force"][k]);
             let err = (f.force_in_world - want).norm();
             assert!(
-                err < 0.05 + 1e-4 * want.norm(),
+                err < 2e-3 + 2e-5 * want.norm(),
                 "t {}: sphere {k}: {:?} vs {want:?}",
                 s["time"],
                 f.force_in_world

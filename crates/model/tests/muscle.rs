@@ -344,11 +344,15 @@ fn authors_equilibrium_matches_their_formulation() {
 }
 
 /// Exact paths of the sprint model against OpenSim 4.6 (`tests/reference/opensim_muscle_geometry.py`,
-/// 6 poses of the paper's trial): every muscle's length within 0.5 mm and every moment arm within
-/// 1 mm (the issue's tolerances; the model has no wrap objects; measured: 2e-7 m and 5e-7 m),
-/// lengthening speed within 1e-5 m/s (measured 5e-6 m/s: the 5e-7 m moment-arm differences times
-/// joint speeds of up to ~15 rad/s in the trial); coordinates OpenSim finds no moment arm about
-/// (< 1e-7 m) give ours below 1e-6 m.
+/// 6 poses of the paper's trial; the model has no wrap objects): every muscle's length within
+/// 5e-7 m and every moment arm within 1e-6 m (measured 1.94e-7 m and 4.45e-7 m, so a factor of
+/// ~2.5; the issue asked for 0.5 mm and 1 mm). The length difference is zero to round-off for the
+/// muscles between femur and tibia (vasti, `bifemsh`), about constant over the poses for the rest,
+/// and largest (1.9e-7 m) for the toe muscles: a static difference in where OpenSim puts the
+/// pelvis-, foot- and torso-side points, of the size of the ~1e-7 m kinematic difference
+/// `tests/contact.rs` sees at the feet; its source is not known. Lengthening speed within 1e-5 m/s
+/// (measured 4.6e-6 m/s: the moment-arm differences times joint speeds of up to ~15 rad/s in the
+/// trial); coordinates OpenSim finds no moment arm about (< 1e-7 m) give ours below 1e-6 m.
 #[test]
 fn sprint_model_paths_match_opensim() {
     use model::path::{geometry_over_frames, MusclePaths, PathOptions};
@@ -434,8 +438,8 @@ fn sprint_model_paths_match_opensim() {
         }
     }
     assert!(compared_arms > 6 * 200, "{compared_arms}");
-    assert!(worst_length < 0.5e-3, "length error {worst_length} m");
-    assert!(worst_arm < 1e-3, "moment-arm error {worst_arm} m");
+    assert!(worst_length < 5e-7, "length error {worst_length} m");
+    assert!(worst_arm < 1e-6, "moment-arm error {worst_arm} m");
     assert!(worst_speed < 1e-5, "speed error {worst_speed} m/s");
 }
 
@@ -443,8 +447,9 @@ fn sprint_model_paths_match_opensim() {
 /// (±10 % of each coordinate's span): muscles without conditional points converge (RMS < 0.5 mm
 /// length, < 2 mm moment arms at the fit samples); `vas_med_r`, whose conditional points make its
 /// length jump by 22 and 43 mm inside the range, is reported unconverged. At the 6 OpenSim poses
-/// (not fit samples) the converged polynomials are within 1.5 mm / 6 mm of OpenSim (a few times
-/// the RMS tolerances, as these are maxima). The polynomial's moment arms equal −∂l/∂q by duals
+/// (not fit samples) the converged polynomials are within 1 mm / 4 mm of OpenSim (measured, with
+/// the seeded samples: 0.55 mm for `bifemlh_r`'s length, 1.99 mm for `glut_max1_r`'s hip-flexion
+/// moment arm; these are maxima, so about the fit's RMS tolerances and twice them as a bound). The polynomial's moment arms equal −∂l/∂q by duals
 /// to 1e-12, and the JSON round trip reproduces the set (to 1e-15 relative).
 #[test]
 fn sprint_model_polynomials() {
@@ -538,14 +543,14 @@ fn sprint_model_polynomials() {
             let mut arms = [0.0; 8];
             let l = p.eval(&q, &mut arms);
             let dl = (l - row[col(&format!("{}_length", p.muscle))]).abs();
-            assert!(dl < 1.5e-3, "{}: length off by {dl}", p.muscle);
+            assert!(dl < 1e-3, "{}: length off by {dl}", p.muscle);
             for (k, c) in p.coordinates.iter().enumerate() {
                 let want = header
                     .iter()
                     .position(|x| *x == format!("{}_moment_arm_{c}", p.muscle))
                     .map_or(0.0, |j| row[j]);
                 assert!(
-                    (arms[k] - want).abs() < 6e-3,
+                    (arms[k] - want).abs() < 4e-3,
                     "{} {c}: {} vs {want}",
                     p.muscle,
                     arms[k]
