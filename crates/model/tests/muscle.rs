@@ -560,6 +560,122 @@ fn sprint_model_polynomials() {
     }
 }
 
+/// A polynomial file the sprint model accepts: `soleus_r` as a quadratic in ankle_angle_r
+/// (x = q / 0.5), l = 0.3 − 0.02 x + 0.001 x².
+const POLYNOMIAL_JSON: &str = r#"{
+  "model": "sprinter",
+  "ranges": [["ankle_angle_r", -0.5, 0.5]],
+  "settings": {},
+  "muscles": [
+    {
+      "muscle": "soleus_r",
+      "coordinates": ["ankle_angle_r"],
+      "offset": [0.0],
+      "scale": [0.5],
+      "order": 2,
+      "exponents": [[0], [1], [2]],
+      "coefficients": [0.3, -0.02, 0.001],
+      "rms_length_error": 0.0,
+      "rms_moment_arm_error": 0.0,
+      "max_length_error": 0.0,
+      "max_moment_arm_error": 0.0,
+      "converged": true
+    }
+  ]
+}
+"#;
+
+/// Each bad polynomial file gives an error naming the file and the place, never a panic:
+/// serde_json's line and column for malformed text, a missing key and an overflowing number;
+/// the muscle, its index and the key for a muscle or coordinate the model lacks, array lengths
+/// that disagree, an exponent above the order and a zero scale; the path of a missing file.
+/// The good file evaluates to its polynomial (l(0.25) = 0.29025 m, r = 0.038 m, to 1e-15).
+#[test]
+fn polynomial_file_errors_name_the_file_and_the_place() {
+    use model::path::polynomial::{PolynomialError, PolynomialSet};
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let model = osim::model_reader::read_model(
+        &root.join("../../../shared/data/haralabidis2022_sprint/sprinter_hamner37dof_contact.osim"),
+    )
+    .unwrap();
+    let dir = std::env::temp_dir().join(format!("sprintsim_polynomials_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("polynomials.json");
+    let read = |text: &str| {
+        std::fs::write(&path, text).unwrap();
+        PolynomialSet::read_json(&path, &model)
+    };
+    let set = read(POLYNOMIAL_JSON).unwrap();
+    let mut q = model.default_q();
+    let ankle = model.coordinate_id("ankle_angle_r").unwrap();
+    q[ankle.0] = 0.25;
+    let mut arms = [0.0; 1];
+    let l = set.muscles[0].eval(&q, &mut arms);
+    assert!((l - 0.29025).abs() < 1e-15 && (arms[0] - 0.038).abs() < 1e-15);
+
+    let cases = [
+        (
+            POLYNOMIAL_JSON.replace("\"order\": 2,", "\"order\": 2"),
+            "expected `,` or `}` at line 12 column 7",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("      \"order\": 2,\n", ""),
+            "missing field `order` at line 18",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("0.3, -0.02", "0.3, -1e999"),
+            "number out of range at line 13",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("\"soleus_r\"", "\"soleus_x\""),
+            "`muscles[0]` (`soleus_x`): the model has no muscle of this name",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("[\"ankle_angle_r\"]", "[\"ankle_angle_x\"]"),
+            "`muscles[0]` (`soleus_r`): coordinate `ankle_angle_x` is not in the model",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("[0.0]", "[0.0, 0.0]"),
+            "`offset` has 2 entries for 1 coordinates",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("[0.5]", "[]"),
+            "`scale` has 0 entries for 1 coordinates",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("[0.5]", "[0.0]"),
+            "`scale[0]` is zero",
+        ),
+        (
+            POLYNOMIAL_JSON.replace(", 0.001]", "]"),
+            "`exponents` has 3 rows but `coefficients` 2 entries",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("[[0], [1], [2]]", "[[0], [1, 0], [2]]"),
+            "`exponents[1]` has 2 entries for 1 coordinates",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("[[0], [1], [2]]", "[[0], [1], [3]]"),
+            "`exponents[2]` has degree 3, above `order` 2",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("\"order\": 2", "\"order\": 12"),
+            "`order` is 12; at most 9 is supported",
+        ),
+    ];
+    for (text, want) in cases {
+        let m = read(&text).unwrap_err().to_string();
+        assert!(
+            m.starts_with(&format!("`{}`: ", path.display())) && m.contains(want),
+            "{m}\n{text}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+    let e = PolynomialSet::read_json(&path, &model).unwrap_err();
+    assert!(matches!(e, PolynomialError::Io { .. }), "{e}");
+    assert!(e.to_string().contains("polynomials.json"), "{e}");
+}
+
 /// All 92 muscles of the sprint model with the paper's settings (F_max × 2, v_max 12): at a
 /// trial pose from the OpenSim reference, Newton on eq. 1.6 (dual-number derivative) finds an
 /// isometric equilibrium F̃T ∈ [0, 5] at a = 0.5 for every muscle, with residual below 1e-10.

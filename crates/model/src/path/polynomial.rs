@@ -12,7 +12,7 @@
 //! model: 22 and 43 mm for `vas_med_r` at knee −1.21 and −1.78 rad), which no polynomial fits.
 
 use super::{path_geometry, MusclePaths, PathGeometry, PathWorkspace};
-use crate::multibody::{CoordId, Model};
+use crate::multibody::{CoordId, ForceElement, Model};
 use serde::{Deserialize, Serialize};
 use spatial::Scalar;
 use std::path::Path;
@@ -126,6 +126,65 @@ fn monomials(n: usize, order: usize) -> Vec<Vec<u8>> {
 }
 
 impl MusclePolynomial {
+    /// Check a polynomial read from a file against itself and `model`; the coordinates' ids.
+    fn resolve(&self, model: &Model) -> Result<Vec<CoordId>, String> {
+        let is_muscle =
+            |f: &ForceElement| matches!(f, ForceElement::Muscle(s) if s.name == self.muscle);
+        if !model.forces.iter().any(is_muscle) {
+            return Err("the model has no muscle of this name".into());
+        }
+        let n = self.coordinates.len();
+        if n > MAX_POLYNOMIAL_COORDINATES {
+            return Err(format!(
+                "`coordinates` has {n} entries; at most {MAX_POLYNOMIAL_COORDINATES} are supported"
+            ));
+        }
+        for (key, len) in [("offset", self.offset.len()), ("scale", self.scale.len())] {
+            if len != n {
+                return Err(format!("`{key}` has {len} entries for {n} coordinates"));
+            }
+        }
+        if self.order > MAX_POLYNOMIAL_ORDER {
+            return Err(format!(
+                "`order` is {}; at most {MAX_POLYNOMIAL_ORDER} is supported",
+                self.order
+            ));
+        }
+        if self.exponents.len() != self.coefficients.len() {
+            return Err(format!(
+                "`exponents` has {} rows but `coefficients` {} entries",
+                self.exponents.len(),
+                self.coefficients.len()
+            ));
+        }
+        for (k, e) in self.exponents.iter().enumerate() {
+            if e.len() != n {
+                return Err(format!(
+                    "`exponents[{k}]` has {} entries for {n} coordinates",
+                    e.len()
+                ));
+            }
+            let degree: usize = e.iter().map(|&x| x as usize).sum();
+            if degree > self.order {
+                return Err(format!(
+                    "`exponents[{k}]` has degree {degree}, above `order` {}",
+                    self.order
+                ));
+            }
+        }
+        if let Some(k) = self.scale.iter().position(|v| *v == 0.0) {
+            return Err(format!("`scale[{k}]` is zero"));
+        }
+        self.coordinates
+            .iter()
+            .map(|c| {
+                model
+                    .coordinate_id(c)
+                    .ok_or_else(|| format!("coordinate `{c}` is not in the model"))
+            })
+            .collect()
+    }
+
     /// The model coordinates, resolved (after a fit or [`PolynomialSet::read_json`]).
     pub fn coordinate_ids(&self) -> &[CoordId] {
         &self.coordinate_ids
@@ -461,42 +520,24 @@ impl PolynomialSet {
         serde_json::to_string_pretty(self).expect("polynomial set serialises")
     }
 
-    /// Parse a set and resolve its coordinate names against `model`.
+    /// Parse a set and resolve its coordinate names against `model`. Errors name `origin` and,
+    /// for malformed JSON, serde_json's line and column; for a bad entry, the muscle, its index
+    /// in `muscles` and the key: a muscle or coordinate the model does not have, arrays whose
+    /// lengths disagree with `coordinates`, exponents above `order`, a zero scale. JSON has no
+    /// NaN or infinity, and serde_json rejects a number that overflows (`1e999`) as out of
+    /// range, with its line and column, so every number read is finite.
     pub fn from_json(text: &str, origin: &str, model: &Model) -> Result<Self, PolynomialError> {
-        let bad = |message: String| PolynomialError::BadFile {
+        let mut set: Self = serde_json::from_str(text).map_err(|e| PolynomialError::BadFile {
             path: origin.to_string(),
-            message,
-        };
-        let mut set: Self = serde_json::from_str(text).map_err(|e| bad(e.to_string()))?;
-        for m in &mut set.muscles {
-            let n = m.coordinates.len();
-            if n > MAX_POLYNOMIAL_COORDINATES
-                || m.offset.len() != n
-                || m.scale.len() != n
-                || m.order > MAX_POLYNOMIAL_ORDER
-                || m.exponents.len() != m.coefficients.len()
-                || m.exponents
-                    .iter()
-                    .any(|e| e.len() != n || e.iter().map(|&x| x as usize).sum::<usize>() > m.order)
-                || m.scale.iter().any(|s| !(s.is_finite() && *s != 0.0))
-            {
-                return Err(bad(format!(
-                    "muscle `{}`: inconsistent polynomial",
-                    m.muscle
-                )));
-            }
+            message: e.to_string(),
+        })?;
+        for (i, m) in set.muscles.iter_mut().enumerate() {
             m.coordinate_ids = m
-                .coordinates
-                .iter()
-                .map(|c| {
-                    model.coordinate_id(c).ok_or_else(|| {
-                        bad(format!(
-                            "muscle `{}`: coordinate `{c}` is not in the model",
-                            m.muscle
-                        ))
-                    })
-                })
-                .collect::<Result<_, _>>()?;
+                .resolve(model)
+                .map_err(|message| PolynomialError::BadFile {
+                    path: origin.to_string(),
+                    message: format!("`muscles[{i}]` (`{}`): {message}", m.muscle),
+                })?;
         }
         Ok(set)
     }
