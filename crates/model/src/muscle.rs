@@ -190,7 +190,10 @@ impl CurveSet {
     }
 
     /// Read the authors' constants from `degroote2016_curve_parameters.json`
-    /// (`Faparam`, `Fpparam`, `Fvparam`).
+    /// (`Faparam`, `Fpparam`, `Fvparam`). Errors name the file and, for malformed JSON or a
+    /// missing key, serde_json's line and column (JSON has no NaN or infinity, and a number
+    /// that overflows is rejected there as out of range); for a wrong length or a zero
+    /// passive denominator, the key.
     pub fn from_degroote_json(path: &Path) -> Result<Self, MuscleError> {
         let p = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| MuscleError::Io {
@@ -227,6 +230,12 @@ impl CurveSet {
             .as_slice()
             .try_into()
             .map_err(|_| bad("Fvparam", 4, f.Fvparam.len()))?;
+        if fp[1] == 0.0 {
+            return Err(MuscleError::BadCurveFile {
+                path: p,
+                message: "`Fpparam[1]`, the passive curve's denominator, is zero".into(),
+            });
+        }
         Ok(Self::from_arrays(fa, fp, fv))
     }
 }
@@ -733,6 +742,54 @@ pub fn write_curve_csv<W: Write>(rows: &[CurveRow], mut out: W) -> std::io::Resu
 mod tests {
     use super::*;
     use spatial::Dual;
+
+    /// Each bad curve file gives an error naming it and the place: serde_json's line and column
+    /// for malformed text, a missing key and an overflowing number; the key for a wrong length
+    /// or a zero passive denominator; the path for a file that cannot be read. The good file
+    /// is the authors' constants as `CurveSet::degroote2016` holds them.
+    #[test]
+    fn curve_file_errors_name_the_file_and_the_place() {
+        let good = "{\n  \"Faparam\": [0.81, 1.05, 0.16, 0.06, 0.43, 0.72, -0.03, 0.2],\n  \"Fpparam\": [-0.995, 53.6],\n  \"Fvparam\": [-0.318, -8.149, -0.374, 0.886]\n}\n";
+        let dir = std::env::temp_dir().join(format!("sprintsim_curves_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("curves.json");
+        let read = |text: &str| {
+            std::fs::write(&path, text).unwrap();
+            CurveSet::from_degroote_json(&path)
+        };
+        let set = read(good).unwrap();
+        assert_eq!(set.passive_denominator, 53.6);
+        let cases = [
+            (good.replace("0.2],", "0.2,"), "line 3 column"),
+            (
+                good.replace("  \"Fpparam\": [-0.995, 53.6],\n", ""),
+                "missing field `Fpparam` at line 4",
+            ),
+            (
+                good.replace("53.6", "1e999"),
+                "number out of range at line 3",
+            ),
+            (
+                good.replace("53.6", "0.0"),
+                "`Fpparam[1]`, the passive curve's denominator, is zero",
+            ),
+            (
+                good.replace(" -0.374,", ""),
+                "`Fvparam` must have 4 values, has 3",
+            ),
+        ];
+        for (text, want) in cases {
+            let m = read(&text).unwrap_err().to_string();
+            assert!(
+                m.starts_with(&format!("`{}`: ", path.display())) && m.contains(want),
+                "{m}\n{text}"
+            );
+        }
+        std::fs::remove_dir_all(&dir).ok();
+        let e = CurveSet::from_degroote_json(&dir.join("curves.json")).unwrap_err();
+        assert!(matches!(e, MuscleError::Io { .. }), "{e}");
+        assert!(e.to_string().contains("curves.json"), "{e}");
+    }
 
     fn muscle(settings: &DeGrooteSettings) -> DeGrooteMuscle {
         DeGrooteMuscle::new(
