@@ -321,7 +321,9 @@ pub const CALIBRATED_SPHERES_PER_FOOT: usize = 6;
 
 impl CalibratedContactParameters {
     /// Read and check the JSON (`values` has 20 entries consistent with `sphere_locations`,
-    /// `stiffness` and `dissipation`; all finite, stiffness and dissipation positive).
+    /// `stiffness` and `dissipation`; all finite, stiffness and dissipation positive). Errors
+    /// name the file; for malformed text, a missing key or a number that overflows (`1e999`:
+    /// JSON has no NaN or infinity), serde_json's line and column; otherwise the key.
     pub fn read(path: &Path) -> Result<Self, ContactError> {
         let p = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| ContactError::Io {
@@ -418,14 +420,72 @@ mod tests {
         }
     }
 
+    /// A valid file: 6 spheres, `values` = locations, stiffness, dissipation.
+    fn calibrated_json() -> String {
+        let locations: Vec<[f64; 3]> = (0..6).map(|i| [0.01 * i as f64, -0.01, 0.02]).collect();
+        let mut values: Vec<f64> = locations.iter().flatten().copied().collect();
+        values.extend([1.6e6, 0.07]);
+        format!(
+            "{{\n  \"values\": {values:?},\n  \"sphere_locations\": {locations:?},\n  \"stiffness\": 1600000.0,\n  \"dissipation\": 0.07\n}}\n"
+        )
+    }
+
+    /// Every bad file gives an error naming it and the place: serde_json's line and column for
+    /// malformed text, a missing key and an overflowing number; the key for the checks after
+    /// parsing; the path for a file that cannot be read.
     #[test]
     fn calibrated_json_errors_are_named() {
-        let e = CalibratedContactParameters::parse("{}", "x.json").unwrap_err();
-        assert!(e.to_string().contains("x.json"));
-        let text =
-            r#"{"values":[1,2,3],"sphere_locations":[[1,2,3]],"stiffness":1,"dissipation":1}"#;
-        let e = CalibratedContactParameters::parse(text, "y.json").unwrap_err();
-        assert!(e.to_string().contains("sphere_locations"));
+        let good = calibrated_json();
+        let p = CalibratedContactParameters::parse(&good, "c.json").unwrap();
+        assert_eq!(p.sphere_locations_in_body.len(), 6);
+        let message = |text: &str| {
+            CalibratedContactParameters::parse(text, "c.json")
+                .unwrap_err()
+                .to_string()
+        };
+        let cases = [
+            // Malformed: the closing brace missing.
+            (
+                good.trim_end().trim_end_matches('}').to_string(),
+                "line 6 column",
+            ),
+            // A key missing.
+            (
+                good.replace("\"dissipation\": 0.07", "\"damping\": 0.07"),
+                "missing field `dissipation` at line 6",
+            ),
+            // An overflowing number (JSON has no NaN or infinity).
+            (
+                good.replace("\"stiffness\": 1600000.0", "\"stiffness\": 1e999"),
+                "number out of range at line 4",
+            ),
+            (
+                good.replace("1600000.0,\n", "-1.0,\n"),
+                "`stiffness` must be finite and positive",
+            ),
+            (
+                good.replace("\"dissipation\": 0.07", "\"dissipation\": 0.08"),
+                "`dissipation` disagrees with `values[19]`",
+            ),
+            (
+                good.replace("[0.0, -0.01, 0.02], ", ""),
+                "`sphere_locations` has 5 entries",
+            ),
+            (
+                good.replace("1600000.0, 0.07]", "1600000.0]"),
+                "`values` has 19 entries",
+            ),
+        ];
+        for (text, want) in cases {
+            let m = message(&text);
+            assert!(
+                m.starts_with("`c.json`: ") && m.contains(want),
+                "{m}\n{text}"
+            );
+        }
+        let missing = std::path::Path::new("/nonexistent/contact.json");
+        let e = CalibratedContactParameters::read(missing).unwrap_err();
+        assert!(e.to_string().contains("/nonexistent/contact.json"), "{e}");
     }
 
     /// d force / d (centre, velocity, stiffness, dissipation) by duals equals central
