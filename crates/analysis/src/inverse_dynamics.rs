@@ -51,6 +51,8 @@ pub enum InverseDynamicsError {
         column: String,
         coordinate: String,
     },
+    #[error("coordinates `{table}`: no column for coordinate `{coordinate}` of the model (named `{coordinate}` or `/jointset/<joint>/{coordinate}/value`)")]
+    MissingCoordinate { table: String, coordinate: String },
     #[error("kinematics `{table}`: column `{column}` is neither `time` nor `q_`/`u_`/`udot_<coordinate>`")]
     UnknownColumn { table: String, column: String },
     #[error("kinematics `{table}`: value {value} in column `{column}` at row {row} (time {time}) is not finite")]
@@ -166,8 +168,10 @@ impl Kinematics {
     /// `InverseDynamicsTool` does ([`signal::id_tool_kinematics`]: pad, optional low-pass IIR at
     /// `lowpass_hz`, degrees → radians for rotational coordinates when `inDegrees=yes`,
     /// interpolating quintic GCV splines whose derivatives give u and u̇), evaluated at the
-    /// processed times inside `time_range` (default: the motion's span). Model coordinates the file lacks stay at their
-    /// default value with zero speed, as in OpenSim; a column the model lacks is an error.
+    /// processed times inside `time_range` (default: the motion's span). A column the model
+    /// lacks and a model coordinate the file lacks are errors ([`InverseDynamicsError::MissingCoordinate`];
+    /// OpenSim's tool warns and holds such a coordinate at its default value, which hides a
+    /// motion made for another model).
     pub fn from_coordinates(
         model: &Model,
         table: &Table,
@@ -195,6 +199,16 @@ impl Kinematics {
             })?;
             ids.push(id);
         }
+        let mut in_file = vec![false; model.nq()];
+        for id in &ids {
+            in_file[id.0] = true;
+        }
+        if let Some(i) = in_file.iter().position(|present| !present) {
+            return Err(InverseDynamicsError::MissingCoordinate {
+                table: table.name.clone(),
+                coordinate: model.coordinates[i].name.clone(),
+            });
+        }
         let columns: Vec<Vec<f64>> = (0..table.n_columns()).map(|c| table.column_at(c)).collect();
         let scale: Vec<f64> = ids
             .iter()
@@ -218,9 +232,8 @@ impl Kinematics {
         );
         let (t0, t1) = time_range.unwrap_or(span);
         let time = splines.output_times(t0, t1);
-        let default_q = model.default_q();
         let mut out = Kinematics {
-            q: vec![default_q; time.len()],
+            q: vec![model.default_q(); time.len()],
             u: vec![vec![0.0; model.nv()]; time.len()],
             udot: vec![vec![0.0; model.nv()]; time.len()],
             time,
@@ -465,6 +478,13 @@ pub fn run_inverse_dynamics_files(
     output: &Path,
 ) -> Result<InverseDynamicsResult, InverseDynamicsError> {
     let model = read_model(model_path)?;
+    // The tables' errors name them by their `name`: make that the file read.
+    let read_table = |path: &Path| {
+        read_table(path).map(|mut t| {
+            t.name = path.display().to_string();
+            t
+        })
+    };
     // The coordinates path selects its output times itself (OpenSim's `findIndex` rule, which
     // may start just before t0), so the time range is not applied twice.
     let (kinematics, settings) = match source {

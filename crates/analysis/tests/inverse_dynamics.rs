@@ -221,3 +221,52 @@ fn bad_kinematics_give_clear_errors() {
         Err(InverseDynamicsError::EmptyTimeRange { .. })
     ));
 }
+
+/// A coordinates file (IK result) lacking one of the model's coordinates is an error naming
+/// the coordinate and the file (OpenSim's tool would hold `knee_angle_l` at its default value
+/// and compute torques for a motion that is not the subject's); nothing is written.
+#[test]
+fn coordinates_file_lacking_a_model_coordinate_is_an_error() {
+    let text =
+        std::fs::read_to_string(data("gait10dof18musc_walking/subject01_walk_IK.mot")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let labels = lines.iter().position(|l| l.starts_with("time\t")).unwrap();
+    let k = lines[labels]
+        .split('\t')
+        .position(|c| c.trim() == "knee_angle_l")
+        .unwrap();
+    for line in &mut lines[..labels] {
+        if line.starts_with("nColumns=") {
+            *line = "nColumns=10".into();
+        }
+    }
+    for line in &mut lines[labels..] {
+        let mut fields: Vec<&str> = line.split('\t').collect();
+        fields.remove(k);
+        *line = fields.join("\t");
+    }
+    let dir = std::env::temp_dir().join(format!("sprintsim_id_missing_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mot = dir.join("no_left_knee_ik.mot");
+    std::fs::write(&mot, lines.join("\n") + "\n").unwrap();
+    let out = dir.join("id.sto");
+    let e = run_inverse_dynamics_files(
+        &data("gait10dof18musc_walking/subject01.osim"),
+        &KinematicsSource::Coordinates {
+            path: &mot,
+            lowpass_hz: Some(6.0),
+        },
+        None,
+        &InverseDynamicsSettings::default(),
+        &out,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&e, InverseDynamicsError::MissingCoordinate { coordinate, .. } if coordinate == "knee_angle_l"),
+        "{e:?}"
+    );
+    let message = e.to_string();
+    assert!(message.contains(&mot.display().to_string()), "{message}");
+    assert!(!out.exists());
+    std::fs::remove_dir_all(&dir).ok();
+}
