@@ -17,9 +17,11 @@ fn data(rel: &str) -> PathBuf {
         .join(rel)
 }
 
-/// Every column and row agrees with OpenSim to 1e-6·max(1, |τ|) N·m (the issue's bound; the
-/// reference `.sto` prints 8 decimals and the CSV 10 significant digits, which the data README
-/// measured to reproduce the output to 5e-9), with OpenSim's column names and order.
+/// Every column and row agrees with OpenSim to 2e-7·max(1, |τ|) N·m, with OpenSim's column
+/// names and order. Measured: 6.4e-8 (gait10dof18musc) and 6.6e-8 (gait2392) at worst, from
+/// q, u, u̇ that the CSV holds to 10 significant digits (the data README measured them to
+/// reproduce OpenSim's output to 5e-9 N·m; the `.sto` prints 8 decimals); the issue asked for
+/// 1e-6.
 fn check_against_opensim(folder: &str, model: &str, loads: &str) {
     let dir = data(folder);
     let out = std::env::temp_dir().join(format!(
@@ -49,7 +51,7 @@ fn check_against_opensim(folder: &str, model: &str, loads: &str) {
             let err = (got - expected).abs() / expected.abs().max(1.0);
             worst = worst.max(err);
             assert!(
-                err <= 1e-6,
+                err <= 2e-7,
                 "{folder}: {} at t = {}: {got} vs OpenSim {expected}",
                 reference.column_labels[c],
                 reference.time[r]
