@@ -528,7 +528,12 @@ fn contact_setup(study: &Study, model: &Model) -> Result<ContactSetup, TrackingE
             .contact_geometry
             .iter()
             .find(|g| &g.name == name)
-            .ok_or_else(|| model_err(format!("has no ContactSphere `{name}` (contact.spheres)")))?;
+            .ok_or_else(|| {
+                model_err(format!(
+                    "has no ContactSphere `{name}`, which `contact.spheres` of study `{}` names",
+                    study.source.display()
+                ))
+            })?;
         let ContactShape::Sphere { radius } = g.shape else {
             return Err(model_err(format!(
                 "contact geometry `{name}` is not a ContactSphere"
