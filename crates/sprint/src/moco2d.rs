@@ -201,19 +201,24 @@ pub struct Moco2dConfig {
     /// Bounds of every speed (Moco's default ±50).
     pub speed_bound: f64,
     pub solver: SolverConfig,
+    /// The file read (set by [`Moco2dConfig::read`]), named in errors about its keys.
+    #[serde(skip)]
+    pub source: PathBuf,
 }
 
 impl Moco2dConfig {
-    /// Reads and checks a problem file.
+    /// Reads and checks a problem file. Errors name the file; an unknown or missing key, a
+    /// value of the wrong type and malformed TOML also give toml's line, column and key.
     pub fn read(path: &Path) -> Result<Self, Moco2dError> {
         let text = std::fs::read_to_string(path).map_err(|source| Moco2dError::Read {
             path: path.to_path_buf(),
             source,
         })?;
-        let cfg: Moco2dConfig = toml::from_str(&text).map_err(|source| Moco2dError::Toml {
+        let mut cfg: Moco2dConfig = toml::from_str(&text).map_err(|source| Moco2dError::Toml {
             path: path.to_path_buf(),
             source,
         })?;
+        cfg.source = path.to_path_buf();
         if cfg.kind != KIND {
             return Err(Moco2dError::WrongKind {
                 path: path.to_path_buf(),
@@ -495,8 +500,29 @@ fn coordinate_path(model: &Model, c: usize) -> String {
 
 impl Moco2dProblem {
     /// Loads the model, the references and the force elements named by `config` (paths relative
-    /// to `base`, the problem file's folder).
+    /// to `base`, the problem file's folder). A file that does not exist, a coordinate or
+    /// contact force the model lacks, and other bad values are errors naming the problem file
+    /// ([`Moco2dConfig::source`], else `base`) and the key.
     pub fn build(config: Moco2dConfig, base: &Path) -> Result<Self, Moco2dError> {
+        let study = if config.source.as_os_str().is_empty() {
+            base.to_path_buf()
+        } else {
+            config.source.clone()
+        };
+        let bad = |message: String| Moco2dError::BadConfig {
+            path: study.clone(),
+            message,
+        };
+        for (key, file) in [
+            ("model", &config.model),
+            ("states_reference", &config.states_reference),
+            ("external_loads", &config.external_loads),
+        ] {
+            let resolved = resolve(base, file);
+            if !resolved.is_file() {
+                return Err(bad(format!("`{key}`: no file `{}`", resolved.display())));
+            }
+        }
         let model_path = resolve(base, &config.model);
         let model =
             osim::model_reader::read_model(&model_path).map_err(|e| Moco2dError::Model {
@@ -662,7 +688,13 @@ impl Moco2dProblem {
                 let k = contacts
                     .iter()
                     .position(|c: &ContactSphere| &c.name == name)
-                    .ok_or_else(|| merr(format!("no SmoothSphereHalfSpaceForce `{name}`")))?;
+                    .ok_or_else(|| {
+                        bad(format!(
+                            "`contact_groups`: model `{}` has no SmoothSphereHalfSpaceForce \
+                             `{name}`",
+                            model_path.display()
+                        ))
+                    })?;
                 let body = model.bodies[contacts[k].body.0].name.clone();
                 if body != ef.spec.applied_to_body {
                     return Err(elerr(format!(
@@ -684,10 +716,7 @@ impl Moco2dProblem {
                 let v = Vec3::new(n[0], n[1], n[2]);
                 let len = v.norm();
                 if !positive(len) {
-                    return Err(Moco2dError::BadConfig {
-                        path: base.to_path_buf(),
-                        message: "contact_projection_plane_normal is zero".into(),
-                    });
+                    return Err(bad("`contact_projection_plane_normal` is zero".into()));
                 }
                 Some(v.scale(1.0 / len))
             }
@@ -695,8 +724,9 @@ impl Moco2dProblem {
         };
         for name in config.coordinate_bounds.keys() {
             if model.coordinate_id(name).is_none() {
-                return Err(merr(format!(
-                    "coordinate_bounds names `{name}`, not a coordinate"
+                return Err(bad(format!(
+                    "`coordinate_bounds.{name}`: model `{}` has no coordinate `{name}`",
+                    model_path.display()
                 )));
             }
         }
@@ -715,12 +745,7 @@ impl Moco2dProblem {
             reference_cache: (Vec::new(), Vec::new()),
             id: ocp::WorkspaceId::new(),
         };
-        problem
-            .cache_references()
-            .map_err(|message| Moco2dError::BadConfig {
-                path: base.to_path_buf(),
-                message,
-            })?;
+        problem.cache_references().map_err(bad)?;
         Ok(problem)
     }
 

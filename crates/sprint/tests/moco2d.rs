@@ -236,6 +236,116 @@ fn symmetry_pairs_are_the_examples() {
         .any(|n| has(n, "/jointset/groundPelvis/pelvis_tx/value")));
 }
 
+/// Bad problem files are errors naming the file and the key, never a panic: an unknown key
+/// (top level and in `[solver]`), a missing required key and a value of the wrong type with
+/// toml's line; a problem file that does not exist; a referenced file that does not exist, a
+/// coordinate and a contact force the model lacks, with the key they are under.
+#[test]
+fn bad_problem_files_name_the_file_and_the_key() {
+    use sprint::moco2d::Moco2dError;
+    let text = std::fs::read_to_string(example()).unwrap();
+    let dir = std::env::temp_dir().join(format!("sprintsim_moco2d_bad_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("problem.toml");
+    let line_of = |text: &str, start: &str| {
+        1 + text
+            .lines()
+            .position(|l| l.starts_with(start))
+            .unwrap_or_else(|| panic!("no line `{start}`"))
+    };
+    let read_error = |text: &str| {
+        std::fs::write(&file, text).unwrap();
+        let e = Moco2dConfig::read(&file).unwrap_err();
+        assert!(matches!(e, Moco2dError::Toml { .. }), "{e:?}");
+        e.to_string()
+    };
+    let name = file.display().to_string();
+
+    let unknown = text.replace(
+        "speed_bound = 50.0",
+        "speed_bound = 50.0\nspeed_limit = 40.0",
+    );
+    let m = read_error(&unknown);
+    let line = line_of(&unknown, "speed_limit");
+    assert!(
+        m.contains(&name)
+            && m.contains("unknown field `speed_limit`")
+            && m.contains(&format!("line {line},")),
+        "{m}"
+    );
+
+    let unknown = text.replace("mesh_intervals = 50", "mesh_interval = 50");
+    let m = read_error(&unknown);
+    let line = line_of(&unknown, "mesh_interval ");
+    assert!(
+        m.contains(&name)
+            && m.contains("unknown field `mesh_interval`")
+            && m.contains(&format!("line {line},")),
+        "{m}"
+    );
+
+    let missing = text.replace("speed_bound = 50.0\n", "");
+    let m = read_error(&missing);
+    assert!(
+        m.contains(&name) && m.contains("missing field `speed_bound`"),
+        "{m}"
+    );
+
+    let wrong = text.replace("speed_bound = 50.0", "speed_bound = \"fast\"");
+    let m = read_error(&wrong);
+    let line = line_of(&wrong, "speed_bound");
+    assert!(
+        m.contains(&name) && m.contains("invalid type") && m.contains(&format!("line {line},")),
+        "{m}"
+    );
+
+    let absent = dir.join("absent.toml");
+    let e = Moco2dConfig::read(&absent).unwrap_err();
+    assert!(matches!(e, Moco2dError::Read { .. }), "{e:?}");
+    assert!(e.to_string().contains(&absent.display().to_string()), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+
+    // Through the build: the example with one value changed.
+    let path = example();
+    let build_error = |edit: &dyn Fn(&mut Moco2dConfig)| {
+        let mut cfg = Moco2dConfig::read(&path).unwrap();
+        edit(&mut cfg);
+        match Moco2dProblem::build(cfg, path.parent().unwrap()) {
+            Ok(_) => panic!("built"),
+            Err(e) => e.to_string(),
+        }
+    };
+    let name = path.display().to_string();
+    let m = build_error(&|c| c.states_reference = "no_such_reference.sto".into());
+    assert!(
+        m.starts_with(&format!("`{name}`: `states_reference`: no file"))
+            && m.contains("no_such_reference.sto"),
+        "{m}"
+    );
+    let m = build_error(&|c| c.model = "no_such_model.osim".into());
+    assert!(
+        m.starts_with(&format!("`{name}`: `model`: no file")) && m.contains("no_such_model.osim"),
+        "{m}"
+    );
+    let m = build_error(&|c| {
+        c.coordinate_bounds
+            .insert("lumbar_bending".into(), [-5.0, 5.0]);
+    });
+    assert!(
+        m.starts_with(&format!(
+            "`{name}`: `coordinate_bounds.lumbar_bending`: model"
+        )) && m.contains("2D_gait.osim")
+            && m.contains("has no coordinate `lumbar_bending`"),
+        "{m}"
+    );
+    let m = build_error(&|c| c.contact_groups[1].forces[0] = "contactToe_l".into());
+    assert!(
+        m.starts_with(&format!("`{name}`: `contact_groups`: model"))
+            && m.contains("2D_gait.osim` has no SmoothSphereHalfSpaceForce `contactToe_l`"),
+        "{m}"
+    );
+}
+
 /// The full example (50 intervals, trapezoidal, tolerance 1e-4, at most 1000 iterations)
 /// converges to Moco's optimum: IPOPT meets the example's 1e-4 tolerances (about 100
 /// iterations here, Moco 142); the solution is feasible — defects, state symmetry and the
