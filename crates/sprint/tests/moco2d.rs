@@ -351,8 +351,9 @@ fn bad_problem_files_name_the_file_and_the_key() {
 /// iterations here, Moco 142); the solution is feasible — defects, state symmetry and the
 /// lumbarAct control pair rebuilt in physical units ≤ 1e-4 (the constraint tolerance), speeds
 /// inside Moco's ±50 bound; the objective equals Moco's (1.525952, from the bench script) to
-/// 1e-4 relative (measured 1e-6) and the tracking errors equal Moco's to 0.5 % (measured
-/// ≤ 0.2 %: the two solvers stop at different points inside the same tolerance).
+/// 1e-5 relative (measured 1.2e-6, reproducibly: the ordering is pinned to one thread; the
+/// two solvers stop at different points inside the same tolerance) and the tracking errors are
+/// no worse than Moco's + 0.5 % (measured: coordinates 0.2 % better, GRF 0.02 % worse).
 #[test]
 fn example_ends_feasible_and_tracks_like_moco() {
     let p = problem_with(|_| {});
@@ -384,7 +385,7 @@ fn example_ends_feasible_and_tracks_like_moco() {
     let moco = &moco["trapezoidal"];
     let objective = moco["objective"].as_f64().unwrap();
     assert!(
-        (outcome.objective - objective).abs() < 1e-4 * objective,
+        (outcome.objective - objective).abs() < 1e-5 * objective,
         "objective {} vs Moco {objective}",
         outcome.objective
     );
