@@ -140,8 +140,9 @@ fn compare(name: &str, run: &IkRun, frames: usize) -> Comparison {
 
 /// Hamner running, first 120 frames (2 s, ~3 strides): our marker RMS, mean over frames, is no
 /// worse than OpenSim's shipped IK's + 2 % (the bar); our forward kinematics
-/// reproduces OpenSim's marker errors of its own motion to 1e-6 m (rounding of the stored
-/// angles to 1e-8°); lower-limb angles within 2.5° RMS of OpenSim's (measured: hip flexion
+/// reproduces OpenSim's marker errors of its own motion to 1e-15 m (measured 6.6e-17 m here,
+/// 4.2e-17 m on gait10dof: both evaluate the same stored angles, so only round-off of a
+/// ~0.025 m RMS differs); lower-limb angles within 2.5° RMS of OpenSim's (measured: hip flexion
 /// 1.8–2.0°, the rest 0.5–0.9°; OpenSim's own 4.6 re-run differs from the shipped file by
 /// 0.7–1.4° RMS, up to 5° at the hips, README: the objective is flat along pelvis tilt/hip
 /// flexion, and our fit has the lower marker error).
@@ -165,7 +166,7 @@ fn hamner_running_matches_opensim() {
         "hamner: mean marker RMS ours {:.5} m, OpenSim {:.5} m; FK agreement {:.2e} m; angle RMS diff (deg) {:?}",
         c.ours_mean_rms, c.opensim_mean_rms, c.fk_agreement, c.angle_rms_deg
     );
-    assert!(c.fk_agreement < 1e-6, "FK disagreement {}", c.fk_agreement);
+    assert!(c.fk_agreement < 1e-15, "FK disagreement {}", c.fk_agreement);
     assert!(
         c.ours_mean_rms <= 1.02 * c.opensim_mean_rms,
         "{} vs {}",
@@ -196,7 +197,7 @@ fn gait10dof_walking_matches_opensim() {
         "gait10dof: mean marker RMS ours {:.5} m, OpenSim {:.5} m; FK agreement {:.2e} m; angle RMS diff (deg) {:?}",
         c.ours_mean_rms, c.opensim_mean_rms, c.fk_agreement, c.angle_rms_deg
     );
-    assert!(c.fk_agreement < 1e-6, "FK disagreement {}", c.fk_agreement);
+    assert!(c.fk_agreement < 1e-15, "FK disagreement {}", c.fk_agreement);
     assert!(
         c.ours_mean_rms <= 1.02 * c.opensim_mean_rms,
         "{} vs {}",
