@@ -157,8 +157,9 @@ fn generated_model_reads_back_identically() {
 }
 
 /// The project's forward kinematics on the read-back model reproduce OpenSim's body origins,
-/// markers and centre of mass at the reference pose. 1e-6 m: both evaluate the same
-/// closed-form chain in double precision (agreement is ~1e-15 m in practice).
+/// markers and centre of mass at the reference pose, to 5e-15 m: both evaluate the same
+/// closed-form chain in double precision (measured 4.5e-16 m, two ulps of 1 m; the bound allows
+/// a different order of operations).
 #[test]
 fn project_kinematics_on_generated_model_match_opensim() {
     let (_, model) = read_back(&Anthropometry::default());
@@ -175,7 +176,7 @@ fn project_kinematics_on_generated_model_match_opensim() {
         forward_kinematics_position(&model, &mut data, &q);
         let close = |what: &str, a: Vec3<f64>, b: Vec3<f64>| {
             let d = (a - b).norm();
-            assert!(d < 1e-6, "{pose} {what}: {a:?} vs OpenSim {b:?} ({d:e} m)");
+            assert!(d < 5e-15, "{pose} {what}: {a:?} vs OpenSim {b:?} ({d:e} m)");
         };
         for (id, body) in model.bodies.iter().enumerate().skip(1) {
             let origin = data.world_from_body[id].translation;
