@@ -75,8 +75,8 @@ fn double_integrator(d: f64, u_max: f64) -> OcpProblem {
 }
 
 /// t_f within 2e-3 relative for trapezoidal (measured 6.3e-4 on 40 intervals: the switch blurs
-/// over one interval) and 1e-6 for Radau-3 (measured 5e-9: by symmetry the switch falls on a mesh
-/// point and the piecewise-constant control is exact). The control saturates at ±u_max away from
+/// over one interval) and 5e-8 for Radau-3 (measured 4.9e-9, about IPOPT's tolerance: by
+/// symmetry the switch falls on a mesh point and the piecewise-constant control is exact). The control saturates at ±u_max away from
 /// the switch.
 #[test]
 fn minimum_time_double_integrator() {
@@ -94,7 +94,7 @@ fn minimum_time_double_integrator() {
             "double integrator {t:?}: t_f error {:.3e}",
             (sol.final_time - exact).abs() / exact
         );
-        let tol = if t == RADAU3 { 1e-6 } else { 2e-3 };
+        let tol = if t == RADAU3 { 5e-8 } else { 2e-3 };
         assert!(
             (sol.final_time - exact).abs() < tol * exact,
             "{t:?}: t_f {} vs {exact}",
