@@ -22,9 +22,10 @@ fn scratch(name: &str) -> PathBuf {
 const DORN_ROTATION: &str = "z:-90,x:-90";
 
 /// Markers after the axis change equal `static.trc`: same labels in order (the two `*`
-/// trajectories dropped), same frames, every coordinate within 1e-9 mm. The `.trc` prints 16
-/// significant digits of the f32 values, so its rounding is below 1e-12 mm; 1e-9 mm leaves margin
-/// and would still catch any wrong axis, sign, scale or frame offset.
+/// trajectories dropped), same frames, every coordinate within 1e-11 mm. The `.trc` prints 16
+/// significant digits of the f32 values, so its rounding is below 1e-12 mm (measured: 9.1e-13
+/// mm, 2⁻⁴⁰, an ulp or two of coordinates of metres in millimetres); 1e-11 mm leaves a factor
+/// of 10 and catches any wrong axis, sign, scale or frame offset.
 #[test]
 fn dorn_markers_match_the_published_trc() {
     let c3d = read_c3d(&dorn().join("JA1Static05.c3d")).unwrap();
@@ -50,7 +51,7 @@ fn dorn_markers_match_the_published_trc() {
             }
         }
     }
-    assert!(worst < 1e-9, "worst marker difference {worst} mm");
+    assert!(worst < 1e-11, "worst marker difference {worst} mm");
     // Any other pair of −90° rotations misses by metres: the permutation is determined.
     let wrong = c3d
         .marker_table(&LabRotation::parse("x:-90,z:-90").unwrap())
