@@ -17,9 +17,11 @@ fn data(rel: &str) -> PathBuf {
         .join(rel)
 }
 
-/// Every column and row agrees with OpenSim to 1e-6·max(1, |τ|) N·m (the issue's bound; the
-/// reference `.sto` prints 8 decimals and the CSV 10 significant digits, which the data README
-/// measured to reproduce the output to 5e-9), with OpenSim's column names and order.
+/// Every column and row agrees with OpenSim to 2e-7·max(1, |τ|) N·m, with OpenSim's column
+/// names and order. Measured: 6.4e-8 (gait10dof18musc) and 6.6e-8 (gait2392) at worst, from
+/// q, u, u̇ that the CSV holds to 10 significant digits (the data README measured them to
+/// reproduce OpenSim's output to 5e-9 N·m; the `.sto` prints 8 decimals); the issue asked for
+/// 1e-6.
 fn check_against_opensim(folder: &str, model: &str, loads: &str) {
     let dir = data(folder);
     let out = std::env::temp_dir().join(format!(
@@ -49,7 +51,7 @@ fn check_against_opensim(folder: &str, model: &str, loads: &str) {
             let err = (got - expected).abs() / expected.abs().max(1.0);
             worst = worst.max(err);
             assert!(
-                err <= 1e-6,
+                err <= 2e-7,
                 "{folder}: {} at t = {}: {got} vs OpenSim {expected}",
                 reference.column_labels[c],
                 reference.time[r]
@@ -254,5 +256,54 @@ fn external_loads_on_a_body_the_model_lacks_are_named_by_file_and_line() {
     assert!(e.contains("loads.xml"), "{e}");
     assert!(e.contains("calcn_left"), "{e}");
     assert!(e.contains("line 23"), "{e}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A coordinates file (IK result) lacking one of the model's coordinates is an error naming
+/// the coordinate and the file (OpenSim's tool would hold `knee_angle_l` at its default value
+/// and compute torques for a motion that is not the subject's); nothing is written.
+#[test]
+fn coordinates_file_lacking_a_model_coordinate_is_an_error() {
+    let text =
+        std::fs::read_to_string(data("gait10dof18musc_walking/subject01_walk_IK.mot")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+    let labels = lines.iter().position(|l| l.starts_with("time\t")).unwrap();
+    let k = lines[labels]
+        .split('\t')
+        .position(|c| c.trim() == "knee_angle_l")
+        .unwrap();
+    for line in &mut lines[..labels] {
+        if line.starts_with("nColumns=") {
+            *line = "nColumns=10".into();
+        }
+    }
+    for line in &mut lines[labels..] {
+        let mut fields: Vec<&str> = line.split('\t').collect();
+        fields.remove(k);
+        *line = fields.join("\t");
+    }
+    let dir = std::env::temp_dir().join(format!("sprintsim_id_missing_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mot = dir.join("no_left_knee_ik.mot");
+    std::fs::write(&mot, lines.join("\n") + "\n").unwrap();
+    let out = dir.join("id.sto");
+    let e = run_inverse_dynamics_files(
+        &data("gait10dof18musc_walking/subject01.osim"),
+        &KinematicsSource::Coordinates {
+            path: &mot,
+            lowpass_hz: Some(6.0),
+        },
+        None,
+        &InverseDynamicsSettings::default(),
+        &out,
+    )
+    .unwrap_err();
+    assert!(
+        matches!(&e, InverseDynamicsError::MissingCoordinate { coordinate, .. } if coordinate == "knee_angle_l"),
+        "{e:?}"
+    );
+    let message = e.to_string();
+    assert!(message.contains(&mot.display().to_string()), "{message}");
+    assert!(!out.exists());
     std::fs::remove_dir_all(&dir).ok();
 }

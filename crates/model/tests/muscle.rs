@@ -344,11 +344,15 @@ fn authors_equilibrium_matches_their_formulation() {
 }
 
 /// Exact paths of the sprint model against OpenSim 4.6 (`tests/reference/opensim_muscle_geometry.py`,
-/// 6 poses of the paper's trial): every muscle's length within 0.5 mm and every moment arm within
-/// 1 mm (the issue's tolerances; the model has no wrap objects; measured: 2e-7 m and 5e-7 m),
-/// lengthening speed within 1e-5 m/s (measured 5e-6 m/s: the 5e-7 m moment-arm differences times
-/// joint speeds of up to ~15 rad/s in the trial); coordinates OpenSim finds no moment arm about
-/// (< 1e-7 m) give ours below 1e-6 m.
+/// 6 poses of the paper's trial; the model has no wrap objects): every muscle's length within
+/// 5e-7 m and every moment arm within 1e-6 m (measured 1.94e-7 m and 4.45e-7 m, so a factor of
+/// ~2.5; the issue asked for 0.5 mm and 1 mm). The length difference is zero to round-off for the
+/// muscles between femur and tibia (vasti, `bifemsh`), about constant over the poses for the rest,
+/// and largest (1.9e-7 m) for the toe muscles: a static difference in where OpenSim puts the
+/// pelvis-, foot- and torso-side points, of the size of the ~1e-7 m kinematic difference
+/// `tests/contact.rs` sees at the feet; its source is not known. Lengthening speed within 1e-5 m/s
+/// (measured 4.6e-6 m/s: the moment-arm differences times joint speeds of up to ~15 rad/s in the
+/// trial); coordinates OpenSim finds no moment arm about (< 1e-7 m) give ours below 1e-6 m.
 #[test]
 fn sprint_model_paths_match_opensim() {
     use model::path::{geometry_over_frames, MusclePaths, PathOptions};
@@ -434,8 +438,8 @@ fn sprint_model_paths_match_opensim() {
         }
     }
     assert!(compared_arms > 6 * 200, "{compared_arms}");
-    assert!(worst_length < 0.5e-3, "length error {worst_length} m");
-    assert!(worst_arm < 1e-3, "moment-arm error {worst_arm} m");
+    assert!(worst_length < 5e-7, "length error {worst_length} m");
+    assert!(worst_arm < 1e-6, "moment-arm error {worst_arm} m");
     assert!(worst_speed < 1e-5, "speed error {worst_speed} m/s");
 }
 
@@ -443,8 +447,9 @@ fn sprint_model_paths_match_opensim() {
 /// (±10 % of each coordinate's span): muscles without conditional points converge (RMS < 0.5 mm
 /// length, < 2 mm moment arms at the fit samples); `vas_med_r`, whose conditional points make its
 /// length jump by 22 and 43 mm inside the range, is reported unconverged. At the 6 OpenSim poses
-/// (not fit samples) the converged polynomials are within 1.5 mm / 6 mm of OpenSim (a few times
-/// the RMS tolerances, as these are maxima). The polynomial's moment arms equal −∂l/∂q by duals
+/// (not fit samples) the converged polynomials are within 1 mm / 4 mm of OpenSim (measured, with
+/// the seeded samples: 0.55 mm for `bifemlh_r`'s length, 1.99 mm for `glut_max1_r`'s hip-flexion
+/// moment arm; these are maxima, so about the fit's RMS tolerances and twice them as a bound). The polynomial's moment arms equal −∂l/∂q by duals
 /// to 1e-12, and the JSON round trip reproduces the set (to 1e-15 relative).
 #[test]
 fn sprint_model_polynomials() {
@@ -538,14 +543,14 @@ fn sprint_model_polynomials() {
             let mut arms = [0.0; 8];
             let l = p.eval(&q, &mut arms);
             let dl = (l - row[col(&format!("{}_length", p.muscle))]).abs();
-            assert!(dl < 1.5e-3, "{}: length off by {dl}", p.muscle);
+            assert!(dl < 1e-3, "{}: length off by {dl}", p.muscle);
             for (k, c) in p.coordinates.iter().enumerate() {
                 let want = header
                     .iter()
                     .position(|x| *x == format!("{}_moment_arm_{c}", p.muscle))
                     .map_or(0.0, |j| row[j]);
                 assert!(
-                    (arms[k] - want).abs() < 6e-3,
+                    (arms[k] - want).abs() < 4e-3,
                     "{} {c}: {} vs {want}",
                     p.muscle,
                     arms[k]
@@ -553,6 +558,122 @@ fn sprint_model_polynomials() {
             }
         }
     }
+}
+
+/// A polynomial file the sprint model accepts: `soleus_r` as a quadratic in ankle_angle_r
+/// (x = q / 0.5), l = 0.3 − 0.02 x + 0.001 x².
+const POLYNOMIAL_JSON: &str = r#"{
+  "model": "sprinter",
+  "ranges": [["ankle_angle_r", -0.5, 0.5]],
+  "settings": {},
+  "muscles": [
+    {
+      "muscle": "soleus_r",
+      "coordinates": ["ankle_angle_r"],
+      "offset": [0.0],
+      "scale": [0.5],
+      "order": 2,
+      "exponents": [[0], [1], [2]],
+      "coefficients": [0.3, -0.02, 0.001],
+      "rms_length_error": 0.0,
+      "rms_moment_arm_error": 0.0,
+      "max_length_error": 0.0,
+      "max_moment_arm_error": 0.0,
+      "converged": true
+    }
+  ]
+}
+"#;
+
+/// Each bad polynomial file gives an error naming the file and the place, never a panic:
+/// serde_json's line and column for malformed text, a missing key and an overflowing number;
+/// the muscle, its index and the key for a muscle or coordinate the model lacks, array lengths
+/// that disagree, an exponent above the order and a zero scale; the path of a missing file.
+/// The good file evaluates to its polynomial (l(0.25) = 0.29025 m, r = 0.038 m, to 1e-15).
+#[test]
+fn polynomial_file_errors_name_the_file_and_the_place() {
+    use model::path::polynomial::{PolynomialError, PolynomialSet};
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let model = osim::model_reader::read_model(
+        &root.join("../../../shared/data/haralabidis2022_sprint/sprinter_hamner37dof_contact.osim"),
+    )
+    .unwrap();
+    let dir = std::env::temp_dir().join(format!("sprintsim_polynomials_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("polynomials.json");
+    let read = |text: &str| {
+        std::fs::write(&path, text).unwrap();
+        PolynomialSet::read_json(&path, &model)
+    };
+    let set = read(POLYNOMIAL_JSON).unwrap();
+    let mut q = model.default_q();
+    let ankle = model.coordinate_id("ankle_angle_r").unwrap();
+    q[ankle.0] = 0.25;
+    let mut arms = [0.0; 1];
+    let l = set.muscles[0].eval(&q, &mut arms);
+    assert!((l - 0.29025).abs() < 1e-15 && (arms[0] - 0.038).abs() < 1e-15);
+
+    let cases = [
+        (
+            POLYNOMIAL_JSON.replace("\"order\": 2,", "\"order\": 2"),
+            "expected `,` or `}` at line 12 column 7",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("      \"order\": 2,\n", ""),
+            "missing field `order` at line 18",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("0.3, -0.02", "0.3, -1e999"),
+            "number out of range at line 13",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("\"soleus_r\"", "\"soleus_x\""),
+            "`muscles[0]` (`soleus_x`): the model has no muscle of this name",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("[\"ankle_angle_r\"]", "[\"ankle_angle_x\"]"),
+            "`muscles[0]` (`soleus_r`): coordinate `ankle_angle_x` is not in the model",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("[0.0]", "[0.0, 0.0]"),
+            "`offset` has 2 entries for 1 coordinates",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("[0.5]", "[]"),
+            "`scale` has 0 entries for 1 coordinates",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("[0.5]", "[0.0]"),
+            "`scale[0]` is zero",
+        ),
+        (
+            POLYNOMIAL_JSON.replace(", 0.001]", "]"),
+            "`exponents` has 3 rows but `coefficients` 2 entries",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("[[0], [1], [2]]", "[[0], [1, 0], [2]]"),
+            "`exponents[1]` has 2 entries for 1 coordinates",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("[[0], [1], [2]]", "[[0], [1], [3]]"),
+            "`exponents[2]` has degree 3, above `order` 2",
+        ),
+        (
+            POLYNOMIAL_JSON.replace("\"order\": 2", "\"order\": 12"),
+            "`order` is 12; at most 9 is supported",
+        ),
+    ];
+    for (text, want) in cases {
+        let m = read(&text).unwrap_err().to_string();
+        assert!(
+            m.starts_with(&format!("`{}`: ", path.display())) && m.contains(want),
+            "{m}\n{text}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+    let e = PolynomialSet::read_json(&path, &model).unwrap_err();
+    assert!(matches!(e, PolynomialError::Io { .. }), "{e}");
+    assert!(e.to_string().contains("polynomials.json"), "{e}");
 }
 
 /// All 92 muscles of the sprint model with the paper's settings (F_max × 2, v_max 12): at a
