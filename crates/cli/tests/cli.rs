@@ -322,7 +322,12 @@ fn json_at(value: &serde_json::Value, dotted: &str) -> Option<f64> {
 fn readme_demo_run() -> &'static (PathBuf, PathBuf) {
     static RUN: std::sync::OnceLock<(PathBuf, PathBuf)> = std::sync::OnceLock::new();
     RUN.get_or_init(|| {
-        let top = temp_dir("readme");
+        // Under the build's own temporary folder (cleaned with `target`): the copy is kept
+        // for the other tests of this run and for a look afterwards.
+        let top = Path::new(env!("CARGO_TARGET_TMPDIR")).join("readme-demo");
+        if top.exists() {
+            std::fs::remove_dir_all(&top).unwrap();
+        }
         let repo = top.join("repo");
         copy_repository(&repo_root(), &repo);
         let shared = repo_root().join("../shared");

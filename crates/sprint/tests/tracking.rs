@@ -227,7 +227,14 @@ fn twin_experiment_recovers_contact_and_motion_and_every_output_opens() {
             }
             Some("png") => assert_eq!(&std::fs::read(f).unwrap()[1..4], b"PNG", "{name}"),
             Some("svg") => assert!(std::fs::read_to_string(f).unwrap().contains("<polyline")),
-            Some("txt") => assert!(std::fs::read_to_string(f).unwrap().contains("Vertical GRF")),
+            Some("txt") => {
+                let text = std::fs::read_to_string(f).unwrap();
+                let expected = match name.as_str() {
+                    "residuals.txt" => "pelvis_ty ",
+                    _ => "Vertical GRF",
+                };
+                assert!(text.contains(expected), "{name}: {text}");
+            }
             Some("toml") => assert!(Study::load(f).is_ok(), "{name}"),
             other => panic!("unexpected output {name} ({other:?})"),
         }
