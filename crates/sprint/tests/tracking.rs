@@ -1,10 +1,12 @@
-//! The tracking study end to end on the committed synthetic stance (no shared data needed):
+//! The tracking study end to end: on the committed synthetic stance (no shared data needed),
 //! RMSE against a hand computation, bad input rejected before solving, a solve whose every
-//! output opens with the project's own readers, and the twin experiment.
+//! output opens with the project's own readers, and the twin experiment; on the real trial
+//! (`../shared/data`), the example study at a reduced size against Table 1 of the 2018
+//! abstract.
 
 use sprint::anthropometry::{generate_sprinter, Anthropometry};
 use sprint::demo::{demo_study, run_demo_with, DEMO_GRF, DEMO_MOTION, DEMO_PERTURBATION};
-use sprint::report::{rmse, rmse_table, RmseInput};
+use sprint::report::{rmse, rmse_table, RmseInput, RmseTable};
 use sprint::study::{Study, TimeWindow};
 use sprint::tracking::{run_tracking, Experiment, QuietProgress, TrackingError};
 use std::path::{Path, PathBuf};
@@ -304,4 +306,195 @@ fn regenerate_demo_data() {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/demo");
     let truth = sprint::demo::synthesise_demo_data(&dir, &mut QuietProgress).unwrap();
     assert_eq!(truth.spheres.len(), 6);
+}
+
+/// The example study file (`examples/`), as the CLI reads it.
+fn example(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../examples")
+        .join(name)
+}
+
+/// The stance study of README's Results on the real trial (`examples/haralabidis2022_stance.toml`,
+/// p02's right stance, 12 spheres with every contact parameter free), as the example file has
+/// it except for the size: 30 nodes instead of 100 and `tol` 1e-3 instead of 1e-4, so that it
+/// fits in CI. (At 30 nodes `tol` 1e-4 is not reached in 400 iterations, and the iterate, and
+/// with it every row below, no longer changes after the 1e-3 point.)
+///
+/// Measured on this 2-core machine (2026-12-16, pinned ordering, so reproducible here): solved
+/// in 83 iterations; RMSE pelvis orientation 0.115°, pelvis translation 0.028 cm, joint angle
+/// 0.908°, pelvis orientation velocity 6.46 °/s, pelvis translation velocity 0.018 m/s, joint
+/// angular velocity 42.3 °/s, AP GRF 0.080 BW, vertical 0.052 BW, ML 0.039 BW. The coarse mesh
+/// (6.2 ms steps over the touchdown transient) misses three of Table 1's rows (joint angular
+/// velocity 25 °/s, AP 0.07 BW, ML 0.01 BW) that the 100-node example meets.
+///
+/// Limits: 1.5× the measured value, capped at Table 1 for the six rows met at this size. The
+/// 1.5× leaves room for another CPU's rounding stopping elsewhere on a flat optimum (the contact
+/// calibration has near-equivalent solutions: at 50 nodes the same study calibrates dissipation
+/// 0.43 instead of 0.22 s/m), while a lost GRF term, a wrong contact force or a broken mapping
+/// of the calibrated parameters moves the GRF rows by several times. Tried: with the GRF term
+/// dropped (`weights.grf = 0`) the solve converges in 4 iterations with AP 0.48 BW, vertical
+/// 0.16 BW and ML 0.45 BW, and the test fails; a contact force of the wrong sign cannot give
+/// the plates' 1.77 BW peak, which the vertical row and the peak and impulse checks catch.
+#[test]
+fn real_trial_stance_at_reduced_size_tracks_like_table_1() {
+    let path = example("haralabidis2022_stance.toml");
+    let mut study = Study::load(&path).unwrap_or_else(|e| {
+        panic!("{e} (the tests read ../shared/data beside the checkout, as CI does)")
+    });
+    study.transcription.nodes = 30;
+    study
+        .ipopt
+        .insert("tol".into(), sprint::study::IpoptValue::Number(1e-3));
+    study
+        .ipopt
+        .insert("max_iter".into(), sprint::study::IpoptValue::Integer(400));
+    let dir = temp_dir("real_trial");
+    let out = dir.join("out");
+    let outcome = run_tracking(&study, &out, &mut QuietProgress, None).unwrap();
+    eprintln!(
+        "real trial, 30 nodes: {} in {} iterations\n{}",
+        outcome.solver.status, outcome.solver.iterations, outcome.rmse_text
+    );
+    assert!(outcome.converged, "{}", outcome.solver.status);
+    assert_eq!(outcome.solver.nodes, 30);
+
+    let t = &outcome.rmse;
+    let table1 = RmseTable::ABSTRACT_2018;
+    for ((row, value, unit), (measured, table1_met)) in t.rows().into_iter().zip([
+        (0.115f64, true),
+        (0.028, true),
+        (0.908, true),
+        (6.46, true),
+        (0.018, true),
+        (42.3, false),
+        (0.080, false),
+        (0.052, true),
+        (0.039, false),
+    ]) {
+        let t1 = table1
+            .rows()
+            .into_iter()
+            .find(|r| r.0 == row)
+            .map(|r| r.1)
+            .unwrap();
+        let limit = if table1_met {
+            (1.5 * measured).min(t1)
+        } else {
+            1.5 * measured
+        };
+        assert!(
+            value < limit,
+            "{row}: {value} {unit} >= {limit} (measured {measured}, Table 1 {t1})\n{}",
+            outcome.rmse_text
+        );
+    }
+
+    // The GRF files as written, re-read: the stance foot's simulated vertical force against the
+    // filtered plate data at the nodes. Measured: peak 1.7685 against 1.7678 BW, impulse
+    // 0.2340 against 0.2376 BW·s (1.5 %), largest node error 0.146 BW (at touchdown); the swing
+    // foot's spheres never reach the floor (0 N; its plates read < 3 N of noise).
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["solver"]["status"], "Solved");
+    let bw = summary["body_weight_n"].as_f64().unwrap();
+    let read = |name: &str| {
+        osim::table::read_table(&out.join(name)).unwrap_or_else(|e| panic!("{name}: {e}"))
+    };
+    let sim = read("haralabidis2022_stance_grf.mot");
+    let exp = read("haralabidis2022_stance_tracked_grf.sto");
+    assert_eq!(sim.time, exp.time);
+    let sim_vy = sim.column("ground_force_vy").unwrap();
+    let exp_vy = exp.column("right_ground_force_vy").unwrap();
+    let peak = |v: &[f64]| v.iter().cloned().fold(f64::MIN, f64::max) / bw;
+    let impulse = |v: &[f64]| {
+        sim.time
+            .windows(2)
+            .zip(v.windows(2))
+            .map(|(t, f)| 0.5 * (t[1] - t[0]) * (f[0] + f[1]))
+            .sum::<f64>()
+            / bw
+    };
+    // Peak within 0.03 BW (measured 0.0007 BW), impulse within 4 % (measured 1.5 %): the
+    // contact model carries the stance; node errors within 0.3 BW (2× the measured 0.146 BW).
+    assert!(
+        (peak(&sim_vy) - peak(&exp_vy)).abs() < 0.03,
+        "peak vertical GRF {} vs {} BW",
+        peak(&sim_vy),
+        peak(&exp_vy)
+    );
+    let (i_sim, i_exp) = (impulse(&sim_vy), impulse(&exp_vy));
+    assert!(
+        (i_sim - i_exp).abs() < 0.04 * i_exp,
+        "vertical impulse {i_sim} vs {i_exp} BW·s"
+    );
+    for axis in ["x", "y", "z"] {
+        let s = sim.column(&format!("ground_force_v{axis}")).unwrap();
+        let e = exp.column(&format!("right_ground_force_v{axis}")).unwrap();
+        let worst = s
+            .iter()
+            .zip(&e)
+            .map(|(a, b)| (a - b).abs() / bw)
+            .fold(0.0, f64::max);
+        assert!(worst < 0.3, "GRF v{axis}: a node error of {worst} BW");
+        let swing = sim.column(&format!("1_ground_force_v{axis}")).unwrap();
+        let worst = swing.iter().map(|f| f.abs() / bw).fold(0.0, f64::max);
+        assert!(worst < 0.01, "swing foot GRF v{axis}: {worst} BW");
+    }
+
+    // Calibrated contact: within the study's bounds, as written in the JSON and the model.
+    let c = &outcome.contact;
+    let free = &study.contact.free;
+    assert!(
+        c.stiffness >= free.stiffness_bounds[0] && c.stiffness <= free.stiffness_bounds[1],
+        "stiffness {}",
+        c.stiffness
+    );
+    assert!(
+        c.dissipation >= free.dissipation_bounds[0] && c.dissipation <= free.dissipation_bounds[1],
+        "dissipation {}",
+        c.dissipation
+    );
+    assert_eq!(c.spheres.len(), 12);
+    for s in &c.spheres {
+        for a in 0..3 {
+            // 1e-9 m: IPOPT's bound relaxation (1e-8 relative) on centres of ~0.1 m.
+            assert!(
+                (s.location[a] - s.initial_location[a]).abs() <= free.position_box_m[a] + 1e-9,
+                "{} axis {a}: {:?} from {:?}",
+                s.name,
+                s.location,
+                s.initial_location
+            );
+        }
+    }
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("contact_parameters.json")).unwrap(),
+    )
+    .unwrap();
+    // serde_json's default float parser may be one ulp off: 1e-15 relative.
+    for (key, value) in [("stiffness", c.stiffness), ("dissipation", c.dissipation)] {
+        let read = json[key].as_f64().unwrap();
+        assert!(
+            (read - value).abs() <= 1e-15 * value.abs(),
+            "{key}: {read} vs {value}"
+        );
+    }
+    let calibrated =
+        osim::model_reader::read_model(&out.join("haralabidis2022_stance_calibrated.osim"))
+            .unwrap();
+    for s in &c.spheres {
+        let g = calibrated
+            .contact_geometry
+            .iter()
+            .find(|g| g.name == s.name)
+            .unwrap();
+        assert_eq!([g.location.x, g.location.y, g.location.z], s.location);
+    }
+    // (This OpenSim 3.x model's contact forces are `HuntCrossleyForce`s, which the update
+    // leaves alone: the calibrated stiffness and dissipation are in the JSON.)
+    // Body weight, the GRF rows' unit, is the model's: m·|g| to rounding.
+    let model_bw = calibrated.total_mass() * calibrated.gravity.norm();
+    assert!((bw - model_bw).abs() < 1e-9 * bw, "{bw} vs {model_bw}");
+    std::fs::remove_dir_all(&dir).unwrap();
 }

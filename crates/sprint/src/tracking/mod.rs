@@ -7,27 +7,10 @@
 //! ([`write_outputs`]): OpenSim tables, calibrated contact parameters (JSON and `.osim`), the RMSE
 //! table of Table 1, plots and `summary.json`.
 //!
-//! **Result on the public trial** (`examples/haralabidis2022_stance.toml`: right stance of the
-//! 0–10 m trial of p02, 0.3416–0.5209 s, 100 nodes, trapezoidal, implicit dynamics, 12 spheres,
-//! all contact parameters free; the abstract's own trial is not public). RMSE as defined in
-//! [`crate::report`], Table 1 of the 2018 abstract beside it:
-//!
-//! | row | sprintsim | Table 1 |
-//! |---|---|---|
-//! | pelvis orientation | 0.10° | 2° |
-//! | pelvis translation | 0.028 cm | 0.81 cm |
-//! | joint angle | 0.67° | 1° |
-//! | pelvis orientation velocity | 6.7°/s | 23°/s |
-//! | pelvis translation velocity | 0.035 m/s | 0.24 m/s |
-//! | joint angular velocity | 73°/s (`ankle_angle_r`; next `mtp_angle_r` 28°/s) | 25°/s |
-//! | anterior–posterior GRF | 0.0064 BW | 0.07 BW |
-//! | vertical GRF | 0.0040 BW | 0.14 BW |
-//! | medio-lateral GRF | 0.0014 BW | 0.01 BW |
-//!
-//! IPOPT: solved in 198 iterations, 140 s wall on the shared 2-core machine under a load of
-//! ~6 (0.71 s per iteration: 14 s derivatives, 0.7 s values, 125 s IPOPT's own work).
-//! The joint-angular-velocity row misses Table 1: the stance ankle's fast dorsiflexion after
-//! touchdown in the splined IK is not reproduced together with the plate forces.
+//! The study on the public trial (`examples/haralabidis2022_stance.toml`) and its results
+//! against Table 1 of the 2018 abstract are in README.md, "Results"; the test
+//! `real_trial_stance_at_reduced_size_tracks_like_table_1` (`tests/tracking.rs`) runs it at a
+//! reduced size.
 
 pub mod experiment;
 pub mod osim_update;
