@@ -41,22 +41,30 @@ pub const DEMO_SYNTHESIS_NODES: usize = 61;
 pub const DEMO_TRACKING_NODES: usize = DEMO_SYNTHESIS_NODES;
 
 /// How the demo's initial contact guess departs from the truth: stiffness ×, dissipation ×,
-/// and a shift of every sphere centre (m, body frame).
+/// and shifts of chosen sphere centres.
 pub struct Perturbation {
     pub stiffness_factor: f64,
     pub dissipation_factor: f64,
-    pub shift_m: [f64; 3],
+    /// (sphere, shift of its centre in its body frame, m); spheres not listed start at their
+    /// known centres. A shift beyond the study's free box (±1 cm in x and y, none in z) puts
+    /// the known centre out of reach.
+    pub sphere_shifts_m: &'static [(&'static str, [f64; 3])],
 }
-/// Sphere centres start at their known places (free within ±1 cm in x, y). Measured from this
-/// start (committed data, release build): solved in 50 iterations, 11–16 s; stiffness within
-/// 1.2 %, dissipation within 3.3 %, centres within 0.24 mm, GRF within 0.0002 BW. Only
-/// `right_1`, `right_2` (toes) and `right_6` (front of the calcaneus) touch the floor in this
-/// forefoot stance, so the other three centres have no effect on the data and stay where they
-/// start: the centre figure is that of the three loaded spheres.
+/// Stiffness ×1.3, dissipation ×1.5, and the three spheres that carry the load in this
+/// forefoot stance (`right_1`, `right_2` on the toes, `right_6` at the front of the
+/// calcaneus) moved 3 mm in x (along the foot) and 2 mm in y, inside the ±1 cm free box (z is
+/// not free). The other three never touch the floor in the data, so the data say nothing about
+/// their centres: they start at their known places and [`Recovery`] reports them apart. What
+/// is recovered, and what is not identifiable from the GRF and kinematics: README.md,
+/// "Results".
 pub const DEMO_PERTURBATION: Perturbation = Perturbation {
     stiffness_factor: 1.3,
     dissipation_factor: 1.5,
-    shift_m: [0.0, 0.0, 0.0],
+    sphere_shifts_m: &[
+        ("right_1", [0.003, -0.002, 0.0]),
+        ("right_2", [-0.003, 0.002, 0.0]),
+        ("right_6", [0.003, -0.002, 0.0]),
+    ],
 };
 
 /// The known contact parameters of the synthetic data.
@@ -69,7 +77,11 @@ pub struct DemoTruth {
     pub spheres: Vec<(String, [f64; 3])>,
 }
 
-/// Recovered vs known contact parameters.
+/// Recovered vs known contact parameters (`DIR/recovery.json`).
+///
+/// Only spheres that carry load in the data can be recovered: the GRF is the sum of the
+/// spheres' forces, and a sphere that never reaches the floor contributes nothing whatever its
+/// centre. The unloaded spheres' errors are reported apart and are not a recovery result.
 #[derive(Clone, Debug, Serialize)]
 pub struct Recovery {
     pub stiffness_known: f64,
@@ -80,10 +92,37 @@ pub struct Recovery {
     pub dissipation_initial: f64,
     pub dissipation_recovered: f64,
     pub dissipation_relative_error: f64,
-    /// Largest distance between a recovered and its known sphere centre (m), and at the start.
-    pub max_sphere_error_m: f64,
-    pub initial_max_sphere_error_m: f64,
+    /// Spheres indented into the floor somewhere in the data (with the known parameters).
+    pub loaded_spheres: Vec<String>,
+    /// Largest distance between a loaded sphere's recovered and known centre (m), and at the
+    /// start.
+    pub max_loaded_sphere_error_m: f64,
+    pub initial_max_loaded_sphere_error_m: f64,
+    /// The same for the spheres that never touch the floor in the data: not identifiable.
+    pub max_unloaded_sphere_error_m: f64,
+    pub initial_max_unloaded_sphere_error_m: f64,
+    /// What the unloaded spheres' figures mean (written into the JSON).
+    pub unloaded_note: &'static str,
+    pub spheres: Vec<SphereRecovery>,
 }
+
+/// One sphere's centre: known, start and recovered (body frame, m).
+#[derive(Clone, Debug, Serialize)]
+pub struct SphereRecovery {
+    pub name: String,
+    pub loaded: bool,
+    /// Deepest indentation into the floor over the data with the known centre (m; negative:
+    /// the sphere stays that far above the floor).
+    pub peak_indentation_m: f64,
+    pub known: [f64; 3],
+    pub initial: [f64; 3],
+    pub recovered: [f64; 3],
+    /// Recovered − known, per body axis (m).
+    pub error_m: [f64; 3],
+}
+
+const UNLOADED_NOTE: &str = "spheres that never touch the floor in the data add no force to \
+    it, so their centres cannot be recovered: their errors are what is left of the start";
 
 /// What the demo produced.
 pub struct DemoOutcome {
@@ -160,11 +199,14 @@ fn perturbed_model(truth: &DemoTruth, p: &Perturbation) -> Result<String, DemoEr
                 name: name.clone(),
                 body: String::new(),
                 radius: 0.0,
-                location: [
-                    l[0] + p.shift_m[0],
-                    l[1] + p.shift_m[1],
-                    l[2] + p.shift_m[2],
-                ],
+                location: {
+                    let shift = p
+                        .sphere_shifts_m
+                        .iter()
+                        .find(|(n, _)| n == name)
+                        .map_or([0.0; 3], |(_, d)| *d);
+                    [l[0] + shift[0], l[1] + shift[1], l[2] + shift[2]]
+                },
                 initial_location: *l,
             })
             .collect(),
@@ -222,37 +264,7 @@ pub fn run_demo_with(
     );
     let exp = Experiment::load(&study)?;
     let tracking = track_experiment(&study, &exp, dir, progress, stop)?;
-    let c = &tracking.contact;
-    let dist = |a: [f64; 3], b: [f64; 3]| {
-        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-    };
-    let known = |name: &str| {
-        truth
-            .spheres
-            .iter()
-            .find(|(n, _)| n == name)
-            .map(|(_, l)| *l)
-    };
-    let mut max_err: f64 = 0.0;
-    let mut max_err0: f64 = 0.0;
-    for s in &c.spheres {
-        let k = known(&s.name)
-            .ok_or_else(|| other(format!("sphere `{}` not in demo_truth.json", s.name)))?;
-        max_err = max_err.max(dist(s.location, k));
-        max_err0 = max_err0.max(dist(s.initial_location, k));
-    }
-    let recovery = Recovery {
-        stiffness_known: truth.stiffness,
-        stiffness_initial: c.initial_stiffness,
-        stiffness_recovered: c.stiffness,
-        stiffness_relative_error: (c.stiffness - truth.stiffness).abs() / truth.stiffness,
-        dissipation_known: truth.dissipation,
-        dissipation_initial: c.initial_dissipation,
-        dissipation_recovered: c.dissipation,
-        dissipation_relative_error: (c.dissipation - truth.dissipation).abs() / truth.dissipation,
-        max_sphere_error_m: max_err,
-        initial_max_sphere_error_m: max_err0,
-    };
+    let recovery = recovery(&truth, &exp, &tracking.contact)?;
     let path = dir.join("recovery.json");
     write_atomic(
         &path,
@@ -261,15 +273,96 @@ pub fn run_demo_with(
             .as_bytes(),
     )
     .map_err(other)?;
+    let c = &tracking.contact;
     progress.status(
         "Recovered",
         &format!(
-            "stiffness {:.4e} (known {:.4e}, start {:.4e}), dissipation {:.4} (known {:.4}, start {:.4}), sphere centres within {:.2} mm (start {:.2} mm)",
+            "stiffness {:.4e} (known {:.4e}, start {:.4e}), dissipation {:.4} (known {:.4}, start {:.4}), loaded sphere centres ({}) within {:.2} mm (start {:.2} mm)",
             c.stiffness, truth.stiffness, c.initial_stiffness, c.dissipation, truth.dissipation,
-            c.initial_dissipation, 1e3 * max_err, 1e3 * max_err0
+            c.initial_dissipation, recovery.loaded_spheres.join(", "),
+            1e3 * recovery.max_loaded_sphere_error_m,
+            1e3 * recovery.initial_max_loaded_sphere_error_m
         ),
     );
     Ok(DemoOutcome { tracking, recovery })
+}
+
+/// Compares the calibrated contact with the known parameters. A sphere is loaded when, with
+/// its known centre, it is indented into the floor at some target time of the data.
+fn recovery(
+    truth: &DemoTruth,
+    exp: &Experiment,
+    c: &CalibratedContact,
+) -> Result<Recovery, DemoError> {
+    use model::multibody::{forward_kinematics_position, station_position, Data};
+    let dist = |a: [f64; 3], b: [f64; 3]| {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    };
+    let nq = exp.nq();
+    let mut data = Data::<f64>::new(&exp.model);
+    let mut spheres = Vec::new();
+    for s in &c.spheres {
+        let known = truth
+            .spheres
+            .iter()
+            .find(|(n, _)| *n == s.name)
+            .map(|(_, l)| *l)
+            .ok_or_else(|| other(format!("sphere `{}` not in demo_truth.json", s.name)))?;
+        let study_sphere = exp
+            .contact
+            .spheres
+            .iter()
+            .find(|g| g.name == s.name)
+            .ok_or_else(|| other(format!("sphere `{}` not in the study", s.name)))?;
+        let centre = Vec3::new(known[0], known[1], known[2]);
+        let mut peak = f64::NEG_INFINITY;
+        for row in &exp.targets {
+            forward_kinematics_position(&exp.model, &mut data, &row[..nq]);
+            let p = station_position(&data, study_sphere.body, &centre);
+            peak = peak.max(exp.contact.floor_height_m + s.radius - p.y);
+        }
+        spheres.push(SphereRecovery {
+            name: s.name.clone(),
+            loaded: peak > 0.0,
+            peak_indentation_m: peak,
+            known,
+            initial: s.initial_location,
+            recovered: s.location,
+            error_m: [
+                s.location[0] - known[0],
+                s.location[1] - known[1],
+                s.location[2] - known[2],
+            ],
+        });
+    }
+    let max_error = |loaded: bool, start: bool| {
+        spheres
+            .iter()
+            .filter(|s| s.loaded == loaded)
+            .map(|s| dist(if start { s.initial } else { s.recovered }, s.known))
+            .fold(0.0, f64::max)
+    };
+    Ok(Recovery {
+        stiffness_known: truth.stiffness,
+        stiffness_initial: c.initial_stiffness,
+        stiffness_recovered: c.stiffness,
+        stiffness_relative_error: (c.stiffness - truth.stiffness).abs() / truth.stiffness,
+        dissipation_known: truth.dissipation,
+        dissipation_initial: c.initial_dissipation,
+        dissipation_recovered: c.dissipation,
+        dissipation_relative_error: (c.dissipation - truth.dissipation).abs() / truth.dissipation,
+        loaded_spheres: spheres
+            .iter()
+            .filter(|s| s.loaded)
+            .map(|s| s.name.clone())
+            .collect(),
+        max_loaded_sphere_error_m: max_error(true, false),
+        initial_max_loaded_sphere_error_m: max_error(true, true),
+        max_unloaded_sphere_error_m: max_error(false, false),
+        initial_max_unloaded_sphere_error_m: max_error(false, true),
+        unloaded_note: UNLOADED_NOTE,
+        spheres,
+    })
 }
 
 /// Reference stance of the generated sprinter at normalised time s ∈ [0, 1] (degrees for the

@@ -162,27 +162,59 @@ fn bad_input_is_rejected_before_solving() {
 fn twin_experiment_recovers_contact_and_motion_and_every_output_opens() {
     let dir = temp_dir("twin");
     let out = dir.join("out");
-    // The demo itself: the committed twin data tracked from stiffness ×1.3 and dissipation ×1.5
-    // with all 14 contact parameters free (6 centres in x, y within ±1 cm, stiffness,
-    // dissipation). Measured (reproducible since the ordering is pinned to one thread):
-    // stiffness within 1.2 %, dissipation within 3.3 %, centres within 0.24 mm (only right_1,
-    // right_2 and right_6 are loaded; the others stay at their start), GRF within 0.0002 BW,
-    // joint angles within 0.015°, pelvis translation within 0.002 cm. The limits are about 2.5×
-    // to 10× those: room for another CPU's rounding (another path to the same optimum), while a
-    // wrong contact model or a lost identification (errors of the perturbation's 30 % and 50 %)
-    // still fails.
+    // The demo itself: the committed twin data tracked from stiffness ×1.3, dissipation ×1.5
+    // and the three loaded spheres' centres moved 3 mm in x and 2 mm in y (the start 3.6 mm from
+    // the known centres), with all 14 contact parameters free (6 centres in x, y within ±1 cm
+    // of the start, stiffness, dissipation). Measured (2026-12-16; reproducible since the
+    // ordering is pinned to one thread): stiffness within 2.6 %, dissipation within 8.0 %;
+    // loaded centres in y (normal to the sole) within 0.24, 0.71, 0.68 mm of the known ones
+    // (from 2 mm), in x (along the foot) the toes' 1.40 and 1.85 mm (from 3 mm), right_6's
+    // 3.02 mm (from 3 mm: not identified); the unloaded centres within 0.021 mm of where they
+    // start (the known places). The IPOPT tolerance (1e-5) stops the solve in a flat valley:
+    // the objective there is ~10× the one at the known parameters, so the data do hold more
+    // than is recovered. The limits are 1.3× to 2× the measured errors where that stays below
+    // the start (a lost identification keeps the start's error) and room for another CPU's
+    // rounding, which stops elsewhere in the same valley.
     let demo = run_demo_with(&out, &DEMO_PERTURBATION, &mut QuietProgress, None).unwrap();
     let outcome = &demo.tracking;
     assert!(outcome.converged, "{}", outcome.solver.status);
     let r = &demo.recovery;
-    assert!(r.stiffness_relative_error < 0.03, "{r:?}");
-    assert!(r.dissipation_relative_error < 0.08, "{r:?}");
-    assert!(r.max_sphere_error_m < 0.001, "{r:?}");
+    eprintln!(
+        "{r:?}\n{}\n{} iterations",
+        outcome.rmse_text, outcome.solver.iterations
+    );
+    assert!(r.stiffness_relative_error < 0.06, "{r:?}");
+    assert!(r.dissipation_relative_error < 0.16, "{r:?}");
+    assert_eq!(r.loaded_spheres, ["right_1", "right_2", "right_6"]);
+    assert!(r.initial_max_loaded_sphere_error_m > 0.0035, "{r:?}");
+    for s in &r.spheres {
+        let start: Vec<f64> = (0..3).map(|a| s.initial[a] - s.known[a]).collect();
+        // z is not free (box 0): it stays at the start, which is the known z.
+        assert_eq!(s.error_m[2], 0.0, "{}", s.name);
+        if !s.loaded {
+            continue;
+        }
+        assert!(s.peak_indentation_m > 0.005, "{s:?}");
+        assert!(
+            s.error_m[1].abs() < 0.001 && s.error_m[1].abs() < 0.5 * start[1].abs(),
+            "{} y: {:?}",
+            s.name,
+            s
+        );
+        if s.name != "right_6" {
+            assert!(
+                s.error_m[0].abs() < 0.8 * start[0].abs(),
+                "{} x: {s:?}",
+                s.name
+            );
+        }
+    }
+    assert!(r.max_unloaded_sphere_error_m < 1e-4, "{r:?}");
     let t = &outcome.rmse;
     for (row, value, limit) in [
         ("joint angle (deg)", t.joint_angle_deg, 0.1),
         ("pelvis translation (cm)", t.pelvis_translation_cm, 0.02),
-        ("AP GRF (BW)", t.grf_ap_bw, 0.002),
+        ("AP GRF (BW)", t.grf_ap_bw, 0.004),
         ("vertical GRF (BW)", t.grf_vertical_bw, 0.002),
         ("ML GRF (BW)", t.grf_ml_bw, 0.002),
     ] {

@@ -123,7 +123,7 @@ pub fn exec_demo(args: DemoArgs, shell: &mut Shell) -> anyhow::Result<i32> {
     print!("{}", outcome.tracking.rmse.format(None));
     let r = &outcome.recovery;
     println!(
-        "contact recovery: stiffness {:.0} (known {:.0}, start {:.0}, error {:.2} %), dissipation {:.4} (known {:.4}, start {:.4}, error {:.2} %), sphere centres within {:.2} mm",
+        "contact recovery: stiffness {:.0} (known {:.0}, start {:.0}, error {:.2} %), dissipation {:.4} (known {:.4}, start {:.4}, error {:.2} %), loaded sphere centres ({}) within {:.2} mm (start {:.2} mm; the {} unloaded ones are not identifiable)",
         r.stiffness_recovered,
         r.stiffness_known,
         r.stiffness_initial,
@@ -132,7 +132,10 @@ pub fn exec_demo(args: DemoArgs, shell: &mut Shell) -> anyhow::Result<i32> {
         r.dissipation_known,
         r.dissipation_initial,
         100.0 * r.dissipation_relative_error,
-        1e3 * r.max_sphere_error_m
+        r.loaded_spheres.join(", "),
+        1e3 * r.max_loaded_sphere_error_m,
+        1e3 * r.initial_max_loaded_sphere_error_m,
+        r.spheres.len() - r.loaded_spheres.len()
     );
     finish(&outcome.tracking.solver, &args.output, shell)
 }
