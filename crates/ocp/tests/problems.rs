@@ -158,23 +158,6 @@ const STEADY_LQR: Lqr = Lqr {
     s: 1.0,
 };
 
-/// A solve with the default settings pins Scotch (MUMPS's METIS ordering) to one thread, the
-/// setting that makes orderings, and so iterates, the same from run to run.
-#[test]
-fn solves_pin_the_ordering_to_one_thread() {
-    let f = STEADY_LQR;
-    let user = std::env::var("SCOTCH_PTHREAD_NUMBER").ok();
-    run(
-        &lqr_problem(1.0, 2.0),
-        &f,
-        &Guess::default(),
-        &settings(Transcription::Trapezoidal, 20),
-    )
-    .unwrap();
-    let expected = user.unwrap_or_else(|| "1".into());
-    assert_eq!(std::env::var("SCOTCH_PTHREAD_NUMBER").unwrap(), expected);
-}
-
 /// J* = P x₀² to 5e-4 relative (trapezoidal, 100 intervals: O(h²), measured 2.2e-4) and 3e-3
 /// (Radau-3, 20 intervals: piecewise-constant controls make it O(h²), measured 1.2e-3); the state
 /// follows x₀ e^{−1.5t} to 5e-3 absolute.
@@ -1162,4 +1145,103 @@ fn dependences_that_vanish_at_the_samples_stay_in_the_pattern() {
             "{t:?}: only {checked} path-constraint entries checked"
         );
     }
+}
+
+// ---------------------------------------------------------------- reproducibility
+
+/// Set in the child processes of [`repeated_solves_in_separate_processes_are_bit_identical`].
+const REPRODUCIBILITY_CHILD: &str = "OCP_TEST_REPRODUCIBILITY_CHILD";
+
+/// The benchmark's problem (`ocp::bench`: 37-dof skeleton, muscles, contact-like parameters,
+/// the 2022 paper's formulation, flipped Radau-3) at a small size with its parameters free, so
+/// they couple every interval; MUMPS orders the KKT matrix with METIS (`mumps_pivot_order` 5:
+/// Scotch's METIS layer in Debian's MUMPS), the ordering whose threads made iterates differ
+/// from run to run; evaluation on two threads.
+fn reproducibility_config() -> ocp::bench::BenchConfig {
+    let mut ipopt = IpoptSettings::default();
+    ipopt.set_int("mumps_pivot_order", 5);
+    ocp::bench::BenchConfig {
+        muscles: 14,
+        parameters: 8,
+        free_parameters: true,
+        intervals: 12,
+        degree: 3,
+        iterations: 40,
+        threads: 2,
+        formulation: ocp::bench::Formulation::Paper,
+        ipopt,
+    }
+}
+
+/// Two solves of one problem in two fresh processes give the same iterates bit for bit: every
+/// iteration's objective, primal and dual infeasibility and barrier parameter, compared as the
+/// bits of the f64s. Each process orders the KKT matrix afresh, so an ordering that depends on
+/// thread timing (Scotch's default of one thread per core) changes them; the library's default
+/// `IpoptSettings::ordering_threads` pins it. The children get no `SCOTCH_PTHREAD_NUMBER` from
+/// this process (whose other tests' solves set it), so only the library's setting can pin them.
+#[test]
+fn repeated_solves_in_separate_processes_are_bit_identical() {
+    if std::env::var_os(REPRODUCIBILITY_CHILD).is_some() {
+        let config = reproducibility_config();
+        let mut lines = Vec::new();
+        let mut sink = |i: &ocp::IterationInfo| {
+            lines.push(format!(
+                "iterate {} {:016x} {:016x} {:016x} {:016x} {}",
+                i.iteration,
+                i.objective.to_bits(),
+                i.primal_infeasibility.to_bits(),
+                i.dual_infeasibility.to_bits(),
+                i.mu.to_bits(),
+                i.restoration
+            ))
+        };
+        let report = ocp::bench::run_benchmark(&config, &mut sink).unwrap();
+        for l in &lines {
+            println!("{l}");
+        }
+        println!("variables {}", report.variables);
+        return;
+    }
+    let exe = std::env::current_exe().unwrap();
+    let run = || {
+        let out = std::process::Command::new(&exe)
+            .args([
+                "repeated_solves_in_separate_processes_are_bit_identical",
+                "--exact",
+                "--nocapture",
+                "--test-threads",
+                "1",
+            ])
+            .env(REPRODUCIBILITY_CHILD, "1")
+            .env_remove("SCOTCH_PTHREAD_NUMBER")
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(
+            out.status.success(),
+            "child: {stdout}\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let lines: Vec<String> = stdout
+            .lines()
+            .filter(|l| l.starts_with("iterate ") || l.starts_with("variables "))
+            .map(String::from)
+            .collect();
+        lines
+    };
+    let (a, b) = (run(), run());
+    eprintln!("{}", a.last().map_or("", |l| l.as_str()));
+    // The 40 iterations the benchmark runs, on a problem of a few thousand variables.
+    assert_eq!(a.len(), 41, "{a:#?}");
+    let variables: usize = a[40].strip_prefix("variables ").unwrap().parse().unwrap();
+    assert!(variables > 2000, "{variables}");
+    assert_ne!(
+        a[0].split(' ').nth(2),
+        a[39].split(' ').nth(2),
+        "the objective moved"
+    );
+    if let Some(k) = (0..a.len().min(b.len())).find(|&k| a[k] != b[k]) {
+        panic!("runs differ from line {k}:\n{}\n{}", a[k], b[k]);
+    }
+    assert_eq!(a, b);
 }
