@@ -80,18 +80,17 @@ pub struct BenchConfig {
     pub ipopt: IpoptSettings,
 }
 
-/// The library's IPOPT defaults with, as measured by `sprintsim bench` on the paper formulation:
-/// - METIS ordering (`mumps_pivot_order 5`; MUMPS's automatic choice is about 3× slower per
-///   iteration);
-/// - no MUMPS column permutation/scaling (`mumps_permuting_scaling 0`; same iterates, about 20 %
-///   less CPU per factorisation);
+/// The library's IPOPT defaults with the choices `sprintsim bench` found faster on the paper
+/// formulation (the figures are in `docs/performance.md`):
+/// - METIS ordering (`mumps_pivot_order 5`) instead of MUMPS's automatic choice;
+/// - no MUMPS column permutation/scaling (`mumps_permuting_scaling 0`; the same iterates, less
+///   CPU per factorisation);
 /// - the limited-memory Hessian's low-rank part as 2m extra rows of the KKT matrix
 ///   (`limited_memory_aug_solver extended`) instead of IPOPT's Sherman–Morrison–Woodbury
 ///   update, which costs 2m + 1 = 13 single right-hand-side MUMPS solves per iteration (IPOPT
-///   3.11's MUMPS interface solves one at a time). Extended: 3–4 solves and a factor of 26.4 M
-///   instead of 22.1 M entries; the same iterates; 1.43–1.59 s instead of 2.1–2.2 s per iteration.
-///   On KKT systems of a few thousand rows (the studies in `examples/`) it does not pay, so it
-///   is not the library's default.
+///   3.11's MUMPS interface solves one at a time). Extended: 3–4 solves and a larger factor
+///   (the 2m dense columns); the same iterates. On KKT systems of a few thousand rows (the
+///   studies in `examples/`) it does not pay, so it is not the library's default.
 pub fn bench_ipopt_settings() -> IpoptSettings {
     let mut s = IpoptSettings::default();
     s.set_int("mumps_pivot_order", 5)

@@ -130,7 +130,7 @@ pub enum IpoptValue {
 /// On paper-sized problems (a KKT matrix of ~10⁵ rows) set `limited_memory_aug_solver` to
 /// `"extended"`: IPOPT 3.11's MUMPS interface solves one right-hand side per call, and its
 /// default Sherman–Morrison–Woodbury update needs 2m + 1 of them per iteration; see
-/// [`crate::bench::bench_ipopt_settings`] for what was measured.
+/// [`crate::bench::bench_ipopt_settings`], and `docs/performance.md` for what was measured.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default)]
 pub struct IpoptSettings {
@@ -144,17 +144,16 @@ pub struct IpoptSettings {
     /// Threads of the Scotch graph partitioner behind MUMPS's nested-dissection orderings
     /// (Debian's MUMPS reaches METIS through Scotch's METIS layer, and Scotch 7 partitions with
     /// one thread per core, so the ordering, and with it every iterate, changed from run to
-    /// run: 180, 194, 212 or 3000 iterations for one study). Set through Scotch's
+    /// run; `docs/performance.md` has the measurements). Set through Scotch's
     /// `SCOTCH_PTHREAD_NUMBER` unless the environment already sets it; `None` leaves Scotch's
     /// default. Default 1: reproducible solves (the ordering is done once per solve, so its
     /// cost does not matter).
     pub ordering_threads: Option<usize>,
     /// Keep the memory MUMPS frees in the process's heap rather than returning it to the
-    /// operating system ([`retain_freed_memory`]). MUMPS allocates its factor workspace
-    /// (~0.3 GB on the paper-sized KKT matrix) afresh at every factorisation; given back to the
-    /// system each time, it is faulted in again page by page: ~70,000 page faults per IPOPT
-    /// iteration there. Kept, a 30-iteration benchmark takes 0.24 M faults instead of 2.16 M
-    /// and a few per cent less time. The setting is the process's and stays for later solves.
+    /// operating system ([`retain_freed_memory`]). MUMPS allocates its factor workspace afresh
+    /// at every factorisation; given back to the system each time, it is faulted in again page
+    /// by page. Kept, far fewer page faults and a little less time on the paper-sized problem
+    /// (`docs/performance.md`). The setting is the process's and stays for later solves.
     /// Default true.
     pub retain_freed_memory: bool,
 }

@@ -47,10 +47,11 @@
 //!   speed bounds in the NLP. Two differences of method: exact dual-number derivatives instead
 //!   of Moco's finite differences, and the barrier strategy: the example file chooses IPOPT's
 //!   adaptive μ with the probing oracle (`mu_strategy`, `[solver.ipopt] mu_oracle`) where Moco
-//!   keeps IPOPT's default monotone μ. Both reach Moco's optimum at the same tolerances; monotone
-//!   takes ~230 iterations and stops 0.5 % above it, adaptive-probing ~100 and lands on it.
-//!   With the engine's own half-range variable scaling and Betts row scaling instead of Moco's,
-//!   IPOPT stopped at 1000 iterations 10–20 % above Moco's objective.
+//!   keeps IPOPT's default monotone μ: adaptive-probing lands on Moco's optimum in fewer
+//!   iterations, where monotone stops a little above it at the same tolerances. With the
+//!   engine's own half-range variable scaling and Betts row scaling instead of Moco's, IPOPT
+//!   did not reach Moco's objective. Measured figures: README.md, "Results", and
+//!   `docs/performance.md`.
 //! - **Guess** Moco's `"bounds"` guess (midpoints) with the tracked states applied
 //!   (`set_apply_tracked_states_to_guess`).
 //! - **Final time**: the example sets 0.47008941 s, but OpenSim 4.6 resamples the filtered table
