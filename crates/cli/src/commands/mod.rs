@@ -24,8 +24,8 @@ pub enum Command {
     /// Data-tracking simulation of a study (TOML): torque-driven stance tracking with contact
     /// calibration (2018 abstract), or OpenSim Moco's 2D walking tracking example.
     Track(track::TrackArgs),
-    /// The built-in example: a generated sprinter tracks a synthetic stance and recovers its
-    /// known contact parameters.
+    /// The built-in example: a generated sprinter tracks a synthetic stance from perturbed
+    /// contact parameters and reports how far it recovers the known ones.
     Demo(track::DemoArgs),
     /// Speed figures of the kernels (inverse dynamics, Jacobians, paths, IK, collocation).
     Bench(bench::Args),
