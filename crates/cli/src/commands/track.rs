@@ -84,7 +84,11 @@ pub fn exec_track(args: TrackArgs, shell: &mut Shell) -> anyhow::Result<i32> {
                     outcome.status, outcome.iterations, outcome.objective, outcome.wall_time_s
                 ),
             );
-            Ok(exit_code(outcome.converged, stop))
+            Ok(flag_unconverged(
+                exit_code(outcome.converged, stop),
+                &args.output,
+                shell,
+            ))
         }
         StudyKind::TorqueDrivenStance => {
             let study = Study::load(&args.study)?;
@@ -115,7 +119,15 @@ fn finish(
             dir.display()
         ),
     );
-    let code = exit_code(solver.converged, stop);
+    Ok(flag_unconverged(
+        exit_code(solver.converged, stop),
+        dir,
+        shell,
+    ))
+}
+
+/// Says why a run that wrote its results did not converge; returns `code` unchanged.
+fn flag_unconverged(code: i32, dir: &Path, shell: &mut Shell) -> i32 {
     if code != 0 {
         shell.warn(format!(
             "{}: the results in {} are the best iterate, flagged `\"converged\": false` in summary.json",
@@ -123,7 +135,7 @@ fn finish(
             dir.display()
         ));
     }
-    Ok(code)
+    code
 }
 
 pub fn exec_demo(args: DemoArgs, shell: &mut Shell) -> anyhow::Result<i32> {
