@@ -14,6 +14,7 @@
 //!    the known ones (`DIR/recovery.json`).
 
 use crate::anthropometry::{generate_sprinter, Anthropometry};
+use crate::html_report::{describe_file, render, Section};
 use crate::output::write_atomic;
 use crate::study::{Foot, Study, TimeWindow};
 use crate::tracking::{
@@ -228,7 +229,7 @@ pub fn run_demo_with(
         "synthetic stance (twin experiment with known contact parameters)",
     );
     let exp = Experiment::load(&study)?;
-    let tracking = track_experiment(&study, &exp, dir, progress, stop)?;
+    let mut tracking = track_experiment(&study, &exp, dir, progress, stop)?;
     let c = &tracking.contact;
     let dist = |a: [f64; 3], b: [f64; 3]| {
         ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
@@ -276,7 +277,77 @@ pub fn run_demo_with(
             c.initial_dissipation, 1e3 * max_err, 1e3 * max_err0
         ),
     );
+    add_to_report(&mut tracking, &recovery, dir)?;
     Ok(DemoOutcome { tracking, recovery })
+}
+
+/// The demo's own files and the recovered parameters in `report.html`, written again.
+fn add_to_report(
+    tracking: &mut TrackingOutcome,
+    recovery: &Recovery,
+    dir: &Path,
+) -> Result<(), DemoError> {
+    let report = &mut tracking.report;
+    report.title = "sprintsim demo: a twin experiment with known contact parameters".into();
+    for path in [
+        "recovery.json",
+        "demo_study.toml",
+        "sprinter.osim",
+        "sprinter_perturbed_contact.osim",
+        "data/demo_stance_ik.mot",
+        "data/demo_stance_grf.mot",
+        "data/demo_truth.json",
+    ] {
+        let mut entry = describe_file(path, "");
+        if path.starts_with("data/") {
+            entry.what = match path {
+                "data/demo_stance_ik.mot" => "demo: the synthetic stance motion tracked (degrees)",
+                "data/demo_stance_grf.mot" => "demo: the synthetic ground reaction forces tracked",
+                _ => "demo: the known contact parameters",
+            }
+            .into();
+        }
+        report.add_file(entry);
+    }
+    let pct = |e: f64| format!("{:.2} %", 100.0 * e);
+    report.sections.insert(
+        0,
+        Section {
+            title: "Contact parameters recovered (demo)".into(),
+            rows: vec![
+                (
+                    "stiffness (N/m)".into(),
+                    format!(
+                        "known {:.4e}, start {:.4e}, recovered {:.4e}: error {}",
+                        recovery.stiffness_known,
+                        recovery.stiffness_initial,
+                        recovery.stiffness_recovered,
+                        pct(recovery.stiffness_relative_error)
+                    ),
+                ),
+                (
+                    "dissipation (s/m)".into(),
+                    format!(
+                        "known {:.4}, start {:.4}, recovered {:.4}: error {}",
+                        recovery.dissipation_known,
+                        recovery.dissipation_initial,
+                        recovery.dissipation_recovered,
+                        pct(recovery.dissipation_relative_error)
+                    ),
+                ),
+                (
+                    "sphere centres, largest error".into(),
+                    format!(
+                        "{:.2} mm (start {:.2} mm)",
+                        1e3 * recovery.max_sphere_error_m,
+                        1e3 * recovery.initial_max_sphere_error_m
+                    ),
+                ),
+            ],
+        },
+    );
+    write_atomic(&dir.join("report.html"), render(report).as_bytes()).map_err(other)?;
+    Ok(())
 }
 
 /// Reference stance of the generated sprinter at normalised time s ∈ [0, 1] (degrees for the

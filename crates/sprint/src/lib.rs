@@ -1,10 +1,11 @@
 //! The studies of the papers: the sprinter model generated from anthropometry
 //! ([`anthropometry`]), the study-definition file ([`study`]), torque-driven data tracking with
-//! contact calibration ([`tracking`], the 2018 abstract), its RMSE table ([`report`]) and plots
-//! ([`plot`]), the built-in demo ([`demo`]), and atomic output ([`output`]).
+//! contact calibration ([`tracking`], the 2018 abstract), its RMSE table ([`report`]), plots
+//! ([`plot`]) and `report.html` ([`html_report`]), the built-in demo ([`demo`]), and atomic output ([`output`]).
 
 pub mod anthropometry;
 pub mod demo;
+pub mod html_report;
 pub mod moco2d;
 pub mod output;
 pub mod plot;

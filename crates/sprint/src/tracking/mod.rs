@@ -36,6 +36,7 @@ pub mod problem;
 pub use experiment::{ContactSetup, Experiment, StudySphere};
 pub use problem::{build_problem, FreeContact, TrackingFunctions};
 
+use crate::html_report::{self, describe_file, Line, LineKind, Panel, PlotGroup, ReportData};
 use crate::output::{write_atomic, WriteError};
 use crate::plot::{Figure, Series};
 use crate::report::{rmse_table, RmseInput, RmseTable};
@@ -84,10 +85,16 @@ impl StudyProgress for QuietProgress {
     fn iteration(&mut self, _: &IterationInfo) {}
 }
 
-struct IterationAdapter<'a>(&'a mut dyn StudyProgress);
+/// Passes every iteration on to the study's sink and keeps a copy (the convergence history
+/// of `report.html` and `convergence.csv`).
+struct IterationAdapter<'a> {
+    progress: &'a mut dyn StudyProgress,
+    history: Vec<IterationInfo>,
+}
 impl ocp::ProgressSink for IterationAdapter<'_> {
     fn iteration(&mut self, info: &IterationInfo) {
-        self.0.iteration(info)
+        self.history.push(*info);
+        self.progress.iteration(info)
     }
 }
 
@@ -154,6 +161,9 @@ pub struct TrackingOutcome {
     pub files: Vec<PathBuf>,
     /// The RMSE table as printed (with Table 1 beside it).
     pub rmse_text: String,
+    /// What `report.html` shows; a caller that writes more files into the folder (the demo)
+    /// adds them and renders the page again.
+    pub report: ReportData,
 }
 
 /// Runs the study: load and check inputs, solve, write everything into `output_dir`.
@@ -231,7 +241,10 @@ pub fn track_experiment(
         ),
     );
     let mut solver = IpoptSolver::new(ipopt_settings(study));
-    let mut sink = IterationAdapter(progress);
+    let mut sink = IterationAdapter {
+        progress: &mut *progress,
+        history: Vec::new(),
+    };
     let control = SolveControl {
         progress: &mut sink,
         stop,
@@ -256,6 +269,7 @@ pub fn track_experiment(
         ) => return Err(TrackingError::Problem(e)),
         Err(e) => return Err(TrackingError::Solve(e)),
     };
+    let history = sink.history;
     let n_variables = problem.states.len() * exp.node_times.len()
         + problem.controls.len() * solution.controls.time.len()
         + problem.parameters.len();
@@ -268,7 +282,15 @@ pub fn track_experiment(
             output_dir.display()
         ),
     );
-    write_outputs(study, exp, &functions, &solution, n_variables, output_dir)
+    write_outputs(
+        study,
+        exp,
+        &functions,
+        &solution,
+        &history,
+        n_variables,
+        output_dir,
+    )
 }
 
 /// The solution at the nodes: q, q̇ (node-major), torques, parameter vector.
@@ -382,6 +404,7 @@ fn write_outputs(
     exp: &Experiment,
     f: &TrackingFunctions<'_>,
     solution: &Solution,
+    history: &[IterationInfo],
     n_variables: usize,
     dir: &Path,
 ) -> Result<TrackingOutcome, TrackingError> {
@@ -698,6 +721,99 @@ fn write_outputs(
         files.push(path);
     }
 
+    // The same series for the interactive plots of report.html.
+    let mut groups = Vec::new();
+    let experimental = |values: Vec<f64>| Line {
+        label: "experimental".into(),
+        kind: LineKind::Experimental,
+        values,
+    };
+    let simulated = |values: Vec<f64>| Line {
+        label: "simulated".into(),
+        kind: LineKind::Simulated,
+        values,
+    };
+    let coordinate_panel = |i: usize| {
+        let (unit, scale, min_span) = if is_rotational(model, i) {
+            ("deg", deg, 2.0)
+        } else {
+            ("m", 1.0, 0.02)
+        };
+        Panel {
+            title: coords[i].to_string(),
+            unit: unit.into(),
+            min_span,
+            time: s.time.clone(),
+            lines: vec![
+                experimental(exp_q.iter().map(|r| r[i] * scale).collect()),
+                simulated(s.q.iter().map(|r| r[i] * scale).collect()),
+            ],
+        }
+    };
+    let pelvis = |i: &usize| model.joints[model.coordinates[*i].joint.0].parent.0 == 0;
+    groups.push(PlotGroup {
+        id: "joint-angles".into(),
+        title: "Joint angles".into(),
+        panels: (0..nq)
+            .filter(|i| !pelvis(i))
+            .map(coordinate_panel)
+            .collect(),
+    });
+    if let Some(k) = stance {
+        let bw = exp.body_weight_n;
+        groups.push(PlotGroup {
+            id: "grf".into(),
+            title: format!(
+                "Ground reaction forces, {} foot",
+                foot_word(exp.stance_foot)
+            ),
+            panels: ["anterior–posterior", "vertical", "medio-lateral"]
+                .iter()
+                .enumerate()
+                .map(|(a, label)| Panel {
+                    title: format!("{label} GRF"),
+                    unit: "BW".into(),
+                    min_span: 0.1,
+                    time: s.time.clone(),
+                    lines: vec![
+                        experimental(exp_grf.iter().map(|g| g[a] / bw).collect()),
+                        simulated(wrenches.iter().map(|w| w[k].0[a] / bw).collect()),
+                    ],
+                })
+                .collect(),
+        });
+    }
+    groups.push(PlotGroup {
+        id: "pelvis".into(),
+        title: "Pelvis (ground-to-pelvis coordinates)".into(),
+        panels: (0..nq).filter(pelvis).map(coordinate_panel).collect(),
+    });
+    groups.push(PlotGroup {
+        id: "torques".into(),
+        title: "Joint torques and pelvis residuals".into(),
+        panels: (0..nq)
+            .map(|i| {
+                let (unit, min_span) = if is_rotational(model, i) {
+                    ("N·m", 2.0)
+                } else {
+                    ("N", 5.0)
+                };
+                Panel {
+                    title: tau_labels[i].clone(),
+                    unit: unit.into(),
+                    min_span,
+                    time: s.tau_time.clone(),
+                    lines: vec![simulated(s.tau.iter().map(|r| r[i]).collect())],
+                }
+            })
+            .collect(),
+    });
+
+    // The convergence history.
+    let path = dir.join("convergence.csv");
+    write_atomic(&path, convergence_csv(history).as_bytes())?;
+    files.push(path);
+
     // Solver figures and the summary.
     let t = solution.timing;
     let solver = SolverSummary {
@@ -757,6 +873,41 @@ fn write_outputs(
     };
     write_atomic(&path, to_json(&summary).as_bytes())?;
     files.push(path);
+
+    let path = dir.join("report.html");
+    files.push(path.clone());
+    let mut report = ReportData {
+        title: format!("sprintsim tracking: {name}"),
+        subtitle: format!(
+            "{} stance {:.4}–{:.4} s, {} nodes, {} dynamics, body weight {:.1} N; study `{}`",
+            foot_word(exp.stance_foot),
+            exp.window.0,
+            exp.window.1,
+            exp.node_times.len(),
+            solver.dynamics,
+            exp.body_weight_n,
+            study
+                .source
+                .file_name()
+                .map(|f| f.to_string_lossy().to_string())
+                .unwrap_or_default()
+        ),
+        rmse,
+        reference: RmseTable::ABSTRACT_2018,
+        residuals: residuals.clone(),
+        solver: solver.clone(),
+        convergence: history.to_vec(),
+        groups,
+        sections: vec![contact_section(&contact)],
+        files: Vec::new(),
+    };
+    for p in &files {
+        if let Ok(rel) = p.strip_prefix(dir) {
+            let rel = rel.to_string_lossy().replace('\\', "/");
+            report.add_file(describe_file(&rel, name));
+        }
+    }
+    write_atomic(&path, html_report::render(&report).as_bytes())?;
     Ok(TrackingOutcome {
         converged: solver.converged,
         rmse,
@@ -766,7 +917,78 @@ fn write_outputs(
         window: exp.window,
         files,
         rmse_text,
+        report,
     })
+}
+
+/// `convergence.csv`: one row per IPOPT iteration.
+fn convergence_csv(history: &[IterationInfo]) -> String {
+    let mut out = String::from(
+        "iteration,objective,primal_infeasibility,dual_infeasibility,mu,restoration,elapsed_s\n",
+    );
+    for i in history {
+        out.push_str(&format!(
+            "{},{:e},{:e},{:e},{:e},{},{}\n",
+            i.iteration,
+            i.objective,
+            i.primal_infeasibility,
+            i.dual_infeasibility,
+            i.mu,
+            u8::from(i.restoration),
+            i.elapsed_s
+        ));
+    }
+    out
+}
+
+/// The calibrated contact as a table of `report.html`.
+fn contact_section(c: &CalibratedContact) -> html_report::Section {
+    let free = |b: bool| if b { "calibrated" } else { "fixed" };
+    let mut rows = vec![
+        (
+            "stiffness (N/m)".to_string(),
+            format!(
+                "{:.4e} → {:.4e} ({})",
+                c.initial_stiffness,
+                c.stiffness,
+                free(c.free.stiffness)
+            ),
+        ),
+        (
+            "dissipation (s/m)".to_string(),
+            format!(
+                "{:.4} → {:.4} ({})",
+                c.initial_dissipation,
+                c.dissipation,
+                free(c.free.dissipation)
+            ),
+        ),
+        (
+            "floor height (m)".to_string(),
+            format!("{:.4}", c.floor_height_m),
+        ),
+    ];
+    for sp in &c.spheres {
+        let moved = (0..3)
+            .map(|k| (sp.location[k] - sp.initial_location[k]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        rows.push((
+            format!("{} on {} (r = {:.4} m)", sp.name, sp.body, sp.radius),
+            format!(
+                "centre [{:.4}, {:.4}, {:.4}] m, moved {:.2} mm ({})",
+                sp.location[0],
+                sp.location[1],
+                sp.location[2],
+                1e3 * moved,
+                free(c.free.positions)
+            ),
+        ));
+    }
+    html_report::Section {
+        title: "Calibrated contact (initial → calibrated)".into(),
+        rows,
+    }
 }
 
 /// The residuals of the ground-to-pelvis coordinates' torques. The peak external force is
