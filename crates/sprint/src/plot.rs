@@ -1,6 +1,7 @@
 //! Line plots of the results, written by hand: SVG (polylines, axes, labels) and PNG (the same
-//! panels rasterised into an indexed-colour image, encoded with stored deflate blocks, so no
-//! image dependency; titles, tick labels and legend drawn with the 8×8 glyphs of `font8x8`).
+//! panels rasterised into an indexed-colour image, deflate-compressed by the `png` crate;
+//! titles, tick labels and legend drawn with the 8×8 glyphs of `font8x8`). The interactive
+//! plots are those of `report.html` ([`crate::html_report`]).
 
 /// One line: experimental data solid red, simulation dashed blue (the abstract's Fig. 1).
 #[derive(Clone, Debug)]
@@ -217,8 +218,8 @@ impl Figure {
         s
     }
 
-    /// The figure as a PNG file (indexed colour: white, black, grey, red, blue).
-    pub fn to_png(&self) -> Vec<u8> {
+    /// The figure as a PNG file (indexed colour: white, black, grey, red, blue; deflate).
+    pub fn to_png(&self) -> Result<Vec<u8>, png::EncodingError> {
         let (width, height, _) = self.size();
         let (w, h) = (width as usize, height as usize);
         let mut img = Canvas {
@@ -356,77 +357,28 @@ impl Canvas {
     }
 }
 
-fn crc32(data: &[u8]) -> u32 {
-    let mut crc = 0xffff_ffffu32;
-    for &b in data {
-        crc ^= b as u32;
-        for _ in 0..8 {
-            crc = if crc & 1 != 0 {
-                (crc >> 1) ^ 0xedb8_8320
-            } else {
-                crc >> 1
-            };
-        }
-    }
-    !crc
-}
-
-fn adler32(data: &[u8]) -> u32 {
-    let (mut a, mut b) = (1u32, 0u32);
-    for &x in data {
-        a = (a + x as u32) % 65521;
-        b = (b + a) % 65521;
-    }
-    (b << 16) | a
-}
-
-fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
-    out.extend_from_slice(&(data.len() as u32).to_be_bytes());
-    let mut body = kind.to_vec();
-    body.extend_from_slice(data);
-    out.extend_from_slice(&body);
-    out.extend_from_slice(&crc32(&body).to_be_bytes());
-}
-
-/// PNG (colour type 3, 8 bits) with the image data in stored (uncompressed) deflate blocks.
-pub fn encode_png_indexed(w: usize, h: usize, pixels: &[u8], palette: &[u8]) -> Vec<u8> {
-    let mut raw = Vec::with_capacity(h * (w + 1));
-    for row in pixels.chunks(w) {
-        raw.push(0);
-        raw.extend_from_slice(row);
-    }
-    let mut z = vec![0x78, 0x01];
-    let blocks: Vec<&[u8]> = raw.chunks(65535).collect();
-    for (i, block) in blocks.iter().enumerate() {
-        z.push(u8::from(i + 1 == blocks.len()));
-        let n = block.len() as u16;
-        z.extend_from_slice(&n.to_le_bytes());
-        z.extend_from_slice(&(!n).to_le_bytes());
-        z.extend_from_slice(block);
-    }
-    z.extend_from_slice(&adler32(&raw).to_be_bytes());
-    let mut out = vec![0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
-    let mut ihdr = Vec::new();
-    ihdr.extend_from_slice(&(w as u32).to_be_bytes());
-    ihdr.extend_from_slice(&(h as u32).to_be_bytes());
-    ihdr.extend_from_slice(&[8, 3, 0, 0, 0]);
-    chunk(&mut out, b"IHDR", &ihdr);
-    chunk(&mut out, b"PLTE", palette);
-    chunk(&mut out, b"IDAT", &z);
-    chunk(&mut out, b"IEND", &[]);
-    out
+/// PNG (colour type 3, 8 bits per pixel), deflate-compressed by the `png` crate.
+pub fn encode_png_indexed(
+    w: usize,
+    h: usize,
+    pixels: &[u8],
+    palette: &[u8],
+) -> Result<Vec<u8>, png::EncodingError> {
+    let mut out = Vec::new();
+    let mut encoder = png::Encoder::new(&mut out, w as u32, h as u32);
+    encoder.set_color(png::ColorType::Indexed);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_palette(palette.to_vec());
+    encoder.set_compression(png::Compression::High);
+    let mut writer = encoder.write_header()?;
+    writer.write_image_data(pixels)?;
+    writer.finish()?;
+    Ok(out)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn checksums_match_their_standard_check_values() {
-        // CRC-32 (IEEE) and Adler-32 of "123456789": the check values of both standards.
-        assert_eq!(crc32(b"123456789"), 0xcbf4_3926);
-        assert_eq!(adler32(b"123456789"), 0x091e_01de);
-    }
 
     #[test]
     fn png_has_signature_header_and_sizes() {
@@ -437,11 +389,20 @@ mod tests {
                 vec![Series::solid("a", &[0.0, 1.0], vec![0.0, 1.0])],
             )],
         );
-        let png = fig.to_png();
+        let png = fig.to_png().unwrap();
         assert_eq!(&png[..8], &[0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a]);
         assert_eq!(&png[12..16], b"IHDR");
         let w = u32::from_be_bytes(png[16..20].try_into().unwrap());
         assert_eq!(w as f64, PANEL_W);
+        // Decoded, it has the figure's size and draws in the palette's red (index 3).
+        let mut reader = png::Decoder::new(std::io::Cursor::new(&png))
+            .read_info()
+            .unwrap();
+        let mut pixels = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader.next_frame(&mut pixels).unwrap();
+        assert_eq!(info.width as f64, PANEL_W);
+        assert_eq!(info.color_type, png::ColorType::Indexed);
+        assert!(pixels[..info.buffer_size()].contains(&3), "no red pixel");
         let svg = fig.to_svg();
         assert!(svg.contains("<polyline") && svg.ends_with("</svg>\n"));
     }

@@ -717,7 +717,11 @@ fn write_outputs(
         write_atomic(&path, fig.to_svg().as_bytes())?;
         files.push(path);
         let path = dir.join(format!("{stem}.png"));
-        write_atomic(&path, &fig.to_png())?;
+        let png = fig.to_png().map_err(|e| TrackingError::Output {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        write_atomic(&path, &png)?;
         files.push(path);
     }
 
