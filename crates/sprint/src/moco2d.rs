@@ -1650,7 +1650,7 @@ pub fn moco_trajectory_sto(problem: &Moco2dProblem, solution: &ocp::Solution) ->
 }
 
 /// The control row in effect at `t`: the exact time if present, else the last row at or before.
-fn control_row(ct: &ocp::Table, t: f64) -> Option<usize> {
+pub(crate) fn control_row(ct: &ocp::Table, t: f64) -> Option<usize> {
     if ct.time.is_empty() {
         return None;
     }

@@ -196,9 +196,53 @@ fn twin_experiment_recovers_contact_and_motion_and_every_output_opens() {
     for f in &outcome.files {
         let name = f.file_name().unwrap().to_string_lossy().to_string();
         match f.extension().and_then(|e| e.to_str()) {
+            Some("sto") if name.ends_with("_solution.sto") => {
+                // Moco's layout: NaN below the first row in the parameter columns.
+                let settings = osim::table::TableReadSettings {
+                    allow_non_finite: true,
+                };
+                let t = osim::table::read_table_with(f, &settings).unwrap();
+                let count = |k: &str| -> usize { t.metadata_value(k).unwrap().parse().unwrap() };
+                assert_eq!(count("num_states"), 2 * model.nq(), "{name}");
+                assert_eq!(count("num_controls"), model.nq(), "{name}");
+                assert_eq!(
+                    count("num_states")
+                        + count("num_controls")
+                        + count("num_derivatives")
+                        + count("num_parameters"),
+                    t.n_columns(),
+                    "{name}"
+                );
+                let last = t.n_columns() - 1;
+                assert!(
+                    t.data[0][last].is_finite() && t.data[1][last].is_nan(),
+                    "{name}"
+                );
+            }
             Some("sto") | Some("mot") => {
                 let t = osim::table::read_table(f).unwrap_or_else(|e| panic!("{name}: {e}"));
                 assert!(t.n_rows() > 0, "{name}");
+            }
+            Some("xml") => {
+                let loads = osim::external_loads::read_external_loads(f)
+                    .unwrap_or_else(|e| panic!("{name}: {e}"));
+                loads.check_bodies(&model).unwrap();
+                // The stance foot's force at mid-stance: the simulated vertical GRF, upwards
+                // and above half the demo sprinter's body weight (708 N).
+                let right = loads.force("right").unwrap();
+                let mid = 0.5 * (outcome.window.0 + outcome.window.1);
+                let force = right.evaluate(mid).force.unwrap();
+                assert!(force[1] > 354.0, "{name}: {force:?}");
+            }
+            Some("csv") => {
+                let text = std::fs::read_to_string(f).unwrap();
+                assert!(text.starts_with("iteration,objective,"), "{name}");
+                assert!(text.lines().count() > outcome.solver.iterations, "{name}");
+            }
+            Some("html") => {
+                let page = std::fs::read_to_string(f).unwrap();
+                assert!(page.contains("id=\"report-data\""), "{name}");
+                assert!(page.contains("9 of 9 rows within Table 1"), "{name}");
             }
             Some("json") => {
                 let v: serde_json::Value =
@@ -227,7 +271,15 @@ fn twin_experiment_recovers_contact_and_motion_and_every_output_opens() {
             }
             Some("png") => assert_eq!(&std::fs::read(f).unwrap()[1..4], b"PNG", "{name}"),
             Some("svg") => assert!(std::fs::read_to_string(f).unwrap().contains("<polyline")),
-            Some("txt") => assert!(std::fs::read_to_string(f).unwrap().contains("Vertical GRF")),
+            Some("txt") => {
+                let text = std::fs::read_to_string(f).unwrap();
+                let expected = if name == "residuals.txt" {
+                    "Verdict"
+                } else {
+                    "Vertical GRF"
+                };
+                assert!(text.contains(expected), "{name}");
+            }
             Some("toml") => assert!(Study::load(f).is_ok(), "{name}"),
             other => panic!("unexpected output {name} ({other:?})"),
         }

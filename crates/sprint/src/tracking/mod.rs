@@ -47,6 +47,7 @@ use ocp::{
     IpoptSettings, IpoptSolver, IterationInfo, OcpError, OcpSettings, Solution, SolveControl,
 };
 use serde::Serialize;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -567,6 +568,61 @@ fn write_outputs(
         &mut files,
     )?;
 
+    // The simulated GRF as OpenSim's external loads: one force per foot, applied to the body
+    // of the foot's first contact sphere.
+    let grf_mot = format!("{name}_grf.mot");
+    let loads: Vec<(String, String, String)> = exp
+        .feet
+        .iter()
+        .enumerate()
+        .filter_map(|(fi, foot)| {
+            let body = exp.contact.spheres.iter().find(|sp| sp.foot == *foot)?;
+            let prefix = if fi == 0 {
+                String::new()
+            } else {
+                format!("{fi}_")
+            };
+            Some((foot_word(*foot).to_string(), body.body_name.clone(), prefix))
+        })
+        .collect();
+    let path = dir.join(format!("{name}_grf_external_loads.xml"));
+    write_atomic(&path, external_loads_xml(&grf_mot, &loads).as_bytes())?;
+    files.push(path);
+
+    // The solution as an OpenSim Moco trajectory: states under their paths, torques as
+    // `/forceset/<actuator>` controls, implicit accelerations as derivatives, parameters.
+    let state_labels: Vec<String> = ["value", "speed"]
+        .iter()
+        .flat_map(|suffix| {
+            model.coordinates.iter().map(move |c| {
+                let joint = &model.joints[c.joint.0].name;
+                format!("/jointset/{joint}/{}/{suffix}", c.name)
+            })
+        })
+        .collect();
+    let column = |label: &str| solution.controls.labels.iter().position(|l| l == label);
+    let moco_controls: Vec<(usize, String)> = tau_labels
+        .iter()
+        .filter_map(|l| Some((column(l)?, format!("/forceset/{l}"))))
+        .collect();
+    let moco_derivatives: Vec<(usize, String)> = model
+        .coordinates
+        .iter()
+        .filter_map(|c| {
+            let joint = &model.joints[c.joint.0].name;
+            Some((
+                column(&format!("{}_accel", c.name))?,
+                format!("/jointset/{joint}/{}/accel", c.name),
+            ))
+        })
+        .collect();
+    let path = dir.join(format!("{name}_solution.sto"));
+    write_atomic(
+        &path,
+        moco_trajectory_sto(&state_labels, &moco_controls, &moco_derivatives, solution).as_bytes(),
+    )?;
+    files.push(path);
+
     // RMSE (Table 1).
     let sim_grf: Vec<[f64; 3]> = wrenches
         .iter()
@@ -1034,4 +1090,218 @@ fn pelvis_residuals(exp: &Experiment, s: &Solved, exp_grf_all: &[Vec<f64>]) -> R
 
 fn to_json<T: Serialize>(value: &T) -> String {
     serde_json::to_string_pretty(value).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+}
+
+/// The solution as an OpenSim Moco trajectory, as `MocoTrajectory::write` lays it out and
+/// `MocoTrajectory(const std::string& filepath)` reads it: the `num_*` header keys, then
+/// `time`, the states, the controls and the parameters (a parameter's value on the first
+/// row, NaN below, as `MocoTrajectory::convertToTable` writes them). Controls are sampled at
+/// the state times (the row in effect for LGR, whose controls lie at other points).
+///
+/// `states` names the columns of `solution.states` in order; `controls` and `derivatives`
+/// are (column of `solution.controls`, Moco name) pairs (derivatives: the accelerations of
+/// implicit dynamics, `…/accel`).
+pub fn moco_trajectory_sto(
+    state_labels: &[String],
+    controls: &[(usize, String)],
+    derivatives: &[(usize, String)],
+    solution: &Solution,
+) -> String {
+    let st = &solution.states;
+    let ct = &solution.controls;
+    let mut s = format!(
+        "inDegrees=no\nnum_controls={}\nnum_derivatives={}\nnum_input_controls=0\nnum_multipliers=0\nnum_parameters={}\nnum_slacks=0\nnum_states={}\nDataType=double\nversion=3\nOpenSimVersion=4.6\nendheader\ntime",
+        controls.len(),
+        derivatives.len(),
+        solution.parameters.len(),
+        state_labels.len()
+    );
+    let control_columns: Vec<&(usize, String)> = controls.iter().chain(derivatives).collect();
+    for label in state_labels
+        .iter()
+        .chain(control_columns.iter().map(|(_, n)| n))
+        .chain(solution.parameters.iter().map(|(n, _)| n))
+    {
+        s.push('\t');
+        s.push_str(label);
+    }
+    s.push('\n');
+    for (r, &t) in st.time.iter().enumerate() {
+        let _ = write!(s, "{t:.15e}");
+        for v in st.rows[r].iter().take(state_labels.len()) {
+            let _ = write!(s, "\t{v:.15e}");
+        }
+        let cr = crate::moco2d::control_row(ct, t);
+        for (k, _) in &control_columns {
+            let v = cr.map(|row| ct.rows[row][*k]).unwrap_or(f64::NAN);
+            let _ = write!(s, "\t{v:.15e}");
+        }
+        for (_, v) in &solution.parameters {
+            let v = if r == 0 { *v } else { f64::NAN };
+            let _ = write!(s, "\t{v:.15e}");
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// An ExternalLoads file for the GRF table `datafile` (relative to the XML's folder): one
+/// `ExternalForce` per foot, `(name, body, column prefix)`, with OpenSim's
+/// `ground_force_v*`/`ground_force_p*`/`ground_torque_*` identifiers, force and point in
+/// ground.
+pub fn external_loads_xml(datafile: &str, feet: &[(String, String, String)]) -> String {
+    let mut s = String::from(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n<OpenSimDocument Version=\"40000\">\n\t<ExternalLoads name=\"externalloads\">\n\t\t<objects>\n",
+    );
+    for (name, body, prefix) in feet {
+        let _ = write!(
+            s,
+            "\t\t\t<ExternalForce name=\"{name}\">\n\t\t\t\t<isDisabled>false</isDisabled>\n\t\t\t\t<applied_to_body>{body}</applied_to_body>\n\t\t\t\t<force_expressed_in_body>ground</force_expressed_in_body>\n\t\t\t\t<point_expressed_in_body>ground</point_expressed_in_body>\n\t\t\t\t<force_identifier>{prefix}ground_force_v</force_identifier>\n\t\t\t\t<point_identifier>{prefix}ground_force_p</point_identifier>\n\t\t\t\t<torque_identifier>{prefix}ground_torque_</torque_identifier>\n\t\t\t\t<data_source_name>Unassigned</data_source_name>\n\t\t\t</ExternalForce>\n"
+        );
+    }
+    let _ = write!(
+        s,
+        "\t\t</objects>\n\t\t<groups />\n\t\t<datafile>{datafile}</datafile>\n\t\t<external_loads_model_kinematics_file />\n\t\t<lowpass_cutoff_frequency_for_load_kinematics>-1</lowpass_cutoff_frequency_for_load_kinematics>\n\t</ExternalLoads>\n</OpenSimDocument>\n"
+    );
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use osim::table::{parse_sto, TableReadSettings};
+
+    fn table(labels: &[&str], time: &[f64], rows: Vec<Vec<f64>>) -> ocp::Table {
+        ocp::Table {
+            labels: labels.iter().map(|l| l.to_string()).collect(),
+            time: time.to_vec(),
+            rows,
+        }
+    }
+
+    /// Two nodes, one coordinate, a torque, an acceleration and a GRF control, two parameters.
+    fn solution() -> Solution {
+        let time = [0.0, 0.1];
+        Solution {
+            status: ocp::SolveStatus::Solved,
+            partial: false,
+            iterations: 1,
+            objective: 0.5,
+            objective_terms: Vec::new(),
+            final_time: 0.1,
+            states: table(&["q", "u"], &time, vec![vec![0.1, 1.0], vec![0.2, 2.0]]),
+            controls: table(
+                &["knee_moment", "knee_accel", "grf_r_y"],
+                &time,
+                vec![vec![10.0, -1.0, 700.0], vec![20.0, -2.0, 800.0]],
+            ),
+            state_derivatives: None,
+            parameters: vec![("stiffness".into(), 1e6), ("dissipation".into(), 0.08)],
+            defect_multipliers: table(&[], &[], Vec::new()),
+            residual_multipliers: None,
+            path_multipliers: None,
+            boundary_multipliers: Vec::new(),
+            timing: ocp::SolveTiming::default(),
+            non_finite: None,
+        }
+    }
+
+    /// The layout `MocoTrajectory(filepath)` reads: the header counts add up to the columns,
+    /// which come as states, controls, derivatives, parameters; a parameter's value is on the
+    /// first row only (NaN below, as Moco writes them); controls are picked by column.
+    #[test]
+    fn moco_trajectory_has_moco_header_counts_and_column_order() {
+        let states = vec![
+            "/jointset/knee/knee_angle/value".to_string(),
+            "/jointset/knee/knee_angle/speed".to_string(),
+        ];
+        let text = moco_trajectory_sto(
+            &states,
+            &[(0, "/forceset/knee_moment".into())],
+            &[(1, "/jointset/knee/knee_angle/accel".into())],
+            &solution(),
+        );
+        let nan_ok = TableReadSettings {
+            allow_non_finite: true,
+        };
+        let t = parse_sto(&text, Path::new("solution.sto"), &nan_ok).unwrap();
+        let count = |key: &str| -> usize { t.metadata_value(key).unwrap().parse().unwrap() };
+        assert_eq!(
+            (
+                count("num_states"),
+                count("num_controls"),
+                count("num_derivatives"),
+                count("num_parameters"),
+                count("num_multipliers"),
+                count("num_slacks")
+            ),
+            (2, 1, 1, 2, 0, 0)
+        );
+        assert_eq!(t.in_degrees, Some(false));
+        assert_eq!(
+            t.column_labels,
+            [
+                "/jointset/knee/knee_angle/value",
+                "/jointset/knee/knee_angle/speed",
+                "/forceset/knee_moment",
+                "/jointset/knee/knee_angle/accel",
+                "stiffness",
+                "dissipation"
+            ]
+        );
+        assert_eq!(t.time, [0.0, 0.1]);
+        assert_eq!(t.data[1][..4], [0.2, 2.0, 20.0, -2.0]);
+        assert_eq!(t.data[0][4..], [1e6, 0.08]);
+        assert!(t.data[1][4].is_nan() && t.data[1][5].is_nan());
+    }
+
+    /// The external loads file read back by the project's OpenSim reader binds each foot's
+    /// force, point and torque to the GRF table's columns.
+    #[test]
+    fn external_loads_bind_each_foot_to_its_grf_columns() {
+        let dir =
+            std::env::temp_dir().join(format!("sprint_external_loads_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut labels = Vec::new();
+        for prefix in ["", "1_"] {
+            for kind in ["ground_force_v", "ground_force_p", "ground_torque_"] {
+                for axis in ["x", "y", "z"] {
+                    labels.push(format!("{prefix}{kind}{axis}"));
+                }
+            }
+        }
+        let row: Vec<f64> = (0..18).map(|k| k as f64).collect();
+        let grf = osim::table::Table {
+            name: "grf".into(),
+            column_labels: labels,
+            time: vec![0.0, 1.0],
+            data: vec![row.clone(), row],
+            in_degrees: Some(false),
+            metadata: Vec::new(),
+        };
+        osim::table::write_sto(&dir.join("s_grf.mot"), &grf).unwrap();
+        let xml = external_loads_xml(
+            "s_grf.mot",
+            &[
+                ("right".into(), "calcn_r".into(), String::new()),
+                ("left".into(), "calcn_l".into(), "1_".into()),
+            ],
+        );
+        let path = dir.join("s_grf_external_loads.xml");
+        std::fs::write(&path, xml).unwrap();
+        let loads = osim::external_loads::read_external_loads(&path).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(loads.forces.len(), 2);
+        let left = loads.force("left").unwrap();
+        assert_eq!(left.spec.applied_to_body, "calcn_l");
+        assert_eq!(left.spec.force_identifier, "1_ground_force_v");
+        // The left foot's columns are the second nine of the table (values 9 to 17).
+        assert_eq!(left.force_columns, Some([9, 10, 11]));
+        assert_eq!(left.point_columns, Some([12, 13, 14]));
+        assert_eq!(left.torque_columns, Some([15, 16, 17]));
+        let sample = left.evaluate(0.5);
+        assert_eq!(sample.force, Some([9.0, 10.0, 11.0]));
+        let right = loads.force("right").unwrap().evaluate(0.5);
+        assert_eq!(right.torque, Some([6.0, 7.0, 8.0]));
+    }
 }
