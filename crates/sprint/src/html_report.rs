@@ -128,8 +128,8 @@ pub fn describe_file(path: &str, name: &str) -> FileEntry {
                 "OpenSim: `TimeSeriesTable`, `StatesTrajectory`; GUI Tools › Plot",
             ),
             "solution.sto" => (
-                "the solution as an OpenSim Moco trajectory (states, controls, parameters)",
-                "OpenSim Moco: `MocoTrajectory(\"…_solution.sto\")`, `opensim-moco visualize`",
+                "the solution as an OpenSim Moco trajectory: states, torques as controls (N·m or N: actuators of optimal force 1), implicit accelerations, contact parameters",
+                "OpenSim Moco: `MocoTrajectory(\"…_solution.sto\")`, then `MocoStudy.visualize` or `exportToStatesTable`",
             ),
             "motion.mot" => (
                 "solved motion, coordinates in degrees",
@@ -192,9 +192,15 @@ pub fn describe_file(path: &str, name: &str) -> FileEntry {
                 "demo: the sprinter with the perturbed contact parameters the solve starts from",
                 "OpenSim GUI: File › Open Model",
             ),
-            _ if file.ends_with(".png") || file.ends_with(".svg") => {
-                ("static figure", "an image viewer or web browser")
-            }
+            _ if file.ends_with(".png") || file.ends_with(".svg") => (
+                match file.split('.').next().unwrap_or("") {
+                    "grf" => "static figure: stance-foot GRF, experimental solid red, simulated dashed blue",
+                    "joint_angles" => "static figure: joint angles, experimental solid red, simulated dashed blue",
+                    "torques" => "static figure: joint torques and pelvis residuals",
+                    _ => "static figure",
+                },
+                "an image viewer or web browser",
+            ),
             _ if file.ends_with(".toml") => (
                 "the study file of this run",
                 "a text editor; `sprintsim track`",
@@ -227,6 +233,20 @@ fn esc(s: &str) -> String {
         }
     }
     out
+}
+
+/// Escaped text with each `…` span as `<code>`.
+fn esc_code(s: &str) -> String {
+    s.split('`')
+        .enumerate()
+        .map(|(k, part)| {
+            if k % 2 == 1 {
+                format!("<code>{}</code>", esc(part))
+            } else {
+                esc(part)
+            }
+        })
+        .collect()
 }
 
 /// A figure with about three significant digits (plain decimals between 1e-4 and 1e6).
@@ -740,8 +760,8 @@ pub fn render(data: &ReportData) -> String {
             "<tr><td><a href=\"{}\"><code>{}</code></a></td><td>{}</td><td>{}</td></tr>",
             esc(&f.path),
             esc(&f.path),
-            esc(&f.what),
-            esc(&f.opens_with)
+            esc_code(&f.what),
+            esc_code(&f.opens_with)
         );
     }
     out.push_str("</table>\n</main>\n");
@@ -917,8 +937,9 @@ pub(crate) mod tests {
         assert_eq!(json["groups"][0]["panels"][1]["min_span"], 2.0);
         assert_eq!(json["convergence"]["mu"].as_array().unwrap().len(), 4);
         assert_eq!(data.plot_count(), 5);
-        // The file index.
+        // The file index, `…` as code.
         assert!(page.contains("File › Load Motion"));
+        assert_eq!(esc_code("a `<b>` c"), "a <code>&lt;b&gt;</code> c");
     }
 
     #[test]

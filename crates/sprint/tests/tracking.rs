@@ -243,6 +243,7 @@ fn twin_experiment_recovers_contact_and_motion_and_every_output_opens() {
                 let page = std::fs::read_to_string(f).unwrap();
                 assert!(page.contains("id=\"report-data\""), "{name}");
                 assert!(page.contains("9 of 9 rows within Table 1"), "{name}");
+                check_in_browser(f, outcome.report.plot_count());
             }
             Some("json") => {
                 let v: serde_json::Value =
@@ -309,6 +310,57 @@ fn twin_experiment_recovers_contact_and_motion_and_every_output_opens() {
         assert!(!summary["solver"][key].is_null(), "solver.{key}");
     }
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `report.html` of a real solve in headless Chromium (skipped where it is not installed,
+/// except on CI, where `.ci/run` installs it): every plot drawn, no script error.
+fn check_in_browser(page: &Path, plots: usize) {
+    let chromium = Path::new("/usr/bin/chromium");
+    if !chromium.exists() {
+        assert_ne!(
+            std::env::var("CI").as_deref(),
+            Ok("true"),
+            "/usr/bin/chromium is missing on CI: .ci/run installs the `chromium` package"
+        );
+        return;
+    }
+    let profile = page.with_file_name("chromium_profile");
+    let out = std::process::Command::new("timeout")
+        .arg("120")
+        .arg(chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--virtual-time-budget=10000",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg("--dump-dom")
+        .arg(format!("file://{}", page.display()))
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_dir_all(&profile);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let dom = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        !dom.contains("data-errors="),
+        "script errors in {}",
+        page.display()
+    );
+    let marker = format!("data-rendered=\"{plots} plots\"");
+    assert!(dom.contains(&marker), "no `{marker}` in the DOM");
+    // No plot without data: every one has at least one series drawn.
+    assert!(!dom.contains("data-series=\"0\""));
+    assert_eq!(dom.matches("data-series=").count(), plots);
 }
 
 /// The committed "measured" stance is a motion the athlete could make: every coordinate of every
