@@ -84,9 +84,11 @@ pub struct ReportData {
     pub title: String,
     /// One line under the title (trial, window, nodes).
     pub subtitle: String,
-    pub rmse: RmseTable,
+    /// The RMSE rows against Table 1 of the 2018 abstract (the sprint stance studies).
+    pub rmse: Option<RmseTable>,
     pub reference: RmseTable,
-    pub residuals: Residuals,
+    /// The pelvis residuals (studies with pelvis actuators).
+    pub residuals: Option<Residuals>,
     pub solver: SolverSummary,
     /// Every solver iteration, in order.
     pub convergence: Vec<IterationInfo>,
@@ -454,7 +456,7 @@ const SCRIPT: &str = r#"
   var conv = document.getElementById('convergence');
   if (conv && c.iteration && c.iteration.length) {
     var allPositive = c.objective.every(function (x) { return finite(x) && x > 0; });
-    var w = Math.min(660, conv.clientWidth / 2 - 20) || 640;
+    var w = Math.min(640, Math.floor(conv.clientWidth / 2) - 40) || 600;
     make(box(conv), {
       title: 'Objective', width: w, height: 260,
       scales: { x: { time: false }, y: allPositive ? { distr: 3, log: 10 } : {} },
@@ -531,8 +533,8 @@ fn verdict(pass: bool) -> &'static str {
     }
 }
 
-fn rmse_html(out: &mut String, data: &ReportData) {
-    let rows = data.rmse.rows();
+fn rmse_html(out: &mut String, rmse: &RmseTable, data: &ReportData) {
+    let rows = rmse.rows();
     let reference = data.reference.rows();
     let within = rows
         .iter()
@@ -709,8 +711,12 @@ pub fn render(data: &ReportData) -> String {
         esc(&data.title),
         esc(&data.subtitle)
     );
-    rmse_html(&mut out, data);
-    residuals_html(&mut out, &data.residuals);
+    if let Some(rmse) = &data.rmse {
+        rmse_html(&mut out, rmse, data);
+    }
+    if let Some(residuals) = &data.residuals {
+        residuals_html(&mut out, residuals);
+    }
     solver_html(&mut out, &data.solver);
     if !data.convergence.is_empty() {
         let _ = writeln!(
@@ -734,10 +740,18 @@ pub fn render(data: &ReportData) -> String {
                 LineKind::Experimental => ("experimental", "solid red"),
                 LineKind::Simulated => ("simulated", "dashed blue"),
             };
+            // The series' own label ("reference" where the tracked data are not measured).
+            let label = g
+                .panels
+                .iter()
+                .flat_map(|p| &p.lines)
+                .find(|l| l.kind == *k)
+                .map_or(word, |l| l.label.as_str());
             let _ = write!(
                 out,
-                "<label><input type=\"checkbox\" checked data-toggle=\"{word}\" data-group=\"{}\"> {word} ({style})</label>",
-                esc(&g.id)
+                "<label><input type=\"checkbox\" checked data-toggle=\"{word}\" data-group=\"{}\"> {} ({style})</label>",
+                esc(&g.id),
+                esc(label)
             );
         }
         out.push_str("<span class=\"hint\">Hover for values, drag to zoom, double-click to reset; the cursor is shared by the panels of a group.</span></p>\n");
@@ -804,9 +818,9 @@ pub(crate) mod tests {
         ReportData {
             title: "Tracking <test>".into(),
             subtitle: "synthetic".into(),
-            rmse,
+            rmse: Some(rmse),
             reference: RmseTable::ABSTRACT_2018,
-            residuals,
+            residuals: Some(residuals),
             solver: SolverSummary {
                 status: "Solved".into(),
                 converged: true,

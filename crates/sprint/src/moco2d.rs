@@ -1455,15 +1455,17 @@ pub struct Moco2dOutcome {
     pub max_speed: f64,
 }
 
-/// Forwards progress and keeps the last report.
+/// Forwards progress and keeps every report (the convergence history of `report.html`).
 struct Recorder<'a> {
     inner: &'a mut dyn ProgressSink,
     last: IterationInfo,
+    history: Vec<IterationInfo>,
 }
 
 impl ProgressSink for Recorder<'_> {
     fn iteration(&mut self, info: &IterationInfo) {
         self.last = *info;
+        self.history.push(*info);
         self.inner.iteration(info);
     }
 }
@@ -1537,6 +1539,7 @@ pub fn solve_and_write(
     let mut recorder = Recorder {
         inner: progress,
         last: IterationInfo::default(),
+        history: Vec::new(),
     };
     let start = Instant::now();
     let result = ocp::solve(
@@ -1607,7 +1610,197 @@ pub fn solve_and_write(
         path: summary,
         source,
     })?;
+    write_report(problem, &solution, &outcome, &recorder.history, output_dir)?;
     Ok(outcome)
+}
+
+/// `convergence.csv` and `report.html`: the tracking errors, solver figures, convergence
+/// history and the solution against the reference (coordinates, GRF in body weights).
+fn write_report(
+    problem: &Moco2dProblem,
+    solution: &ocp::Solution,
+    outcome: &Moco2dOutcome,
+    history: &[IterationInfo],
+    dir: &Path,
+) -> Result<(), Moco2dError> {
+    use crate::html_report::{
+        describe_file, Line, LineKind, Panel, PlotGroup, ReportData, Section,
+    };
+    let write = |name: &str, text: &str| {
+        let path = dir.join(name);
+        osim::table::write_atomic(&path, text.as_bytes())
+            .map_err(|source| Moco2dError::Write { path, source })
+    };
+    write(
+        "convergence.csv",
+        &crate::tracking::convergence_csv(history),
+    )?;
+    let names = problem.names();
+    let nq = problem.nq();
+    let st = &solution.states;
+    let line = |label: &str, kind, values| Line {
+        label: label.into(),
+        kind,
+        values,
+    };
+    let coordinates = (0..nq)
+        .map(|c| {
+            let rotational = crate::tracking::experiment::is_rotational(&problem.model, c);
+            let (unit, scale, min_span) = if rotational {
+                ("deg", 180.0 / std::f64::consts::PI, 2.0)
+            } else {
+                ("m", 1.0, 0.02)
+            };
+            let path = &names.states[c];
+            let title = path.rsplit('/').nth(1).unwrap_or(path).to_string();
+            Panel {
+                title,
+                unit: unit.into(),
+                min_span,
+                time: st.time.clone(),
+                lines: vec![
+                    line(
+                        "reference",
+                        LineKind::Experimental,
+                        st.time
+                            .iter()
+                            .map(|&t| problem.coordinate_refs[c].value(t) * scale)
+                            .collect(),
+                    ),
+                    line(
+                        "simulated",
+                        LineKind::Simulated,
+                        st.rows.iter().map(|r| r[c] * scale).collect(),
+                    ),
+                ],
+            }
+        })
+        .collect();
+    let forces: Vec<Vec<[f64; 3]>> = st
+        .rows
+        .iter()
+        .map(|r| problem.group_forces(&r[..nq], &r[nq..2 * nq]))
+        .collect();
+    let bw = problem.weight_n;
+    let mut grf = Vec::new();
+    for (g, (name, _, refs)) in problem.groups.iter().enumerate() {
+        for (i, axis) in ["x", "y", "z"].iter().enumerate() {
+            let reference: Vec<f64> = st.time.iter().map(|&t| refs[i].value(t) / bw).collect();
+            let simulated: Vec<f64> = forces.iter().map(|f| f[g][i] / bw).collect();
+            if reference.iter().chain(&simulated).all(|v| v.abs() < 1e-12) {
+                continue;
+            }
+            grf.push(Panel {
+                title: format!("{name} {axis}"),
+                unit: "BW".into(),
+                min_span: 0.1,
+                time: st.time.clone(),
+                lines: vec![
+                    line("reference", LineKind::Experimental, reference),
+                    line("simulated", LineKind::Simulated, simulated),
+                ],
+            });
+        }
+    }
+    let t = outcome.timing;
+    let mut files: Vec<_> = [
+        "moco_2d_walking_solution.sto",
+        "summary.json",
+        "convergence.csv",
+        "report.html",
+    ]
+    .iter()
+    .map(|f| describe_file(f, "moco_2d_walking"))
+    .collect();
+    files[0].what =
+        "the solution as an OpenSim Moco trajectory (states, muscle excitations, lumbar control)"
+            .into();
+    let e = &outcome.tracking;
+    let mut tracking_rows = vec![
+        (
+            "coordinate value RMS, mean (rad and m)".to_string(),
+            format!("{:.5}", e.coordinate_value_rms_mean),
+        ),
+        (
+            "GRF RMS, all tracked components (N)".to_string(),
+            format!("{:.3}", e.grf_rms_total_n),
+        ),
+    ];
+    for (k, v) in &e.grf_rms_n {
+        tracking_rows.push((format!("GRF RMS {k} (N)"), format!("{v:.3}")));
+    }
+    let data = ReportData {
+        title: "sprintsim tracking: OpenSim Moco's 2D walking example".into(),
+        subtitle: format!(
+            "{}, {} mesh intervals; the reference is the example's tracked data",
+            outcome.transcription, outcome.mesh_intervals
+        ),
+        rmse: None,
+        reference: crate::report::RmseTable::ABSTRACT_2018,
+        residuals: None,
+        solver: crate::tracking::SolverSummary {
+            status: outcome.status.clone(),
+            converged: outcome.converged,
+            iterations: outcome.iterations,
+            wall_time_s: outcome.wall_time_s,
+            derivative_time_s: t.derivative_s,
+            function_time_s: t.function_s,
+            solver_time_s: t.solver_s,
+            time_per_iteration_s: outcome.wall_time_s / outcome.iterations.max(1) as f64,
+            objective: outcome.objective,
+            variables: st.labels.len() * st.time.len()
+                + solution.controls.labels.len() * solution.controls.time.len()
+                + solution.parameters.len(),
+            nodes: st.time.len(),
+            dynamics: outcome.transcription.clone(),
+        },
+        convergence: history.to_vec(),
+        groups: vec![
+            PlotGroup {
+                id: "coordinates".into(),
+                title: "Coordinates".into(),
+                panels: coordinates,
+            },
+            PlotGroup {
+                id: "grf".into(),
+                title: "Ground reaction forces".into(),
+                panels: grf,
+            },
+        ],
+        sections: vec![
+            Section {
+                title: "Tracking errors (RMS against the reference)".into(),
+                rows: tracking_rows,
+            },
+            Section {
+                title: "Objective terms (unweighted)".into(),
+                rows: outcome
+                    .objective_terms
+                    .iter()
+                    .map(|(k, v)| (k.clone(), format!("{v:.6e}")))
+                    .collect(),
+            },
+            Section {
+                title: "Constraints".into(),
+                rows: vec![
+                    (
+                        "largest violation (physical units)".into(),
+                        format!("{:.3e}", outcome.max_constraint_violation),
+                    ),
+                    (
+                        "lumbarAct periodicity gap".into(),
+                        format!("{:.3e}", outcome.lumbar_control_periodicity_gap),
+                    ),
+                    (
+                        "largest |speed| (rad/s or m/s)".into(),
+                        format!("{:.3}", outcome.max_speed),
+                    ),
+                ],
+            },
+        ],
+        files,
+    };
+    write("report.html", &crate::html_report::render(&data))
 }
 
 /// The solution as a MocoTrajectory `.sto` (header keys as `MocoTrajectory::write`), states then

@@ -292,6 +292,16 @@ fn example_ends_feasible_and_tracks_like_moco() {
     );
     let sto = std::fs::read_to_string(out_dir.join("moco_2d_walking_solution.sto")).unwrap();
     assert!(sto.contains("num_states=38") && sto.contains("/soleus_l/activation\t"));
+    // The convergence history (a row per iteration) and the report with a panel per
+    // coordinate (9) and the tracked GRF components.
+    let csv = std::fs::read_to_string(out_dir.join("convergence.csv")).unwrap();
+    assert!(csv.lines().count() > outcome.iterations, "{csv}");
+    let page = std::fs::read_to_string(out_dir.join("report.html")).unwrap();
+    assert!(page.contains("id=\"grid-coordinates\"") && page.contains("id=\"grid-grf\""));
+    assert_eq!(
+        page.matches("\"kind\":\"simulated\"").count(),
+        p.nq() + outcome.tracking.grf_rms_n.len()
+    );
     std::fs::remove_dir_all(&out_dir).ok();
 }
 

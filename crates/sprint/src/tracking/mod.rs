@@ -952,9 +952,9 @@ fn write_outputs(
                 .map(|f| f.to_string_lossy().to_string())
                 .unwrap_or_default()
         ),
-        rmse,
+        rmse: Some(rmse),
         reference: RmseTable::ABSTRACT_2018,
-        residuals: residuals.clone(),
+        residuals: Some(residuals.clone()),
         solver: solver.clone(),
         convergence: history.to_vec(),
         groups,
@@ -982,7 +982,7 @@ fn write_outputs(
 }
 
 /// `convergence.csv`: one row per IPOPT iteration.
-fn convergence_csv(history: &[IterationInfo]) -> String {
+pub(crate) fn convergence_csv(history: &[IterationInfo]) -> String {
     let mut out = String::from(
         "iteration,objective,primal_infeasibility,dual_infeasibility,mu,restoration,elapsed_s\n",
     );
