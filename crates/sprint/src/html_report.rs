@@ -71,6 +71,58 @@ pub struct FileEntry {
     pub opens_with: String,
 }
 
+/// Body-origin positions over time for the stick-figure animation (ground frame, metres,
+/// y up): a line joins each body's origin to its parent's.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Animation {
+    pub time: Vec<f64>,
+    pub bodies: Vec<String>,
+    /// The parent body's index into `bodies` (`None`: drawn as a root, no line).
+    pub parents: Vec<Option<usize>>,
+    /// `frames[k][b]`: body `b`'s origin at `time[k]`.
+    pub frames: Vec<Vec<[f64; 3]>>,
+    /// Height of the floor (m), drawn as a line.
+    pub floor_y: f64,
+}
+
+impl Animation {
+    /// The body origins of `model` at each row of `q` (forward kinematics), ground left out.
+    pub fn from_motion(model: &model::Model, time: &[f64], q: &[Vec<f64>], floor_y: f64) -> Self {
+        let moving: Vec<usize> = (0..model.bodies.len())
+            .filter(|&b| model.bodies[b].joint.is_some())
+            .collect();
+        let index = |body: usize| moving.iter().position(|&b| b == body);
+        let parents = moving
+            .iter()
+            .map(|&b| {
+                let joint = model.bodies[b].joint?;
+                index(model.joints[joint.0].parent.0)
+            })
+            .collect();
+        let mut data = model::multibody::Data::<f64>::new(model);
+        let frames = q
+            .iter()
+            .map(|row| {
+                model::multibody::forward_kinematics_position(model, &mut data, row);
+                moving
+                    .iter()
+                    .map(|&b| data.world_from_body[b].translation.to_array())
+                    .collect()
+            })
+            .collect();
+        Animation {
+            time: time.to_vec(),
+            bodies: moving
+                .iter()
+                .map(|&b| model.bodies[b].name.clone())
+                .collect(),
+            parents,
+            frames,
+            floor_y,
+        }
+    }
+}
+
 /// A titled two-column table (calibrated contact, demo recovery).
 #[derive(Clone, Debug, Default)]
 pub struct Section {
@@ -93,6 +145,8 @@ pub struct ReportData {
     /// Every solver iteration, in order.
     pub convergence: Vec<IterationInfo>,
     pub groups: Vec<PlotGroup>,
+    /// The solved motion as a stick figure, when the model's kinematics are at hand.
+    pub animation: Option<Animation>,
     pub sections: Vec<Section>,
     pub files: Vec<FileEntry>,
 }
@@ -285,6 +339,17 @@ fn round6(v: f64) -> f64 {
 struct Payload<'a> {
     convergence: ConvergencePayload,
     groups: Vec<GroupPayload<'a>>,
+    animation: Option<AnimationPayload<'a>>,
+}
+
+#[derive(Serialize)]
+struct AnimationPayload<'a> {
+    time: Vec<f64>,
+    bodies: &'a [String],
+    parents: &'a [Option<usize>],
+    /// Frame-major, body-major x, y, z (rounded to 0.1 mm).
+    xyz: Vec<f64>,
+    floor_y: f64,
 }
 
 #[derive(Serialize)]
@@ -355,6 +420,18 @@ fn payload_json(data: &ReportData) -> String {
                     .collect(),
             })
             .collect(),
+        animation: data.animation.as_ref().map(|a| AnimationPayload {
+            time: round(&a.time),
+            bodies: &a.bodies,
+            parents: &a.parents,
+            xyz: a
+                .frames
+                .iter()
+                .flat_map(|f| f.iter().flatten())
+                .map(|v| (v * 1e4).round() / 1e4)
+                .collect(),
+            floor_y: a.floor_y,
+        }),
     };
     // Non-finite values serialise as `null` (a gap in the plot). `</` is escaped so that no
     // string in the data can close the script element.
@@ -501,6 +578,66 @@ const SCRIPT: &str = r#"
       plots[g.id].push(u);
     });
   });
+
+  var anim = data.animation;
+  var stage = document.getElementById('stick-figure');
+  if (anim && stage) {
+    var canvas = stage.querySelector('canvas');
+    var ctx = canvas.getContext('2d');
+    var nb = anim.bodies.length, nf = anim.time.length;
+    var slider = document.getElementById('stick-time');
+    var azimuth = document.getElementById('stick-azimuth');
+    var label = document.getElementById('stick-label');
+    slider.max = String(nf - 1);
+    function at(k, b) { var i = 3 * (k * nb + b); return [anim.xyz[i], anim.xyz[i + 1], anim.xyz[i + 2]]; }
+    function project(p, az) { return [p[0] * Math.cos(az) + p[2] * Math.sin(az), p[1]]; }
+    function bounds(az) {
+      var lo = [Infinity, Math.min(Infinity, anim.floor_y)], hi = [-Infinity, anim.floor_y];
+      for (var k = 0; k < nf; k++) for (var b = 0; b < nb; b++) {
+        var q = project(at(k, b), az);
+        lo[0] = Math.min(lo[0], q[0]); hi[0] = Math.max(hi[0], q[0]);
+        lo[1] = Math.min(lo[1], q[1]); hi[1] = Math.max(hi[1], q[1]);
+      }
+      return [lo, hi];
+    }
+    function draw() {
+      var k = +slider.value, az = (+azimuth.value) * Math.PI / 180;
+      var bb = bounds(az), pad = 30;
+      var sx = (canvas.width - 2 * pad) / Math.max(hi0(bb, 0), 1e-6);
+      var sy = (canvas.height - 2 * pad) / Math.max(hi0(bb, 1), 1e-6);
+      var sc = Math.min(sx, sy);
+      function px(q) { return [pad + (q[0] - bb[0][0]) * sc, canvas.height - pad - (q[1] - bb[0][1]) * sc]; }
+      ctx.clearRect(0, 0, canvas.width, canvas.height);
+      ctx.strokeStyle = '#999'; ctx.lineWidth = 1;
+      var f0 = px([bb[0][0], anim.floor_y]), f1 = px([bb[1][0], anim.floor_y]);
+      ctx.beginPath(); ctx.moveTo(f0[0] - pad, f0[1]); ctx.lineTo(f1[0] + pad, f1[1]); ctx.stroke();
+      ctx.lineWidth = 3; ctx.lineCap = 'round';
+      for (var b = 0; b < nb; b++) {
+        var p = anim.parents[b];
+        if (p === null || p === undefined) continue;
+        var name = anim.bodies[b];
+        ctx.strokeStyle = /_r$/.test(name) ? '#1f77b4' : (/_l$/.test(name) ? '#ff7f0e' : '#333');
+        var a = px(project(at(k, p), az)), c = px(project(at(k, b), az));
+        ctx.beginPath(); ctx.moveTo(a[0], a[1]); ctx.lineTo(c[0], c[1]); ctx.stroke();
+      }
+      ctx.fillStyle = '#222';
+      for (var b2 = 0; b2 < nb; b2++) {
+        var d = px(project(at(k, b2), az));
+        ctx.beginPath(); ctx.arc(d[0], d[1], 3, 0, 2 * Math.PI); ctx.fill();
+      }
+      label.textContent = 't = ' + anim.time[k].toFixed(4) + ' s (frame ' + (k + 1) + ' of ' + nf + ')';
+      canvas.setAttribute('data-frames', String(nf));
+    }
+    function hi0(bb, i) { return bb[1][i] - bb[0][i]; }
+    var timer = null;
+    document.getElementById('stick-play').addEventListener('click', function () {
+      if (timer) { clearInterval(timer); timer = null; return; }
+      timer = setInterval(function () { slider.value = String((+slider.value + 1) % nf); draw(); }, 40);
+    });
+    slider.addEventListener('input', draw);
+    azimuth.addEventListener('input', draw);
+    draw();
+  }
 
   Array.prototype.forEach.call(document.querySelectorAll('input[data-toggle]'), function (box) {
     box.addEventListener('change', function () {
@@ -757,6 +894,9 @@ pub fn render(data: &ReportData) -> String {
         out.push_str("<span class=\"hint\">Hover for values, drag to zoom, double-click to reset; the cursor is shared by the panels of a group.</span></p>\n");
         let _ = writeln!(out, "<div class=\"grid\" id=\"grid-{}\"></div>", esc(&g.id));
     }
+    if data.animation.is_some() {
+        out.push_str("<h2 id=\"motion\">Solved motion (stick figure)</h2>\n<p class=\"hint\">Body origins joined to their parents' (right side blue, left orange), from the model's forward kinematics at the solved coordinates. View angle 0° is the sagittal view from the side; 90° from the front.</p>\n<div id=\"stick-figure\" class=\"plot\"><canvas width=\"720\" height=\"480\"></canvas><p><button id=\"stick-play\" type=\"button\">play / pause</button> <label>time <input id=\"stick-time\" type=\"range\" min=\"0\" max=\"0\" value=\"0\"></label> <label>view angle <input id=\"stick-azimuth\" type=\"range\" min=\"-180\" max=\"180\" value=\"0\"></label> <span id=\"stick-label\"></span></p></div>\n");
+    }
     for s in &data.sections {
         let _ = writeln!(out, "<h2>{}</h2>\n<table>", esc(&s.title));
         for (k, v) in &s.rows {
@@ -905,6 +1045,16 @@ pub(crate) mod tests {
                     }],
                 },
             ],
+            animation: Some(Animation {
+                time: vec![0.0, 0.1],
+                bodies: vec!["pelvis".into(), "femur_r".into(), "tibia_r".into()],
+                parents: vec![None, Some(0), Some(1)],
+                frames: vec![
+                    vec![[0.0, 1.0, 0.0], [0.0, 0.9, 0.1], [0.1, 0.5, 0.1]],
+                    vec![[0.1, 1.0, 0.0], [0.1, 0.9, 0.1], [0.2, 0.5, 0.1]],
+                ],
+                floor_y: 0.0,
+            }),
             sections: vec![Section {
                 title: "Contact".into(),
                 rows: vec![("stiffness".into(), "1e6 N/m".into())],
@@ -1069,7 +1219,9 @@ pub(crate) mod tests {
         }
         assert_eq!(series_counts(&dom), expected);
         // uPlot draws on a canvas and writes a legend row per series.
-        assert_eq!(dom.matches("<canvas").count(), data.plot_count());
+        assert_eq!(dom.matches("<canvas").count(), data.plot_count() + 1);
         assert!(dom.contains("u-legend"));
+        // The stick figure drew its first frame.
+        assert!(dom.contains("data-frames=\"2\""), "stick figure not drawn");
     }
 }

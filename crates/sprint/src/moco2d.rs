@@ -1767,6 +1767,12 @@ fn write_report(
                 panels: grf,
             },
         ],
+        animation: Some(crate::html_report::Animation::from_motion(
+            &problem.model,
+            &st.time,
+            &st.rows.iter().map(|r| r[..nq].to_vec()).collect::<Vec<_>>(),
+            0.0,
+        )),
         sections: vec![
             Section {
                 title: "Tracking errors (RMS against the reference)".into(),

@@ -958,6 +958,12 @@ fn write_outputs(
         solver: solver.clone(),
         convergence: history.to_vec(),
         groups,
+        animation: Some(html_report::Animation::from_motion(
+            model,
+            &s.time,
+            &s.q,
+            exp.contact.floor_height_m,
+        )),
         sections: vec![contact_section(&contact)],
         files: Vec::new(),
     };
