@@ -255,9 +255,54 @@ fn twin_experiment_in_a_fresh_process() {
     for f in &outcome.files {
         let name = f.file_name().unwrap().to_string_lossy().to_string();
         match f.extension().and_then(|e| e.to_str()) {
+            Some("sto") if name.ends_with("_solution.sto") => {
+                // Moco's layout: NaN below the first row in the parameter columns.
+                let settings = osim::table::TableReadSettings {
+                    allow_non_finite: true,
+                };
+                let t = osim::table::read_table_with(f, &settings).unwrap();
+                let count = |k: &str| -> usize { t.metadata_value(k).unwrap().parse().unwrap() };
+                assert_eq!(count("num_states"), 2 * model.nq(), "{name}");
+                assert_eq!(count("num_controls"), model.nq(), "{name}");
+                assert_eq!(
+                    count("num_states")
+                        + count("num_controls")
+                        + count("num_derivatives")
+                        + count("num_parameters"),
+                    t.n_columns(),
+                    "{name}"
+                );
+                let last = t.n_columns() - 1;
+                assert!(
+                    t.data[0][last].is_finite() && t.data[1][last].is_nan(),
+                    "{name}"
+                );
+            }
             Some("sto") | Some("mot") => {
                 let t = osim::table::read_table(f).unwrap_or_else(|e| panic!("{name}: {e}"));
                 assert!(t.n_rows() > 0, "{name}");
+            }
+            Some("xml") => {
+                let loads = osim::external_loads::read_external_loads(f)
+                    .unwrap_or_else(|e| panic!("{name}: {e}"));
+                loads.check_bodies(&model).unwrap();
+                // The stance foot's force at mid-stance: the simulated vertical GRF, upwards
+                // and above half the demo sprinter's body weight (708 N).
+                let right = loads.force("right").unwrap();
+                let mid = 0.5 * (outcome.window.0 + outcome.window.1);
+                let force = right.evaluate(mid).force.unwrap();
+                assert!(force[1] > 354.0, "{name}: {force:?}");
+            }
+            Some("csv") => {
+                let text = std::fs::read_to_string(f).unwrap();
+                assert!(text.starts_with("iteration,objective,"), "{name}");
+                assert!(text.lines().count() > outcome.solver.iterations, "{name}");
+            }
+            Some("html") => {
+                let page = std::fs::read_to_string(f).unwrap();
+                assert!(page.contains("id=\"report-data\""), "{name}");
+                assert!(page.contains("9 of 9 rows within Table 1"), "{name}");
+                check_in_browser(f, outcome.report.plot_count());
             }
             Some("json") => {
                 let v: serde_json::Value =
@@ -323,6 +368,59 @@ fn twin_experiment_in_a_fresh_process() {
         assert!(!summary["solver"][key].is_null(), "solver.{key}");
     }
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `report.html` of a real solve in headless Chromium (skipped where it is not installed,
+/// except on CI, where `.ci/run` installs it): every plot drawn, no script error.
+fn check_in_browser(page: &Path, plots: usize) {
+    let chromium = Path::new("/usr/bin/chromium");
+    if !chromium.exists() {
+        assert_ne!(
+            std::env::var("CI").as_deref(),
+            Ok("true"),
+            "/usr/bin/chromium is missing on CI: .ci/run installs the `chromium` package"
+        );
+        return;
+    }
+    let profile = page.with_file_name("chromium_profile");
+    let out = std::process::Command::new("timeout")
+        .arg("120")
+        .arg(chromium)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--virtual-time-budget=10000",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg("--dump-dom")
+        .arg(format!("file://{}", page.display()))
+        .output()
+        .unwrap();
+    let _ = std::fs::remove_dir_all(&profile);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let dom = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        !dom.contains("data-errors="),
+        "script errors in {}",
+        page.display()
+    );
+    let marker = format!("data-rendered=\"{plots} plots\"");
+    assert!(dom.contains(&marker), "no `{marker}` in the DOM");
+    // No plot without data: every one has at least one series drawn.
+    assert!(!dom.contains("data-series=\"0\""));
+    assert_eq!(dom.matches("data-series=").count(), plots);
+    // The stick figure drew a frame of the solved motion.
+    assert!(dom.contains("data-frames=\""), "stick figure not drawn");
 }
 
 /// The committed "measured" stance is a motion the athlete could make: every coordinate of every
