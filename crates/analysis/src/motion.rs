@@ -37,6 +37,8 @@ pub struct CoordinateTrajectory {
     pub q: Vec<Vec<f64>>,
     /// `qdot[row][coordinate]`, the spline's first derivative at the rows.
     pub qdot: Vec<Vec<f64>>,
+    /// Model coordinates the table lacks, held at their default value (model order).
+    pub held_at_default: Vec<String>,
 }
 
 /// `true` for a label that names model state in OpenSim's path form (`/jointset/j/c/value`),
@@ -119,6 +121,13 @@ impl CoordinateTrajectory {
             time: table.time.clone(),
             q,
             qdot,
+            held_at_default: model
+                .coordinates
+                .iter()
+                .zip(&column_of)
+                .filter(|(_, k)| k.is_none())
+                .map(|(c, _)| c.name.clone())
+                .collect(),
         })
     }
 }
@@ -150,6 +159,19 @@ mod tests {
         assert!((traj.q[10][knee] - table.data[10][c].to_radians()).abs() < 1e-15);
         let ctx = table.column_index("pelvis_tx").unwrap();
         assert_eq!(traj.q[10][tx], table.data[10][ctx]);
+        assert!(traj.held_at_default.is_empty());
+        // Without the left knee's column: that coordinate is held at its default and named.
+        let mut partial = table.clone();
+        let k = partial.column_index("knee_angle_l").unwrap();
+        partial.column_labels.remove(k);
+        for row in &mut partial.data {
+            row.remove(k);
+        }
+        let held = CoordinateTrajectory::from_table(&model, &partial).unwrap();
+        assert_eq!(held.held_at_default, ["knee_angle_l"]);
+        let knee_l = model.coordinate_id("knee_angle_l").unwrap().0;
+        let default = model.coordinates[knee_l].default_value;
+        assert!(held.q.iter().all(|r| r[knee_l] == default));
         let range = traj.qdot.iter().map(|r| r[knee].abs()).fold(0.0, f64::max);
         for r in 1..traj.time.len() - 1 {
             let fd =

@@ -133,6 +133,7 @@ fn geometry(a: GeometryArgs, shell: &mut Shell) -> anyhow::Result<i32> {
     let model = load_model(&a.model, shell)?;
     let table = osim::table::read_table(&a.coordinates)?;
     let traj = CoordinateTrajectory::from_table(&model, &table)?;
+    warn_held_at_default(&traj, &a.coordinates, shell);
     let mut bytes = Vec::new();
     match &a.polynomial {
         Some(file) => {
@@ -190,6 +191,7 @@ fn fit(a: FitArgs, shell: &mut Shell) -> anyhow::Result<i32> {
     let paths = load_paths(&model, &a.muscles, a.skip_unsupported, shell)?;
     let table = osim::table::read_table(&a.motion)?;
     let traj = CoordinateTrajectory::from_table(&model, &table)?;
+    warn_held_at_default(&traj, &a.motion, shell);
     let ranges = ranges_covering_motion(&model, &traj.q, a.margin);
     shell.status("Fitting", format!("{} muscle paths", paths.paths.len()));
     let name = a
@@ -209,4 +211,16 @@ fn fit(a: FitArgs, shell: &mut Shell) -> anyhow::Result<i32> {
     print!("{}", set.fit_quality_table());
     shell.status("Wrote", a.output.display());
     Ok(0)
+}
+
+/// A motion that leaves model coordinates out holds them at their defaults: say which.
+fn warn_held_at_default(traj: &CoordinateTrajectory, file: &std::path::Path, shell: &mut Shell) {
+    if !traj.held_at_default.is_empty() {
+        shell.warn(format!(
+            "`{}` has no column for {} of the model's coordinates, held at their default values: {}",
+            file.display(),
+            traj.held_at_default.len(),
+            traj.held_at_default.join(", ")
+        ));
+    }
 }
