@@ -928,6 +928,47 @@ pub fn render(data: &ReportData) -> String {
     out
 }
 
+/// Debian's Chromium (`apt-get install chromium`), which `.ci/run` installs for the report's
+/// browser checks.
+pub const CHROMIUM: &str = "/usr/bin/chromium";
+
+/// The DOM of `page` after its scripts ran in headless Chromium, with a fresh profile in the
+/// folder `profile` (removed afterwards): how the tests check that a report renders. The flags
+/// keep Chromium off the network (this workplace has none) and give the page ten seconds of
+/// virtual time to draw. `Err` carries the reason, with Chromium's stderr.
+pub fn headless_dom(page: &std::path::Path, profile: &std::path::Path) -> Result<String, String> {
+    let out = std::process::Command::new("timeout")
+        .arg("120")
+        .arg(CHROMIUM)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--disable-quic",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--virtual-time-budget=10000",
+            "--window-size=1400,3000",
+        ])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .arg("--dump-dom")
+        .arg(format!("file://{}", page.display()))
+        .output()
+        .map_err(|e| format!("cannot run {CHROMIUM}: {e}"))?;
+    let _ = std::fs::remove_dir_all(profile);
+    if out.status.success() {
+        Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+    } else {
+        Err(format!(
+            "chromium failed on `{}`: {}",
+            page.display(),
+            String::from_utf8_lossy(&out.stderr)
+        ))
+    }
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
@@ -1139,37 +1180,9 @@ pub(crate) mod tests {
         assert!(f.opens_with.contains("MocoTrajectory"), "{f:?}");
     }
 
-    /// Debian's Chromium, which `.ci/run` installs.
-    const CHROMIUM: &str = "/usr/bin/chromium";
-
     /// Opens `page` in headless Chromium and returns the DOM after the scripts ran.
     pub(crate) fn dump_dom(page: &std::path::Path, profile: &std::path::Path) -> String {
-        let out = std::process::Command::new("timeout")
-            .arg("120")
-            .arg(CHROMIUM)
-            .args([
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-quic",
-                "--no-first-run",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
-                "--virtual-time-budget=10000",
-                "--window-size=1400,3000",
-            ])
-            .arg(format!("--user-data-dir={}", profile.display()))
-            .arg("--dump-dom")
-            .arg(format!("file://{}", page.display()))
-            .output()
-            .expect("chromium runs");
-        assert!(
-            out.status.success(),
-            "chromium failed: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        String::from_utf8_lossy(&out.stdout).to_string()
+        headless_dom(page, profile).unwrap_or_else(|e| panic!("{e}"))
     }
 
     /// The `data-series` values of the plots, in page order.

@@ -373,42 +373,17 @@ fn twin_experiment_in_a_fresh_process() {
 /// `report.html` of a real solve in headless Chromium (skipped where it is not installed,
 /// except on CI, where `.ci/run` installs it): every plot drawn, no script error.
 fn check_in_browser(page: &Path, plots: usize) {
-    let chromium = Path::new("/usr/bin/chromium");
-    if !chromium.exists() {
+    if !Path::new(sprint::html_report::CHROMIUM).exists() {
         assert_ne!(
             std::env::var("CI").as_deref(),
             Ok("true"),
-            "/usr/bin/chromium is missing on CI: .ci/run installs the `chromium` package"
+            "{} is missing on CI: .ci/run installs the `chromium` package",
+            sprint::html_report::CHROMIUM
         );
         return;
     }
-    let profile = page.with_file_name("chromium_profile");
-    let out = std::process::Command::new("timeout")
-        .arg("120")
-        .arg(chromium)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--disable-quic",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--virtual-time-budget=10000",
-        ])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .arg("--dump-dom")
-        .arg(format!("file://{}", page.display()))
-        .output()
-        .unwrap();
-    let _ = std::fs::remove_dir_all(&profile);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let dom = String::from_utf8_lossy(&out.stdout);
+    let dom = sprint::html_report::headless_dom(page, &page.with_file_name("chromium_profile"))
+        .unwrap_or_else(|e| panic!("{e}"));
     assert!(
         !dom.contains("data-errors="),
         "script errors in {}",
