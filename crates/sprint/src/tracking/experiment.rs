@@ -87,11 +87,16 @@ impl Experiment {
         self.model.nq()
     }
 
+    /// Whether coordinate `i` belongs to a joint whose parent is ground (the pelvis's six).
+    pub fn is_pelvis_coordinate(&self, i: usize) -> bool {
+        let m = &self.model;
+        m.joints[m.coordinates[i].joint.0].parent.0 == 0
+    }
+
     /// The coordinates of the joints whose parent is ground (the pelvis's six).
     pub fn pelvis_coordinates(&self) -> Vec<usize> {
-        let m = &self.model;
         (0..self.nq())
-            .filter(|&i| m.joints[m.coordinates[i].joint.0].parent.0 == 0)
+            .filter(|&i| self.is_pelvis_coordinate(i))
             .collect()
     }
 

@@ -23,7 +23,7 @@ use crate::html_report::{self, describe_file, Line, LineKind, Panel, PlotGroup, 
 use crate::output::{write_atomic, WriteError};
 use crate::plot::{Figure, Series};
 use crate::report::{rmse_table, RmseInput, RmseTable};
-use crate::residuals::Residuals;
+use crate::residuals::{ResidualScale, Residuals};
 use crate::study::{DynamicsForm, Scheme, Study, StudyError};
 use experiment::{foot_word, is_rotational};
 use ocp::{
@@ -637,7 +637,7 @@ fn write_outputs(
     files.push(path);
 
     // Pelvis residuals against the measured external force and COM height.
-    let residuals = pelvis_residuals(exp, &s);
+    let residuals = pelvis_residuals(exp, &s, f.residual_scale);
     let path = dir.join("residuals.txt");
     write_atomic(&path, residuals.format().as_bytes())?;
     files.push(path);
@@ -714,7 +714,7 @@ fn write_outputs(
         figures.push(("grf", Figure::new("Ground reaction forces", panels)));
     }
     let joint_panels: Vec<(String, Vec<Series>)> = (0..nq)
-        .filter(|&i| model.joints[model.coordinates[i].joint.0].parent.0 != 0)
+        .filter(|&i| !exp.is_pelvis_coordinate(i))
         .map(|i| {
             (
                 format!("{} (deg)", coords[i]),
@@ -793,7 +793,7 @@ fn write_outputs(
             ],
         }
     };
-    let pelvis = |i: &usize| model.joints[model.coordinates[*i].joint.0].parent.0 == 0;
+    let pelvis = |i: &usize| exp.is_pelvis_coordinate(*i);
     groups.push(PlotGroup {
         id: "joint-angles".into(),
         title: "Joint angles".into(),
@@ -1040,9 +1040,9 @@ fn contact_section(c: &CalibratedContact) -> html_report::Section {
     }
 }
 
-/// The residuals of the ground-to-pelvis coordinates' torques, scaled by the experiment
-/// ([`Experiment::residual_scale`]).
-fn pelvis_residuals(exp: &Experiment, s: &Solved) -> Residuals {
+/// The residuals of the ground-to-pelvis coordinates' torques, scaled by the experiment's
+/// [`Experiment::residual_scale`] (computed once, by the problem).
+fn pelvis_residuals(exp: &Experiment, s: &Solved, scale: ResidualScale) -> Residuals {
     let model = &exp.model;
     let labels: Vec<(usize, &str, bool)> = exp
         .pelvis_coordinates()
@@ -1055,7 +1055,7 @@ fn pelvis_residuals(exp: &Experiment, s: &Solved) -> Residuals {
             )
         })
         .collect();
-    Residuals::new(&labels, &s.tau_time, &s.tau, exp.residual_scale())
+    Residuals::new(&labels, &s.tau_time, &s.tau, scale)
 }
 
 fn to_json<T: Serialize>(value: &T) -> String {

@@ -24,6 +24,7 @@
 //! τ_max the torque or force bound (2022 paper's normalisation of tracking terms by data range).
 
 use super::experiment::{is_rotational, Experiment, MIN_POSITION_RANGE, MIN_SPEED_RANGE};
+use crate::residuals::ResidualScale;
 use crate::study::{DynamicsForm, Foot, ResidualMode, Study};
 use model::contact::{
     smooth_sphere_half_space_force, HalfSpace, SmoothContactParameters, SphereKinematics,
@@ -65,7 +66,9 @@ pub struct TrackingFunctions<'e> {
     /// `[residuals] mode = "penalised"`: the weight with its 1/(T n) factor, and each pelvis
     /// coordinate with 1/threshold.
     w_residual: Option<f64>,
-    residual_scale: Vec<(usize, f64)>,
+    inv_residual_threshold: Vec<(usize, f64)>,
+    /// What the Hicks thresholds scale with (also the report's verdict).
+    pub residual_scale: ResidualScale,
     /// Bounds of each coordinate's actuator (the pelvis's set by the residual mode).
     pub tau_bounds: Vec<Bounds>,
     /// Index of the first parameter of each free group.
@@ -156,7 +159,7 @@ impl<'e> TrackingFunctions<'e> {
                 }
             })
             .collect();
-        let (w_residual, residual_scale) = match r.mode {
+        let (w_residual, inv_residual_threshold) = match r.mode {
             ResidualMode::Penalised => (
                 per(r.weight, pelvis.len()),
                 pelvis.iter().map(|&i| (i, 1.0 / hicks(i).0)).collect(),
@@ -195,7 +198,8 @@ impl<'e> TrackingFunctions<'e> {
             grf_axis_factors: w.grf_axis_factors,
             w_tau: per(w.torques, nq),
             w_residual,
-            residual_scale,
+            inv_residual_threshold,
+            residual_scale: scale,
             tau_bounds,
             p_positions: 0,
             p_stiffness,
@@ -222,7 +226,7 @@ impl<'e> TrackingFunctions<'e> {
         }
         if self.w_residual.is_some() {
             v.extend(
-                self.residual_scale
+                self.inv_residual_threshold
                     .iter()
                     .map(|&(i, _)| Integral::Residual(i)),
             );
@@ -435,7 +439,7 @@ impl OcpFunctions for TrackingFunctions<'_> {
             }
         }
         if let Some(w) = self.w_residual {
-            for &(i, inv_threshold) in &self.residual_scale {
+            for &(i, inv_threshold) in &self.inv_residual_threshold {
                 let e = pt.u[i] * inv_threshold;
                 out[o] = e * e * w;
                 o += 1;
