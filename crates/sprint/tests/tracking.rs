@@ -161,8 +161,7 @@ fn bad_input_is_rejected_before_solving() {
 /// The twin experiment runs in a process of its own, as `sprintsim demo` does: its solve
 /// stops in a flat valley of the objective, where the rounding of the linear algebra decides
 /// which point of it is reached, and that rounding depends on what the process did before
-/// (measured: with the real-trial solve earlier in the same process, 91 iterations and
-/// dissipation 42 % off, against 58 and 8 % in a fresh process, bit for bit repeatable).
+/// (measured in `docs/performance.md`, "A flat-valley solve depends on the process's history").
 #[test]
 fn twin_experiment_recovers_contact_and_motion_and_every_output_opens() {
     let name = "twin_experiment_in_a_fresh_process";
