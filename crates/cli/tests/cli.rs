@@ -419,6 +419,17 @@ fn moved_demo(name: &str, max_iter: usize) -> (PathBuf, &'static str) {
 #[test]
 fn a_moved_output_folder_tracks_again_and_an_unconverged_solve_exits_1() {
     let (top, study) = moved_demo("moved", 3);
+    // The original folder still exists, so the run below alone would not show that the moved
+    // copy finds its own files: every path in it must be relative and resolve inside it.
+    let table: toml::Table = std::fs::read_to_string(top.join(study))
+        .unwrap()
+        .parse()
+        .unwrap();
+    for (section, key) in [("model", "path"), ("motion", "ik"), ("grf", "file")] {
+        let p = table[section][key].as_str().unwrap();
+        assert!(Path::new(p).is_relative(), "{section}.{key} = {p}");
+        assert!(top.join("moved").join(p).is_file(), "{section}.{key} = {p}");
+    }
     let out = Command::new(env!("CARGO_BIN_EXE_sprintsim"))
         .args(["track", study, "--output", "again"])
         .current_dir(&top)
