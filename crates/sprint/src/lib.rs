@@ -7,6 +7,7 @@ pub mod anthropometry;
 pub mod demo;
 pub mod html_report;
 pub mod moco2d;
+pub mod muscle_tracking;
 pub mod output;
 pub mod plot;
 pub mod report;

@@ -144,6 +144,9 @@ pub enum StudyKind {
     /// [`crate::moco2d::Moco2dConfig`].
     #[serde(rename = "moco-2d-walking")]
     Moco2dWalking,
+    /// The 2022 paper's muscle-driven tracking: [`crate::muscle_tracking::MuscleTrackingStudy`].
+    #[serde(rename = "muscle-driven-tracking")]
+    MuscleDrivenTracking,
 }
 
 impl StudyKind {
@@ -152,6 +155,7 @@ impl StudyKind {
         match self {
             StudyKind::TorqueDrivenStance => "torque-driven-stance",
             StudyKind::Moco2dWalking => "moco-2d-walking",
+            StudyKind::MuscleDrivenTracking => "muscle-driven-tracking",
         }
     }
 

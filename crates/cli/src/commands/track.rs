@@ -90,6 +90,20 @@ pub fn exec_track(args: TrackArgs, shell: &mut Shell) -> anyhow::Result<i32> {
                 shell,
             ))
         }
+        StudyKind::MuscleDrivenTracking => {
+            let study = sprint::muscle_tracking::MuscleTrackingStudy::load(&args.study)?;
+            let outcome = sprint::muscle_tracking::run_muscle_tracking(
+                &study,
+                &args.output,
+                &mut ShellProgress(shell),
+                Some(stop),
+            )?;
+            print!("{}", outcome.rmsd.format());
+            for (group, v) in &outcome.constraint_violation {
+                println!("constraint violation {group:<28} {v:.3e}");
+            }
+            finish(&outcome.solver, &args.output, stop, shell)
+        }
         StudyKind::TorqueDrivenStance => {
             let study = Study::load(&args.study)?;
             let outcome =

@@ -1,0 +1,101 @@
+//! The goal library (Moco's `MocoGoal`s, one file each). A goal is a list of [`Term`]s; the
+//! framework ([`crate::MskProblem`]) applies the goal's weight and each term's normalisation the
+//! same way for every goal: an integral goal adds ∫ w ((s − ŝ(t)) / n)² dt per term, s the
+//! term's [`Signal`], ŝ its tracked column of the problem's [`crate::Reference`] (absent: 0)
+//! and n its normalisation; the final-time goal adds w t_f. Each term is its own integral, so
+//! the per-point gradient of the objective stays sparse and the report can list every term.
+
+mod control_minimisation;
+mod coordinate_tracking;
+mod effort;
+mod final_time;
+mod grf_tracking;
+mod net_moment_tracking;
+
+pub use control_minimisation::control_minimisation;
+pub use coordinate_tracking::{coordinate_tracking, TrackedCoordinate};
+pub use effort::activation_effort;
+pub use final_time::final_time;
+pub use grf_tracking::{grf_tracking, TrackedGrf};
+pub use net_moment_tracking::{net_moment_tracking, TrackedMoment};
+
+use crate::MskError;
+
+/// What a term measures at a collocation point.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Signal {
+    /// A state, by index in x (read through a [`crate::Layout`] block).
+    State(usize),
+    /// A control, by index in u.
+    Control(usize),
+    /// The net generalised force of the force elements on a coordinate (muscles, coordinate
+    /// actuators, springs; τ of eq. 1.5), by model coordinate index.
+    NetMoment(usize),
+}
+
+/// One weighted squared signal of a goal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Term {
+    /// The OpenSim name of what is measured (`hip_flexion_r`, `grf_r_y`, `soleus_r_activation`).
+    pub name: String,
+    pub signal: Signal,
+    /// Column of the problem's reference tracked by the term; `None` minimises the signal.
+    pub target: Option<usize>,
+    /// Normalisation n (> 0) in the signal's units.
+    pub normalisation: f64,
+}
+
+/// Integral of squared terms, or the final time.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GoalMode {
+    Integral(Vec<Term>),
+    FinalTime,
+}
+
+/// A named, weighted goal.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Goal {
+    pub name: String,
+    pub weight: f64,
+    pub mode: GoalMode,
+}
+
+impl Goal {
+    /// Checks the weight and every normalisation.
+    pub fn validate(&self) -> Result<(), MskError> {
+        let bad = |message: String| {
+            Err(MskError::Goal {
+                goal: self.name.clone(),
+                message,
+            })
+        };
+        if !(self.weight.is_finite() && self.weight >= 0.0) {
+            return bad(format!("weight {} must be finite and ≥ 0", self.weight));
+        }
+        if let GoalMode::Integral(terms) = &self.mode {
+            for t in terms {
+                if !(t.normalisation.is_finite() && t.normalisation > 0.0) {
+                    return bad(format!(
+                        "term `{}`: normalisation {} must be finite and > 0",
+                        t.name, t.normalisation
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    pub fn terms(&self) -> &[Term] {
+        match &self.mode {
+            GoalMode::Integral(t) => t,
+            GoalMode::FinalTime => &[],
+        }
+    }
+
+    /// Whether some term needs the net moments (muscle geometry) at every point.
+    pub fn needs_net_moments(&self) -> bool {
+        self.terms()
+            .iter()
+            .any(|t| matches!(t.signal, Signal::NetMoment(_)))
+    }
+}

@@ -1,0 +1,587 @@
+//! [`MskProblem`]: an [`MskModel`], goals and bounds as one [`OcpProblem`] with one
+//! [`OcpFunctions`] implementation (the 2022 paper's implicit formulation, Table 1; see the
+//! crate doc). Every name is OpenSim's: states `<coordinate>`, `<coordinate>_u`,
+//! `<muscle>_tendon_force` (F̃T), `<muscle>_activation`; controls `<actuator>`,
+//! `<coordinate>_accel` (u_v̇), `<muscle>_tendon_force_rate`, `<muscle>_activation_rate`,
+//! `grf_<foot>_<x|y|z>`; path rows `dynamics_<coordinate>`, `hill_<muscle>`,
+//! `deactivation_<muscle>`, `activation_<muscle>`, `contact_grf_<foot>_<axis>`.
+
+use crate::goals::{Goal, GoalMode, Signal};
+use crate::{Block, Layout, MskError, MskModel, Reference};
+use model::multibody::{forward_kinematics, rnea, Data, ExternalWrench};
+use model::muscle::{activation_dynamics_constraints, hill_equilibrium_residual};
+use ocp::{Bounds, Endpoints, FinalTime, Guess, OcpFunctions, OcpProblem, Point};
+use spatial::{Scalar, Vec3};
+
+/// Bounds of named variables: an exact name wins over a pattern, a pattern over the layer's
+/// default (Moco's precedence). A pattern is `prefix*`, `*suffix` or `*` (the first matching
+/// pattern, in insertion order, applies).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BoundsRules {
+    exact: Vec<(String, Bounds)>,
+    patterns: Vec<(String, Bounds)>,
+}
+
+impl BoundsRules {
+    pub fn set(&mut self, name: &str, bounds: Bounds) -> &mut Self {
+        self.exact.retain(|(n, _)| n != name);
+        self.exact.push((name.to_string(), bounds));
+        self
+    }
+    pub fn set_pattern(&mut self, pattern: &str, bounds: Bounds) -> &mut Self {
+        self.patterns.push((pattern.to_string(), bounds));
+        self
+    }
+    /// The bounds of `name`: exact rule, else first matching pattern, else `default`.
+    pub fn resolve(&self, name: &str, default: Bounds) -> Bounds {
+        if let Some((_, b)) = self.exact.iter().find(|(n, _)| n == name) {
+            return *b;
+        }
+        let matches = |p: &str| match (p.strip_prefix('*'), p.strip_suffix('*')) {
+            (Some(""), _) => true,
+            (Some(suffix), _) => name.ends_with(suffix),
+            (None, Some(prefix)) => name.starts_with(prefix),
+            (None, None) => p == name,
+        };
+        self.patterns
+            .iter()
+            .find(|(p, _)| matches(p))
+            .map(|(_, b)| *b)
+            .unwrap_or(default)
+    }
+}
+
+/// The groups of path constraints, for the report of constraint violations by group.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PathGroup {
+    SkeletalDynamics,
+    HillEquilibrium,
+    Deactivation,
+    Activation,
+    GrfConsistency,
+}
+
+impl PathGroup {
+    pub const ALL: [PathGroup; 5] = [
+        PathGroup::SkeletalDynamics,
+        PathGroup::HillEquilibrium,
+        PathGroup::Deactivation,
+        PathGroup::Activation,
+        PathGroup::GrfConsistency,
+    ];
+    pub fn key(self) -> &'static str {
+        match self {
+            PathGroup::SkeletalDynamics => "skeletal_dynamics",
+            PathGroup::HillEquilibrium => "hill_equilibrium",
+            PathGroup::Deactivation => "activation_dynamics_lower",
+            PathGroup::Activation => "activation_dynamics_upper",
+            PathGroup::GrfConsistency => "grf_consistency",
+        }
+    }
+    pub fn block(self, l: &Layout) -> Block {
+        match self {
+            PathGroup::SkeletalDynamics => l.skeletal,
+            PathGroup::HillEquilibrium => l.hill,
+            PathGroup::Deactivation => l.deactivation,
+            PathGroup::Activation => l.activation_bound,
+            PathGroup::GrfConsistency => l.grf_consistency,
+        }
+    }
+}
+
+/// Per-thread evaluation scratch, one per scalar type.
+struct Workspace<T> {
+    data: Data<T>,
+    ext: Vec<ExternalWrench<T>>,
+    feet: Vec<Vec3<T>>,
+    tau: Vec<T>,
+    arms: Vec<T>,
+}
+
+/// The problem: model, layout, reference, goals, and the variables' names and bounds.
+pub struct MskProblem {
+    pub model: MskModel,
+    pub layout: Layout,
+    pub reference: Reference,
+    pub goals: Vec<Goal>,
+    pub initial_time: f64,
+    pub final_time: FinalTime,
+    pub state_names: Vec<String>,
+    pub control_names: Vec<String>,
+    pub path_names: Vec<String>,
+    state_bounds: Vec<Bounds>,
+    initial_bounds: Vec<Bounds>,
+    final_bounds: Vec<Bounds>,
+    control_bounds: Vec<Bounds>,
+    path_bounds: Vec<Bounds>,
+    /// (goal, term) of each integral, in order.
+    integrals: Vec<(usize, usize)>,
+    needs_net_moments: bool,
+    id: ocp::WorkspaceId,
+}
+
+impl MskProblem {
+    /// The layout and names of `model`, default bounds overridden by `rules` (states and
+    /// controls by name; `initial:<name>` and `final:<name>` for a state's end bounds). Goals
+    /// are added with [`MskProblem::add_goal`]; their reference columns must already be in
+    /// `reference`.
+    pub fn new(
+        model: MskModel,
+        reference: Reference,
+        initial_time: f64,
+        final_time: FinalTime,
+        rules: &BoundsRules,
+    ) -> Result<Self, MskError> {
+        let nq = model.nq();
+        let nm = model.muscles.len();
+        let n_feet = model.contact.as_ref().map_or(0, |c| c.feet.len());
+        let layout = Layout::new(nq, nm, model.actuators.len(), n_feet);
+        let coords: Vec<&str> = model
+            .multibody
+            .coordinates
+            .iter()
+            .map(|c| c.name.as_str())
+            .collect();
+        let muscles: Vec<&str> = model
+            .muscles
+            .iter()
+            .map(|m| m.muscle.name.as_str())
+            .collect();
+        let feet: Vec<String> = model
+            .contact
+            .as_ref()
+            .map_or(Vec::new(), |c| c.feet.clone());
+        let settings = &model.muscle_settings;
+        let (tau_a, tau_d) = (
+            settings.activation_time_constant,
+            settings.deactivation_time_constant,
+        );
+
+        let mut state_names = Vec::with_capacity(layout.n_states);
+        let mut state_defaults = Vec::with_capacity(layout.n_states);
+        for c in &coords {
+            state_names.push(c.to_string());
+            state_defaults.push(Bounds::FREE);
+        }
+        for c in &coords {
+            state_names.push(format!("{c}_u"));
+            state_defaults.push(Bounds::FREE);
+        }
+        // F̃T, a: the authors' bounds (their code: F̃T ∈ [0, 5], a ∈ [0, 1]).
+        for m in &muscles {
+            state_names.push(format!("{m}_tendon_force"));
+            state_defaults.push(Bounds::new(0.0, 5.0));
+        }
+        for m in &muscles {
+            state_names.push(format!("{m}_activation"));
+            state_defaults.push(Bounds::new(0.0, 1.0));
+        }
+        let mut control_names = Vec::with_capacity(layout.n_controls);
+        let mut control_defaults = Vec::with_capacity(layout.n_controls);
+        for a in &model.actuators {
+            control_names.push(a.name.clone());
+            control_defaults.push(Bounds::new(a.min_control, a.max_control));
+        }
+        for c in &coords {
+            control_names.push(format!("{c}_accel"));
+            control_defaults.push(Bounds::FREE);
+        }
+        // u_F̃T ∈ ±100 s⁻¹ (the authors' scale), u_ȧ ∈ [−1/τd, 1/τa] (eq. 1.7–1.8 at a = 1, 0).
+        for m in &muscles {
+            control_names.push(format!("{m}_tendon_force_rate"));
+            control_defaults.push(Bounds::new(-100.0, 100.0));
+        }
+        for m in &muscles {
+            control_names.push(format!("{m}_activation_rate"));
+            control_defaults.push(Bounds::new(-1.0 / tau_d, 1.0 / tau_a));
+        }
+        for f in &feet {
+            for axis in ["x", "y", "z"] {
+                control_names.push(format!("grf_{f}_{axis}"));
+                control_defaults.push(Bounds::FREE);
+            }
+        }
+        let mut path_names = Vec::with_capacity(layout.n_path);
+        let mut path_bounds = Vec::with_capacity(layout.n_path);
+        for c in &coords {
+            path_names.push(format!("dynamics_{c}"));
+            path_bounds.push(Bounds::fixed(0.0));
+        }
+        for m in &muscles {
+            path_names.push(format!("hill_{m}"));
+            path_bounds.push(Bounds::fixed(0.0));
+        }
+        for m in &muscles {
+            path_names.push(format!("deactivation_{m}"));
+            path_bounds.push(Bounds::new(0.0, f64::INFINITY));
+        }
+        for m in &muscles {
+            path_names.push(format!("activation_{m}"));
+            path_bounds.push(Bounds::new(f64::NEG_INFINITY, 1.0 / tau_a));
+        }
+        for f in &feet {
+            for axis in ["x", "y", "z"] {
+                path_names.push(format!("contact_grf_{f}_{axis}"));
+                path_bounds.push(Bounds::fixed(0.0));
+            }
+        }
+        let state_bounds = state_names
+            .iter()
+            .zip(&state_defaults)
+            .map(|(n, d)| rules.resolve(n, *d))
+            .collect();
+        let initial_bounds = state_names
+            .iter()
+            .map(|n| rules.resolve(&format!("initial:{n}"), Bounds::FREE))
+            .collect();
+        let final_bounds = state_names
+            .iter()
+            .map(|n| rules.resolve(&format!("final:{n}"), Bounds::FREE))
+            .collect();
+        let control_bounds = control_names
+            .iter()
+            .zip(&control_defaults)
+            .map(|(n, d)| rules.resolve(n, *d))
+            .collect();
+        Ok(Self {
+            model,
+            layout,
+            reference,
+            goals: Vec::new(),
+            initial_time,
+            final_time,
+            state_names,
+            control_names,
+            path_names,
+            state_bounds,
+            initial_bounds,
+            final_bounds,
+            control_bounds,
+            path_bounds,
+            integrals: Vec::new(),
+            needs_net_moments: false,
+            id: ocp::WorkspaceId::new(),
+        })
+    }
+
+    /// Adds a goal (checked); goals of weight 0 are kept out of the problem.
+    pub fn add_goal(&mut self, goal: Goal) -> Result<(), MskError> {
+        goal.validate()?;
+        if let Some(t) = goal.terms().iter().find(|t| match t.signal {
+            Signal::State(i) => i >= self.layout.n_states,
+            Signal::Control(i) => i >= self.layout.n_controls,
+            Signal::NetMoment(c) => c >= self.model.nq(),
+        }) {
+            return Err(MskError::Goal {
+                goal: goal.name.clone(),
+                message: format!(
+                    "term `{}` measures a variable the problem does not have",
+                    t.name
+                ),
+            });
+        }
+        if goal.weight == 0.0 {
+            return Ok(());
+        }
+        let g = self.goals.len();
+        for k in 0..goal.terms().len() {
+            self.integrals.push((g, k));
+        }
+        self.needs_net_moments |= goal.needs_net_moments();
+        self.goals.push(goal);
+        Ok(())
+    }
+
+    pub fn state_bounds(&self, name: &str) -> Option<Bounds> {
+        let k = self.state_names.iter().position(|n| n == name)?;
+        Some(self.state_bounds[k])
+    }
+
+    pub fn control_bounds(&self, name: &str) -> Option<Bounds> {
+        let k = self.control_names.iter().position(|n| n == name)?;
+        Some(self.control_bounds[k])
+    }
+
+    /// The [`OcpProblem`] (explicit linear dynamics eq. 1.1–1.4, path constraints eq. 1.5–1.9,
+    /// one integral per goal term named `<goal>/<term>`, the final-time goals as Mayer terms).
+    pub fn ocp(&self) -> Result<OcpProblem, ocp::OcpError> {
+        let mut p = OcpProblem::new(self.initial_time, self.final_time);
+        for (k, n) in self.state_names.iter().enumerate() {
+            p.add_state(
+                n,
+                self.state_bounds[k],
+                self.initial_bounds[k],
+                self.final_bounds[k],
+            );
+        }
+        for (n, b) in self.control_names.iter().zip(&self.control_bounds) {
+            p.add_control(n, *b);
+        }
+        for (n, b) in self.path_names.iter().zip(&self.path_bounds) {
+            p.add_path_constraint(n, *b);
+        }
+        for &(g, k) in &self.integrals {
+            let goal = &self.goals[g];
+            p.add_integral(&format!("{}/{}", goal.name, goal.terms()[k].name));
+        }
+        for goal in &self.goals {
+            if goal.mode == GoalMode::FinalTime {
+                p.add_endpoint_term(&goal.name);
+            }
+        }
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// A guess from named columns over time (states and controls by name), anything absent at
+    /// the middle of its bounds, every value clamped into its bounds.
+    pub fn guess(&self, time: Vec<f64>, columns: Vec<(String, Vec<f64>)>) -> Guess {
+        let mut guess = Guess {
+            time,
+            ..Default::default()
+        };
+        for (name, values) in columns {
+            let b = self
+                .state_bounds(&name)
+                .or_else(|| self.control_bounds(&name))
+                .unwrap_or(Bounds::FREE);
+            let clamped = values.iter().map(|v| v.clamp(b.lower, b.upper)).collect();
+            guess.columns.insert(name, clamped);
+        }
+        guess
+    }
+
+    fn with_workspace<T: Scalar, R>(&self, f: impl FnOnce(&mut Workspace<T>) -> R) -> R {
+        ocp::with_thread_workspace(
+            self.id,
+            || {
+                let model = &self.model.multibody;
+                let n_spheres = self.model.contact.as_ref().map_or(0, |c| c.spheres.len());
+                Workspace::<T> {
+                    data: Data::new(model),
+                    ext: Vec::with_capacity(n_spheres + 1),
+                    feet: vec![Vec3::zero(); self.layout.grf.len / 3],
+                    tau: vec![T::zero(); model.nq()],
+                    arms: vec![T::zero(); self.model.max_spanned().max(1)],
+                }
+            },
+            f,
+        )
+    }
+
+    /// Contact and drag wrenches into `ws.ext`, per-foot forces into `ws.feet`, after a
+    /// kinematics pass at (q, v).
+    fn external_loads<T: Scalar>(&self, ws: &mut Workspace<T>, q: &[T], v: &[T]) {
+        forward_kinematics(&self.model.multibody, &mut ws.data, q, v);
+        ws.ext.clear();
+        if let Some(c) = &self.model.contact {
+            c.evaluate(&ws.data, &mut ws.ext, &mut ws.feet);
+        }
+        if let Some((body, force, point)) = self.model.drag_wrench(&ws.data) {
+            ws.ext.push(ExternalWrench {
+                body,
+                force_in_world: force,
+                point_in_world: point,
+                torque_in_world: Vec3::zero(),
+            });
+        }
+    }
+
+    /// Net generalised forces of the force elements (τ of eq. 1.5) at a solution point, f64.
+    pub fn net_moments(&self, x: &[f64], u: &[f64]) -> Vec<f64> {
+        let l = &self.layout;
+        self.with_workspace::<f64, _>(|ws| {
+            self.model.actuator_forces(
+                l.q.of(x),
+                l.v.of(x),
+                l.tendon_force.of(x),
+                l.actuators.of(u),
+                &mut ws.arms,
+                &mut ws.tau,
+            );
+            ws.tau.clone()
+        })
+    }
+
+    /// Per-foot contact-model forces at (q, v), f64 (H − C_GRF of eq. 1.9).
+    pub fn contact_forces(&self, x: &[f64]) -> Vec<[f64; 3]> {
+        let l = &self.layout;
+        self.with_workspace::<f64, _>(|ws| {
+            self.external_loads(ws, l.q.of(x), l.v.of(x));
+            ws.feet.iter().map(|f| f.to_array()).collect()
+        })
+    }
+
+    /// The path rows at (x, u), f64 (for the report of violations by group).
+    pub fn path_values(&self, t: f64, x: &[f64], u: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.layout.n_path];
+        let pt = Point {
+            t,
+            x,
+            xdot: &[],
+            u,
+            p: &[],
+        };
+        self.path(&pt, &mut out);
+        out
+    }
+
+    /// The largest violation of each path group's bounds at (x, u).
+    pub fn path_violations(&self, t: f64, x: &[f64], u: &[f64]) -> Vec<(PathGroup, f64)> {
+        let values = self.path_values(t, x, u);
+        PathGroup::ALL
+            .iter()
+            .map(|&g| {
+                let b = g.block(&self.layout);
+                let worst = b
+                    .range()
+                    .map(|r| {
+                        let lim = self.path_bounds[r];
+                        (lim.lower - values[r]).max(values[r] - lim.upper).max(0.0)
+                    })
+                    .fold(0.0, f64::max);
+                (g, worst)
+            })
+            .collect()
+    }
+}
+
+impl OcpFunctions for MskProblem {
+    /// Eq. 1.1–1.4: ẋ = [v, u_v̇, u_F̃T, u_ȧ].
+    fn dynamics<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        let l = &self.layout;
+        l.q.of_mut(out).copy_from_slice(l.v.of(pt.x));
+        l.v.of_mut(out).copy_from_slice(l.acceleration.of(pt.u));
+        l.tendon_force
+            .of_mut(out)
+            .copy_from_slice(l.tendon_force_rate.of(pt.u));
+        l.activation
+            .of_mut(out)
+            .copy_from_slice(l.activation_rate.of(pt.u));
+    }
+
+    /// Eq. 1.5–1.9 at interval starts.
+    fn path<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        let l = &self.layout;
+        let (q, v) = (l.q.of(pt.x), l.v.of(pt.x));
+        let (ft, a) = (l.tendon_force.of(pt.x), l.activation.of(pt.x));
+        let (ft_rate, a_rate) = (l.tendon_force_rate.of(pt.u), l.activation_rate.of(pt.u));
+        let model = &self.model;
+        self.with_workspace::<T, _>(|ws| {
+            self.external_loads(ws, q, v);
+            // Eq. 1.9.
+            for (f, force) in ws.feet.iter().enumerate() {
+                for (axis, component) in force.to_array().into_iter().enumerate() {
+                    let k = 3 * f + axis;
+                    out[l.grf_consistency.at(k)] = component - pt.u[l.grf.at(k)];
+                }
+            }
+            let ext = std::mem::take(&mut ws.ext);
+            let id = rnea(
+                &model.multibody,
+                &mut ws.data,
+                q,
+                v,
+                l.acceleration.of(pt.u),
+                &ext,
+            );
+            ws.ext = ext;
+            l.skeletal.of_mut(out).copy_from_slice(id);
+            // Muscles: geometry once for the moments (eq. 1.5) and the Hill equilibrium (1.6).
+            for (m, mu) in model.muscles.iter().enumerate() {
+                let n = mu.coordinates.len();
+                let (lmt, vmt) = model.muscle_geometry(m, q, v, &mut ws.arms[..n]);
+                let force = ft[m] * mu.muscle.max_isometric_force;
+                for (k, &c) in mu.coordinates.iter().enumerate() {
+                    out[l.skeletal.at(c)] -= force * ws.arms[k];
+                }
+                out[l.hill.at(m)] =
+                    hill_equilibrium_residual(&mu.muscle, a[m], lmt, vmt, ft[m], ft_rate[m]);
+                let [lower, upper] =
+                    activation_dynamics_constraints(&model.muscle_settings, a[m], a_rate[m]);
+                out[l.deactivation.at(m)] = lower;
+                out[l.activation_bound.at(m)] =
+                    upper + 1.0 / model.muscle_settings.activation_time_constant;
+            }
+            let skeletal = l.skeletal.of_mut(out);
+            let controls = l.actuators.of(pt.u);
+            for (k, (act, &c)) in model
+                .actuators
+                .iter()
+                .zip(&model.actuator_coordinates)
+                .enumerate()
+            {
+                skeletal[c] -= act.generalized_force(controls[k]);
+            }
+            for (s, &c) in model.springs.iter().zip(&model.spring_coordinates) {
+                skeletal[c] -= s.generalized_force(q[c], v[c]);
+            }
+        });
+    }
+
+    fn integrand<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        let target = self.reference.row_at(pt.t.re());
+        let l = &self.layout;
+        let mut body = |tau: &[T]| {
+            for (o, &(g, k)) in self.integrals.iter().enumerate() {
+                let goal = &self.goals[g];
+                let term = &goal.terms()[k];
+                let s = match term.signal {
+                    Signal::State(i) => pt.x[i],
+                    Signal::Control(i) => pt.u[i],
+                    Signal::NetMoment(c) => tau[c],
+                };
+                let e = match term.target {
+                    Some(c) => s - target[c],
+                    None => s,
+                } * (1.0 / term.normalisation);
+                out[o] = e * e * goal.weight;
+            }
+        };
+        if self.needs_net_moments {
+            self.with_workspace::<T, _>(|ws| {
+                self.model.actuator_forces(
+                    l.q.of(pt.x),
+                    l.v.of(pt.x),
+                    l.tendon_force.of(pt.x),
+                    l.actuators.of(pt.u),
+                    &mut ws.arms,
+                    &mut ws.tau,
+                );
+                body(&ws.tau);
+            });
+        } else {
+            body(&[]);
+        }
+    }
+
+    fn mayer<T: Scalar>(&self, ends: &Endpoints<'_, T>, out: &mut [T]) {
+        let mut o = 0;
+        for goal in &self.goals {
+            if goal.mode == GoalMode::FinalTime {
+                out[o] = ends.tf * goal.weight;
+                o += 1;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bounds_precedence_exact_then_pattern_then_default() {
+        let mut r = BoundsRules::default();
+        r.set_pattern("*_activation", Bounds::new(0.05, 1.0))
+            .set_pattern("hip_*", Bounds::new(-1.0, 1.0))
+            .set("hip_flexion_r", Bounds::new(-2.0, 2.0));
+        let d = Bounds::new(0.0, 9.0);
+        assert_eq!(r.resolve("hip_flexion_r", d), Bounds::new(-2.0, 2.0));
+        assert_eq!(r.resolve("hip_adduction_r", d), Bounds::new(-1.0, 1.0));
+        assert_eq!(r.resolve("soleus_r_activation", d), Bounds::new(0.05, 1.0));
+        assert_eq!(r.resolve("knee_angle_r", d), d);
+        r.set_pattern("*", Bounds::FREE);
+        assert_eq!(r.resolve("knee_angle_r", d), Bounds::FREE);
+    }
+}

@@ -1,0 +1,538 @@
+//! The study file of the 2022 paper's muscle-driven tracking (`kind = "muscle-driven-tracking"`).
+//! Every table and key is optional except `model.path`, `motion.ik`, `grf.file` and
+//! `contact.parameters`; unknown keys are errors naming file, line and column. Relative paths are
+//! relative to the file's folder. `examples/haralabidis2022_tracking.toml` sets every value the
+//! paper states and says where each value it leaves out comes from.
+//!
+//! ```toml
+//! kind = "muscle-driven-tracking"
+//! name = "tracking"
+//! [model]       path = "model.osim"
+//! [motion]      ik = "trial_ik.mot"
+//! [grf]         file = "grf.mot", right_prefixes = ["4_"], left_prefixes = ["2_"]
+//! [window]      time = [0.328, 0.764]        # or "auto" (one stance of `foot`)
+//! [transcription] intervals = 150, degree = 3  # flipped Legendre–Gauss–Radau
+//! [filter]      cutoff_hz = 20.0, order = 4
+//! [muscles]     max_isometric_force_scale = 2.0, max_contraction_velocity = 12.0, ...
+//!               polynomials = "fit.json"     # absent: fitted over the motion's range
+//! [actuators]   reserve_max_nm = 10.0, mtp_reserve_max_nm = 40.0, upper_limb_max_nm = 100.0
+//! [springs]     mtp_stiffness_nm_per_rad = 65.0, mtp_damping_nms_per_rad = 0.0
+//! [drag]        enabled = true, drag_coefficient = 0.9, height_m = 1.79, ...
+//! [contact]     parameters = "calibration.json", spheres = [...], floor_height_m = 0.0
+//! [weights]     kinematics = 0.1, grf = 0.05, moments = 0.01, effort = 0.01,
+//!               reserves = 0.001, accelerations = 0.001, muscle_rates = 0.001
+//! [normalisation] range_fraction = 0.1, pelvis_tx_m = 0.01
+//! [bounds]      state_margin = 0.25, grf_max_n = 2500.0
+//! [guess]       activation = 0.1
+//! [ipopt]       tol = 1e-3, ...
+//! ```
+
+use crate::study::{
+    FilterSection, GrfSection, IpoptValue, ModelSection, MotionSection, Scheme, Study, StudyError,
+    StudyKind, TimeWindow, TranscriptionSection, WindowSection,
+};
+use model::muscle::DeGrooteSettings;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MuscleTrackingStudy {
+    pub kind: StudyKind,
+    pub name: String,
+    pub model: ModelSection,
+    pub motion: MotionSection,
+    pub grf: GrfSection,
+    pub window: WindowSection,
+    pub transcription: Transcription2022,
+    pub filter: FilterSection,
+    pub muscles: MuscleSection,
+    pub actuators: ActuatorSection,
+    pub springs: SpringSection,
+    pub drag: DragSection,
+    pub contact: Contact2022,
+    pub weights: Weights2022,
+    pub normalisation: NormalisationSection,
+    pub bounds: Bounds2022,
+    pub guess: GuessSection,
+    pub ipopt: BTreeMap<String, IpoptValue>,
+    #[serde(skip)]
+    pub source: PathBuf,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Transcription2022 {
+    /// Mesh intervals (the paper: 150).
+    pub intervals: usize,
+    /// Collocation points per interval (the paper: 3).
+    pub degree: usize,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MuscleSection {
+    /// Curve constants: the authors' `DeGroote2016` or OpenSim's.
+    pub constants: model::muscle::CurveConstants,
+    /// kT (absent: the constants' default, 35 for De Groote 2016).
+    pub tendon_stiffness: Option<f64>,
+    /// v_max in optimal fibre lengths per second (the authors: 12).
+    pub max_contraction_velocity: f64,
+    /// Multiplier of every F_max (the authors: 2).
+    pub max_isometric_force_scale: f64,
+    /// Fibre damping d of d·ṽM (the authors: 0.01).
+    pub fiber_damping: f64,
+    /// τa, τd of eq. 1.7–1.8 (s).
+    pub activation_time_constant: f64,
+    pub deactivation_time_constant: f64,
+    /// Fitted polynomials (`sprintsim muscles fit`); absent: fitted at load over the motion.
+    pub polynomials: Option<PathBuf>,
+    /// Fit samples and range widening (fraction of each coordinate's span) when fitting.
+    pub fit_samples: usize,
+    pub fit_margin: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActuatorSection {
+    /// Reserve bounds (N·m) on every muscle-actuated coordinate, and at the MTPs.
+    pub reserve_max_nm: f64,
+    pub mtp_reserve_max_nm: f64,
+    /// Coordinates driven by ideal joint actuators instead of muscles (the 14 upper-limb ones).
+    pub upper_limb: Vec<String>,
+    /// Their bound (N·m).
+    pub upper_limb_max_nm: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SpringSection {
+    pub coordinates: Vec<String>,
+    pub mtp_stiffness_nm_per_rad: f64,
+    pub mtp_damping_nms_per_rad: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DragSection {
+    pub enabled: bool,
+    pub drag_coefficient: f64,
+    /// Athlete height (m) for Samozino's frontal area; the mass is the model's.
+    pub height_m: f64,
+    pub pressure_mmhg: f64,
+    pub temperature_celsius: f64,
+    pub wind_speed_m_per_s: f64,
+    /// The body the drag point is fixed in (the CoM of the first frame).
+    pub body: String,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Contact2022 {
+    /// The calibrated centres (right foot; the left mirrors z), stiffness and dissipation.
+    pub parameters: PathBuf,
+    pub spheres: Vec<String>,
+    pub floor_height_m: f64,
+    pub static_friction: f64,
+    pub dynamic_friction: f64,
+    pub viscous_friction: f64,
+    pub transition_velocity: f64,
+}
+
+/// w1…w7 of eq. 2–4 (w8, the final-time weight, belongs to the predictive simulations).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Weights2022 {
+    pub kinematics: f64,
+    pub grf: f64,
+    pub moments: f64,
+    pub effort: f64,
+    pub reserves: f64,
+    pub accelerations: f64,
+    pub muscle_rates: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct NormalisationSection {
+    /// Tracking errors and u_v̇ divided by this fraction of the variable's experimental range.
+    pub range_fraction: f64,
+    /// The anterior–posterior pelvis translation's error divided by this (m).
+    pub pelvis_tx_m: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Bounds2022 {
+    /// q, v, u_v̇ within the splined data's range widened by this fraction on each side.
+    pub state_margin: f64,
+    pub grf_max_n: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GuessSection {
+    /// Activation guess; F̃T is guessed from the Hill equilibrium at it.
+    pub activation: f64,
+}
+
+impl Default for MuscleTrackingStudy {
+    fn default() -> Self {
+        Self {
+            kind: StudyKind::MuscleDrivenTracking,
+            name: String::new(),
+            model: ModelSection::default(),
+            motion: MotionSection::default(),
+            grf: GrfSection::default(),
+            window: WindowSection::default(),
+            transcription: Transcription2022::default(),
+            filter: FilterSection::default(),
+            muscles: MuscleSection::default(),
+            actuators: ActuatorSection::default(),
+            springs: SpringSection::default(),
+            drag: DragSection::default(),
+            contact: Contact2022::default(),
+            weights: Weights2022::default(),
+            normalisation: NormalisationSection::default(),
+            bounds: Bounds2022::default(),
+            guess: GuessSection::default(),
+            ipopt: BTreeMap::new(),
+            source: PathBuf::new(),
+        }
+    }
+}
+
+impl Default for Transcription2022 {
+    fn default() -> Self {
+        Self {
+            intervals: 150,
+            degree: 3,
+        }
+    }
+}
+
+impl Default for MuscleSection {
+    fn default() -> Self {
+        let d = DeGrooteSettings::haralabidis2022();
+        Self {
+            constants: d.constants,
+            tendon_stiffness: d.tendon_stiffness,
+            max_contraction_velocity: d.max_contraction_velocity,
+            max_isometric_force_scale: d.max_isometric_force_scale,
+            fiber_damping: d.fiber_damping,
+            activation_time_constant: d.activation_time_constant,
+            deactivation_time_constant: d.deactivation_time_constant,
+            polynomials: None,
+            fit_samples: 1500,
+            fit_margin: 0.1,
+        }
+    }
+}
+
+/// The 14 upper-limb coordinates of the sprint model.
+pub const UPPER_LIMB: [&str; 14] = [
+    "arm_flex_r",
+    "arm_add_r",
+    "arm_rot_r",
+    "elbow_flex_r",
+    "pro_sup_r",
+    "wrist_flex_r",
+    "wrist_dev_r",
+    "arm_flex_l",
+    "arm_add_l",
+    "arm_rot_l",
+    "elbow_flex_l",
+    "pro_sup_l",
+    "wrist_flex_l",
+    "wrist_dev_l",
+];
+
+impl Default for ActuatorSection {
+    fn default() -> Self {
+        Self {
+            reserve_max_nm: 10.0,
+            mtp_reserve_max_nm: 40.0,
+            upper_limb: UPPER_LIMB.iter().map(|s| s.to_string()).collect(),
+            upper_limb_max_nm: 100.0,
+        }
+    }
+}
+
+impl Default for SpringSection {
+    fn default() -> Self {
+        Self {
+            coordinates: vec!["mtp_angle_r".into(), "mtp_angle_l".into()],
+            mtp_stiffness_nm_per_rad: 65.0,
+            mtp_damping_nms_per_rad: 0.0,
+        }
+    }
+}
+
+impl Default for DragSection {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            drag_coefficient: model::elements::SPRINTER_DRAG_COEFFICIENT,
+            height_m: 1.79,
+            pressure_mmhg: 760.0,
+            temperature_celsius: 20.0,
+            wind_speed_m_per_s: 0.0,
+            body: "pelvis".into(),
+        }
+    }
+}
+
+impl Default for Contact2022 {
+    fn default() -> Self {
+        Self {
+            parameters: PathBuf::new(),
+            spheres: Vec::new(),
+            floor_height_m: 0.0,
+            static_friction: 0.95,
+            dynamic_friction: 0.3,
+            viscous_friction: 0.3,
+            transition_velocity: 0.2,
+        }
+    }
+}
+
+impl Default for Weights2022 {
+    fn default() -> Self {
+        Self {
+            kinematics: 0.1,
+            grf: 0.05,
+            moments: 0.01,
+            effort: 0.01,
+            reserves: 0.001,
+            accelerations: 0.001,
+            muscle_rates: 0.001,
+        }
+    }
+}
+
+impl Default for NormalisationSection {
+    fn default() -> Self {
+        Self {
+            range_fraction: 0.1,
+            pelvis_tx_m: 0.01,
+        }
+    }
+}
+
+impl Default for Bounds2022 {
+    fn default() -> Self {
+        Self {
+            state_margin: 0.25,
+            grf_max_n: 2500.0,
+        }
+    }
+}
+
+impl Default for GuessSection {
+    fn default() -> Self {
+        Self { activation: 0.1 }
+    }
+}
+
+impl MuscleSection {
+    pub fn settings(&self) -> DeGrooteSettings {
+        DeGrooteSettings {
+            constants: self.constants,
+            tendon_stiffness: self.tendon_stiffness,
+            max_contraction_velocity: self.max_contraction_velocity,
+            max_isometric_force_scale: self.max_isometric_force_scale,
+            fiber_damping: self.fiber_damping,
+            activation_time_constant: self.activation_time_constant,
+            deactivation_time_constant: self.deactivation_time_constant,
+        }
+    }
+}
+
+impl MuscleTrackingStudy {
+    /// Reads, resolves paths, validates and checks that every named file exists.
+    pub fn load(path: &Path) -> Result<Self, StudyError> {
+        let mut s: MuscleTrackingStudy = crate::toml_file::load(path)?;
+        s.source = path.to_path_buf();
+        let base = path.parent().unwrap_or(Path::new("")).to_path_buf();
+        for p in s.paths_mut() {
+            if !p.as_os_str().is_empty() && p.is_relative() {
+                *p = base.join(&*p);
+            }
+        }
+        if s.name.is_empty() {
+            s.name = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+        }
+        s.validate()?;
+        for (key, file) in s.files() {
+            if !file.is_file() {
+                return Err(StudyError::MissingFile {
+                    path: s.source.clone(),
+                    key: key.to_string(),
+                    file: file.to_path_buf(),
+                });
+            }
+        }
+        Ok(s)
+    }
+
+    fn paths_mut(&mut self) -> impl Iterator<Item = &mut PathBuf> {
+        [
+            &mut self.model.path,
+            &mut self.grf.file,
+            &mut self.contact.parameters,
+        ]
+        .into_iter()
+        .chain(
+            [&mut self.motion.ik, &mut self.muscles.polynomials]
+                .into_iter()
+                .flatten(),
+        )
+    }
+
+    fn files(&self) -> Vec<(&'static str, &Path)> {
+        let mut f = vec![
+            ("model.path", self.model.path.as_path()),
+            ("grf.file", self.grf.file.as_path()),
+            ("contact.parameters", self.contact.parameters.as_path()),
+        ];
+        if let Some(ik) = &self.motion.ik {
+            f.push(("motion.ik", ik));
+        }
+        if let Some(p) = &self.muscles.polynomials {
+            f.push(("muscles.polynomials", p));
+        }
+        f
+    }
+
+    fn invalid(&self, key: &str, reason: impl Into<String>) -> StudyError {
+        StudyError::Invalid {
+            path: self.source.clone(),
+            key: key.into(),
+            reason: reason.into(),
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), StudyError> {
+        if self.kind != StudyKind::MuscleDrivenTracking {
+            return Err(self.invalid(
+                "kind",
+                format!(
+                    "= \"{}\" is not read by the muscle-driven tracking study",
+                    self.kind
+                ),
+            ));
+        }
+        for (key, p) in [
+            ("model.path", &self.model.path),
+            ("grf.file", &self.grf.file),
+            ("contact.parameters", &self.contact.parameters),
+        ] {
+            if p.as_os_str().is_empty() {
+                return Err(self.invalid(key, "is required"));
+            }
+        }
+        if self.motion.ik.is_none() || self.motion.markers.is_some() {
+            return Err(self.invalid("motion.ik", "is required (marker input is not read here)"));
+        }
+        if self.transcription.intervals == 0 || !(1..=9).contains(&self.transcription.degree) {
+            return Err(self.invalid("transcription", "needs intervals ≥ 1 and degree in 1..=9"));
+        }
+        self.muscles
+            .settings()
+            .validate()
+            .map_err(|e| self.invalid("muscles", e.to_string()))?;
+        let positive = [
+            ("actuators.reserve_max_nm", self.actuators.reserve_max_nm),
+            (
+                "actuators.mtp_reserve_max_nm",
+                self.actuators.mtp_reserve_max_nm,
+            ),
+            (
+                "actuators.upper_limb_max_nm",
+                self.actuators.upper_limb_max_nm,
+            ),
+            (
+                "normalisation.range_fraction",
+                self.normalisation.range_fraction,
+            ),
+            ("normalisation.pelvis_tx_m", self.normalisation.pelvis_tx_m),
+            ("bounds.grf_max_n", self.bounds.grf_max_n),
+            ("filter.cutoff_hz", self.filter.cutoff_hz),
+        ];
+        for (key, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(self.invalid(key, format!("= {v} must be finite and > 0")));
+            }
+        }
+        let w = &self.weights;
+        for (key, v) in [
+            ("weights.kinematics", w.kinematics),
+            ("weights.grf", w.grf),
+            ("weights.moments", w.moments),
+            ("weights.effort", w.effort),
+            ("weights.reserves", w.reserves),
+            ("weights.accelerations", w.accelerations),
+            ("weights.muscle_rates", w.muscle_rates),
+            ("bounds.state_margin", self.bounds.state_margin),
+            (
+                "springs.mtp_stiffness_nm_per_rad",
+                self.springs.mtp_stiffness_nm_per_rad,
+            ),
+            (
+                "springs.mtp_damping_nms_per_rad",
+                self.springs.mtp_damping_nms_per_rad,
+            ),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(self.invalid(key, format!("= {v} must be finite and ≥ 0")));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.guess.activation) {
+            return Err(self.invalid("guess.activation", "must be in [0, 1]"));
+        }
+        if self.filter.order == 0 || !self.filter.order.is_multiple_of(2) {
+            return Err(self.invalid(
+                "filter.order",
+                "must be even and ≥ 2 (forward and backward)",
+            ));
+        }
+        Ok(())
+    }
+
+    /// The torque-driven study description the data preparation ([`crate::tracking::Experiment`])
+    /// reads: same model, motion, plates, window, filter and spheres, collocation grid of this
+    /// problem.
+    pub fn data_study(&self) -> Study {
+        let mut s = Study {
+            name: self.name.clone(),
+            model: self.model.clone(),
+            motion: self.motion.clone(),
+            grf: self.grf.clone(),
+            window: self.window.clone(),
+            transcription: TranscriptionSection {
+                nodes: self.transcription.intervals + 1,
+                scheme: Scheme::LegendreGaussRadau,
+                degree: self.transcription.degree,
+                ..TranscriptionSection::default()
+            },
+            filter: self.filter.clone(),
+            source: self.source.clone(),
+            ..Study::default()
+        };
+        s.contact.spheres = self.contact.spheres.clone();
+        s.contact.floor_height_m = Some(self.contact.floor_height_m);
+        s.contact.static_friction = Some(self.contact.static_friction);
+        s.contact.dynamic_friction = Some(self.contact.dynamic_friction);
+        s.contact.viscous_friction = Some(self.contact.viscous_friction);
+        s.contact.transition_velocity = Some(self.contact.transition_velocity);
+        s.bounds.state_margin = self.bounds.state_margin;
+        if let TimeWindow::Explicit { .. } = s.window.time {
+            s.window.threshold_n = self.window.threshold_n;
+        }
+        s
+    }
+}

@@ -1,0 +1,156 @@
+//! The 2022 paper's muscle-driven tracking (`examples/haralabidis2022_tracking.toml`) on the
+//! real trial at a reduced size: a 40 ms window of the right stance on 4 intervals. The solve
+//! must converge, and its written states and controls must satisfy, at every interval start,
+//! the Hill equilibrium (eq. 1.6, recomputed here from the written polynomials), the activation
+//! bounds (eq. 1.7–1.8) and the GRF consistency (eq. 1.9), with the pelvis moved by the ground
+//! alone (no pelvis actuators: its skeletal-dynamics rows at zero).
+
+use model::muscle::{degroote_muscles, hill_equilibrium_residual};
+use model::path::polynomial::PolynomialSet;
+use sprint::muscle_tracking::{run_muscle_tracking, MuscleTrackingStudy};
+use sprint::QuietProgress;
+use std::path::{Path, PathBuf};
+
+fn example() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/haralabidis2022_tracking.toml")
+}
+
+fn column(t: &osim::table::Table, name: &str) -> Vec<f64> {
+    t.column(name)
+        .unwrap_or_else(|| panic!("`{}` has no column `{name}`", t.name))
+}
+
+#[test]
+fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start() {
+    let mut study = MuscleTrackingStudy::load(&example()).unwrap();
+    study.name = "reduced".into();
+    study.window.time = sprint::study::TimeWindow::Explicit {
+        t0: 0.328,
+        t1: 0.368,
+    };
+    study.transcription.intervals = 4;
+    study.muscles.fit_samples = 300;
+    let dir = std::env::temp_dir().join(format!("sprint_muscle_tracking_{}", std::process::id()));
+    let out = run_muscle_tracking(&study, &dir, &mut QuietProgress, None).unwrap();
+    assert!(out.converged, "{:?}", out.solver);
+    assert!(out.files.iter().all(|f| f.is_file()));
+    // Residuals of the solution, by group, in their physical units.
+    let v = &out.constraint_violation;
+    assert!(v["skeletal_dynamics"] < 1e-2, "{v:?}");
+    assert!(v["grf_consistency"] < 1e-2, "{v:?}");
+    assert!(v["hill_equilibrium"] < 1e-4, "{v:?}");
+    assert!(v["activation_dynamics_lower"] < 1e-6 && v["activation_dynamics_upper"] < 1e-6);
+    for (coordinate, r) in &out.pelvis_residual_max {
+        assert!(*r < 1e-2, "pelvis row `{coordinate}` = {r}");
+    }
+    assert!(out.rmsd.joint_angles_deg < 2.0, "{:?}", out.rmsd);
+    assert!(out.rmsd.pelvis_translations_cm < 1.0, "{:?}", out.rmsd);
+
+    // From the written files: Hill equilibrium and activation bounds at every interval start.
+    let states = osim::table::read_table(&dir.join("reduced_states.sto")).unwrap();
+    let controls = osim::table::read_table(&dir.join("reduced_controls.sto")).unwrap();
+    let model = osim::model_reader::read_model(&study.model.path).unwrap();
+    let set = PolynomialSet::read_json(&dir.join("reduced_polynomials.json"), &model).unwrap();
+    let muscles = degroote_muscles(&model, &study.muscles.settings()).unwrap();
+    assert_eq!(muscles.len(), 92);
+    let nq = model.nq();
+    let row_of = |t: f64| {
+        states
+            .time
+            .iter()
+            .position(|s| (s - t).abs() < 1e-9)
+            .unwrap()
+    };
+    let (tau_a, tau_d) = (0.015, 0.060);
+    let mut worst_hill: f64 = 0.0;
+    for (k, &t) in controls.time.iter().enumerate() {
+        let r = row_of(t);
+        let q: Vec<f64> = (0..nq)
+            .map(|c| column(&states, &model.coordinates[c].name)[r])
+            .collect();
+        let v: Vec<f64> = (0..nq)
+            .map(|c| column(&states, &format!("{}_u", model.coordinates[c].name))[r])
+            .collect();
+        for m in &muscles {
+            let p = set.muscles.iter().find(|p| p.muscle == m.name).unwrap();
+            let mut arms = vec![0.0; p.coordinates.len()];
+            let lmt = p.eval(&q, &mut arms);
+            let vmt: f64 = -p
+                .coordinates
+                .iter()
+                .zip(&arms)
+                .map(|(c, a)| a * v[model.coordinate_id(c).unwrap().0])
+                .sum::<f64>();
+            let ft = column(&states, &format!("{}_tendon_force", m.name))[r];
+            let a = column(&states, &format!("{}_activation", m.name))[r];
+            let dft = column(&controls, &format!("{}_tendon_force_rate", m.name))[k];
+            let da = column(&controls, &format!("{}_activation_rate", m.name))[k];
+            worst_hill = worst_hill.max(hill_equilibrium_residual(m, a, lmt, vmt, ft, dft).abs());
+            assert!(da + a / tau_d >= -1e-6, "{} at {t}: eq. 1.7", m.name);
+            assert!(
+                da + a / tau_a <= 1.0 / tau_a + 1e-6,
+                "{} at {t}: eq. 1.8",
+                m.name
+            );
+            assert!((-1e-9..=1.0 + 1e-9).contains(&a));
+        }
+    }
+    assert!(worst_hill < 1e-4, "Hill residual {worst_hill}");
+    // GRF consistency from the written table (contact model against u_GRF at interval starts).
+    let grf = osim::table::read_table(&dir.join("reduced_grf.mot")).unwrap();
+    for (k, &t) in controls.time.iter().enumerate() {
+        let r = grf.time.iter().position(|s| (s - t).abs() < 1e-9).unwrap();
+        for f in ["r", "l"] {
+            for a in ["x", "y", "z"] {
+                let name = format!("grf_{f}_{a}");
+                let (model_force, control) = (column(&grf, &name)[r], column(&controls, &name)[k]);
+                assert!(
+                    (model_force - control).abs() < 1e-2,
+                    "{name} at {t}: {model_force} vs {control}"
+                );
+            }
+        }
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "joint_angles_deg",
+        "grf_vertical_bw_right",
+        "tracked_moments_nm",
+    ] {
+        assert!(
+            summary["rmsd"][key].as_f64().unwrap().is_finite(),
+            "rmsd.{key}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_study_without_contact_parameters_is_rejected_naming_the_key() {
+    let dir = std::env::temp_dir().join(format!("sprint_muscle_bad_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let text = std::fs::read_to_string(example()).unwrap();
+    let shared = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared");
+    let text = text
+        .replace("../../shared", &shared.display().to_string())
+        .lines()
+        .filter(|l| !l.starts_with("parameters = "))
+        .collect::<Vec<_>>()
+        .join("\n");
+    let path = dir.join("study.toml");
+    std::fs::write(&path, &text).unwrap();
+    let e = MuscleTrackingStudy::load(&path).unwrap_err().to_string();
+    assert!(
+        e.contains("contact.parameters") && e.contains("required"),
+        "{e}"
+    );
+    std::fs::write(
+        &path,
+        text.replace("[weights]", "[weights]\nkinematic = 1.0"),
+    )
+    .unwrap();
+    let e = MuscleTrackingStudy::load(&path).unwrap_err().to_string();
+    assert!(e.contains("kinematic") && e.contains("line"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
