@@ -1,6 +1,6 @@
 //! Coordinate tracking (eq. 2 of the 2022 paper, first sum): Σ_j ((q_j − q̂_j) / n_j)².
 
-use super::{Goal, GoalMode, Signal, Term};
+use super::{tracking_goal, Goal, Signal};
 use crate::{Layout, MskError, Reference};
 
 /// One tracked coordinate: model index, its reference column, its normalisation (rad or m).
@@ -19,28 +19,17 @@ pub fn coordinate_tracking(
     reference: &Reference,
     tracked: &[TrackedCoordinate],
 ) -> Result<Goal, MskError> {
-    let terms = tracked
-        .iter()
-        .map(|t| {
-            Ok(Term {
-                name: t.name.clone(),
-                signal: Signal::State(layout.q.at(t.coordinate)),
-                target: Some(column(name, reference, &t.column)?),
-                normalisation: t.normalisation,
-            })
-        })
-        .collect::<Result<_, MskError>>()?;
-    Ok(Goal {
-        name: name.into(),
+    tracking_goal(
+        name,
         weight,
-        mode: GoalMode::Integral(terms),
-    })
-}
-
-/// The index of a reference column, or an error naming the goal.
-pub(super) fn column(goal: &str, reference: &Reference, column: &str) -> Result<usize, MskError> {
-    reference.column(column).ok_or_else(|| MskError::Goal {
-        goal: goal.into(),
-        message: format!("the reference has no column `{column}`"),
-    })
+        reference,
+        tracked.iter().map(|t| {
+            (
+                t.name.clone(),
+                Signal::State(layout.q.at(t.coordinate)),
+                t.column.clone(),
+                t.normalisation,
+            )
+        }),
+    )
 }

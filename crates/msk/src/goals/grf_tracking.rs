@@ -1,8 +1,7 @@
 //! Ground-reaction-force tracking (eq. 2, second sum): Σ_n ((u_GRF,n − GRF̂_n) / n_n)² on the
 //! GRF controls, which eq. 1.9 ties to the contact model.
 
-use super::coordinate_tracking::column;
-use super::{Goal, GoalMode, Signal, Term};
+use super::{tracking_goal, Goal, Signal};
 use crate::{Layout, MskError, Reference};
 
 /// One tracked component: foot index, axis (0 x, 1 y, 2 z), its column and normalisation (N).
@@ -22,29 +21,29 @@ pub fn grf_tracking(
     reference: &Reference,
     tracked: &[TrackedGrf],
 ) -> Result<Goal, MskError> {
-    let terms = tracked
+    if let Some(t) = tracked
         .iter()
-        .map(|t| {
-            if t.axis > 2 || 3 * t.foot + t.axis >= layout.grf.len {
-                return Err(MskError::Goal {
-                    goal: name.into(),
-                    message: format!(
-                        "term `{}`: no GRF control for foot {} axis {}",
-                        t.name, t.foot, t.axis
-                    ),
-                });
-            }
-            Ok(Term {
-                name: t.name.clone(),
-                signal: Signal::Control(layout.grf.at(3 * t.foot + t.axis)),
-                target: Some(column(name, reference, &t.column)?),
-                normalisation: t.normalisation,
-            })
-        })
-        .collect::<Result<_, MskError>>()?;
-    Ok(Goal {
-        name: name.into(),
+        .find(|t| t.axis > 2 || 3 * t.foot + t.axis >= layout.grf.len)
+    {
+        return Err(MskError::Goal {
+            goal: name.into(),
+            message: format!(
+                "term `{}`: no GRF control for foot {} axis {}",
+                t.name, t.foot, t.axis
+            ),
+        });
+    }
+    tracking_goal(
+        name,
         weight,
-        mode: GoalMode::Integral(terms),
-    })
+        reference,
+        tracked.iter().map(|t| {
+            (
+                t.name.clone(),
+                Signal::Control(layout.grf.at(3 * t.foot + t.axis)),
+                t.column.clone(),
+                t.normalisation,
+            )
+        }),
+    )
 }

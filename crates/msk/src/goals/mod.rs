@@ -19,7 +19,36 @@ pub use final_time::final_time;
 pub use grf_tracking::{grf_tracking, TrackedGrf};
 pub use net_moment_tracking::{net_moment_tracking, TrackedMoment};
 
-use crate::MskError;
+use crate::{MskError, Reference};
+
+/// A goal of terms that each track one reference column: (term name, signal, column,
+/// normalisation) per term; an error names the goal and a missing column.
+pub(crate) fn tracking_goal(
+    name: &str,
+    weight: f64,
+    reference: &Reference,
+    terms: impl Iterator<Item = (String, Signal, String, f64)>,
+) -> Result<Goal, MskError> {
+    let terms = terms
+        .map(|(term, signal, column, normalisation)| {
+            let target = reference.column(&column).ok_or_else(|| MskError::Goal {
+                goal: name.into(),
+                message: format!("the reference has no column `{column}`"),
+            })?;
+            Ok(Term {
+                name: term,
+                signal,
+                target: Some(target),
+                normalisation,
+            })
+        })
+        .collect::<Result<_, MskError>>()?;
+    Ok(Goal {
+        name: name.into(),
+        weight,
+        mode: GoalMode::Integral(terms),
+    })
+}
 
 /// What a term measures at a collocation point.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

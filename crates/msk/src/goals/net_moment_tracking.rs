@@ -2,8 +2,7 @@
 //! where the "free" moments are left out): Σ_k ((τ_k − τ̂_k) / n_k)², τ_k the net generalised
 //! force of the force elements on coordinate k.
 
-use super::coordinate_tracking::column;
-use super::{Goal, GoalMode, Signal, Term};
+use super::{tracking_goal, Goal, Signal};
 use crate::{MskError, Reference};
 
 /// One tracked coordinate's moment: model index, name, reference column, normalisation (N·m).
@@ -21,20 +20,17 @@ pub fn net_moment_tracking(
     reference: &Reference,
     tracked: &[TrackedMoment],
 ) -> Result<Goal, MskError> {
-    let terms = tracked
-        .iter()
-        .map(|t| {
-            Ok(Term {
-                name: t.name.clone(),
-                signal: Signal::NetMoment(t.coordinate),
-                target: Some(column(name, reference, &t.column)?),
-                normalisation: t.normalisation,
-            })
-        })
-        .collect::<Result<_, MskError>>()?;
-    Ok(Goal {
-        name: name.into(),
+    tracking_goal(
+        name,
         weight,
-        mode: GoalMode::Integral(terms),
-    })
+        reference,
+        tracked.iter().map(|t| {
+            (
+                t.name.clone(),
+                Signal::NetMoment(t.coordinate),
+                t.column.clone(),
+                t.normalisation,
+            )
+        }),
+    )
 }

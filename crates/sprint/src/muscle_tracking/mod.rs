@@ -35,10 +35,7 @@ use msk::goals::{
     net_moment_tracking, TrackedCoordinate, TrackedGrf, TrackedMoment,
 };
 use msk::{BoundsRules, FootContact, MskModel, MskProblem, PathGroup, Reference};
-use ocp::{
-    Bounds, FinalTime, Guess, IpoptSettings, IpoptSolver, IterationInfo, OcpError, OcpSettings,
-    Solution, SolveControl,
-};
+use ocp::{Bounds, FinalTime, Guess, IpoptSettings, OcpError, OcpSettings, Solution};
 use serde::Serialize;
 use spatial::Vec3;
 use std::collections::BTreeMap;
@@ -663,27 +660,15 @@ pub fn run_muscle_tracking(
             study.transcription.degree
         ),
     );
-    let mut solver = IpoptSolver::new(ipopt_settings(study));
-    let mut sink = Sink {
-        progress: &mut *progress,
-        history: Vec::new(),
-    };
-    let solution = match ocp::solve(
+    let (solution, _history) = crate::tracking::solve_with_progress(
         &ocp_problem,
         p,
         &prepared.guess,
         &settings,
-        &mut solver,
-        SolveControl {
-            progress: &mut sink,
-            stop,
-        },
-    ) {
-        Ok(s) => s,
-        Err(OcpError::NotSolved { partial, .. }) => *partial,
-        Err(e @ OcpError::Ipopt(_)) => return Err(TrackingError::Solve(e)),
-        Err(e) => return Err(TrackingError::Problem(e)),
-    };
+        ipopt_settings(study),
+        progress,
+        stop,
+    )?;
     progress.status(
         "Writing",
         &format!(
@@ -696,17 +681,6 @@ pub fn run_muscle_tracking(
     let n_variables = ocp_problem.states.len() * solution.states.time.len()
         + ocp_problem.controls.len() * solution.controls.time.len();
     write_outputs(study, &prepared, &solution, n_variables, output_dir)
-}
-
-struct Sink<'a> {
-    progress: &'a mut dyn StudyProgress,
-    history: Vec<IterationInfo>,
-}
-impl ocp::ProgressSink for Sink<'_> {
-    fn iteration(&mut self, info: &IterationInfo) {
-        self.history.push(*info);
-        self.progress.iteration(info)
-    }
 }
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {

@@ -224,36 +224,15 @@ pub fn track_experiment(
             }
         ),
     );
-    let mut solver = IpoptSolver::new(ipopt_settings(study));
-    let mut sink = IterationAdapter {
-        progress: &mut *progress,
-        history: Vec::new(),
-    };
-    let control = SolveControl {
-        progress: &mut sink,
-        stop,
-    };
-    let solution = match ocp::solve(
+    let (solution, history) = solve_with_progress(
         &problem,
         &functions,
         &guess,
         &settings,
-        &mut solver,
-        control,
-    ) {
-        Ok(s) => s,
-        Err(OcpError::NotSolved { partial, .. }) => *partial,
-        Err(
-            e @ (OcpError::InconsistentBounds { .. }
-            | OcpError::GuessOutsideBounds { .. }
-            | OcpError::BadGuess(_)
-            | OcpError::BadProblem(_)
-            | OcpError::BadSettings(_)
-            | OcpError::NonFinite { .. }),
-        ) => return Err(TrackingError::Problem(e)),
-        Err(e) => return Err(TrackingError::Solve(e)),
-    };
-    let history = sink.history;
+        ipopt_settings(study),
+        progress,
+        stop,
+    )?;
     let n_variables = problem.states.len() * exp.node_times.len()
         + problem.controls.len() * solution.controls.time.len()
         + problem.parameters.len();
@@ -275,6 +254,43 @@ pub fn track_experiment(
         n_variables,
         output_dir,
     )
+}
+
+/// Solves `problem` with IPOPT from `guess`, passing every iteration to `progress` (and keeping
+/// the history); a solve that stops without converging gives its best iterate. Bad problems
+/// and IPOPT failures are errors.
+pub(crate) fn solve_with_progress<F: ocp::OcpFunctions>(
+    problem: &ocp::OcpProblem,
+    functions: &F,
+    guess: &ocp::Guess,
+    settings: &OcpSettings,
+    ipopt: IpoptSettings,
+    progress: &mut dyn StudyProgress,
+    stop: Option<&AtomicBool>,
+) -> Result<(Solution, Vec<IterationInfo>), TrackingError> {
+    let mut solver = IpoptSolver::new(ipopt);
+    let mut sink = IterationAdapter {
+        progress,
+        history: Vec::new(),
+    };
+    let control = SolveControl {
+        progress: &mut sink,
+        stop,
+    };
+    let solution = match ocp::solve(problem, functions, guess, settings, &mut solver, control) {
+        Ok(s) => s,
+        Err(OcpError::NotSolved { partial, .. }) => *partial,
+        Err(
+            e @ (OcpError::InconsistentBounds { .. }
+            | OcpError::GuessOutsideBounds { .. }
+            | OcpError::BadGuess(_)
+            | OcpError::BadProblem(_)
+            | OcpError::BadSettings(_)
+            | OcpError::NonFinite { .. }),
+        ) => return Err(TrackingError::Problem(e)),
+        Err(e) => return Err(TrackingError::Solve(e)),
+    };
+    Ok((solution, sink.history))
 }
 
 /// The solution at the nodes: q, q̇ (node-major), torques, parameter vector.
