@@ -176,9 +176,9 @@ pub fn demo_study(dir: &Path) -> Study {
     s.contact.floor_height_m = Some(0.0);
     s.contact.free.position_box_m = [0.01, 0.01, 0.0];
     s.ipopt
-        .insert("tol".into(), crate::study::IpoptValue::Number(1e-5));
+        .insert("tol".into(), crate::study::IpoptValue::Num(1e-5));
     s.ipopt
-        .insert("max_iter".into(), crate::study::IpoptValue::Integer(600));
+        .insert("max_iter".into(), crate::study::IpoptValue::Int(600));
     s.source = dir.join("demo_study.toml");
     s
 }

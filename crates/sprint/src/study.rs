@@ -552,15 +552,9 @@ pub struct ContactSection {
     pub free: ContactFree,
 }
 
-/// One IPOPT option value. A TOML integer given for a numeric option (`tol = 1`) arrives as
-/// `Integer`; convert it when setting a numeric option.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum IpoptValue {
-    Integer(i64),
-    Number(f64),
-    Text(String),
-}
+/// One IPOPT option value: the engine's own type (a TOML integer arrives as `Int`, one beyond
+/// i32 as `Num`; a numeric option given as an integer, `tol = 1`, is passed as a number).
+pub use ocp::IpoptValue;
 
 /// Sets IPOPT options from a TOML table (`[ipopt]` of a study, `[solver.ipopt]` of the Moco
 /// example). A TOML integer goes to IPOPT as an integer, which the engine passes as a number
@@ -570,21 +564,16 @@ pub enum IpoptValue {
 pub fn apply_ipopt_options(s: &mut ocp::IpoptSettings, options: &BTreeMap<String, IpoptValue>) {
     for (name, value) in options {
         match value {
-            IpoptValue::Integer(n) if name == "blas_threads" => {
+            IpoptValue::Int(n) if name == "blas_threads" => {
                 s.blas_threads = Some((*n).max(1) as usize);
             }
-            IpoptValue::Integer(n) => match i32::try_from(*n) {
-                Ok(n) => {
-                    s.set_int(name, n);
-                }
-                Err(_) => {
-                    s.set_num(name, *n as f64);
-                }
-            },
-            IpoptValue::Number(x) => {
+            IpoptValue::Int(n) => {
+                s.set_int(name, *n);
+            }
+            IpoptValue::Num(x) => {
                 s.set_num(name, *x);
             }
-            IpoptValue::Text(t) => {
+            IpoptValue::Str(t) => {
                 s.set_str(name, t);
             }
         }
@@ -773,27 +762,25 @@ impl Study {
 
         for (name, value) in &self.ipopt {
             let key = format!("ipopt.{name}");
-            if let IpoptValue::Number(x) = value {
+            if let IpoptValue::Num(x) = value {
                 if !x.is_finite() {
                     return Err(self.invalid(&key, "must be finite"));
                 }
             }
             match (name.as_str(), value) {
-                ("tol" | "acceptable_tol" | "constr_viol_tol", IpoptValue::Number(x))
-                    if *x <= 0.0 =>
-                {
+                ("tol" | "acceptable_tol" | "constr_viol_tol", IpoptValue::Num(x)) if *x <= 0.0 => {
                     return Err(self.invalid(&key, format!("= {x} must be > 0")))
                 }
-                ("max_iter", IpoptValue::Integer(n)) if *n < 0 => {
+                ("max_iter", IpoptValue::Int(n)) if *n < 0 => {
                     return Err(self.invalid(&key, format!("= {n} must be >= 0")))
                 }
-                ("max_iter", v) if !matches!(v, IpoptValue::Integer(_)) => {
+                ("max_iter", v) if !matches!(v, IpoptValue::Int(_)) => {
                     return Err(self.invalid(&key, "must be an integer"))
                 }
-                ("blas_threads", IpoptValue::Integer(n)) if *n < 1 => {
+                ("blas_threads", IpoptValue::Int(n)) if *n < 1 => {
                     return Err(self.invalid(&key, format!("= {n} must be >= 1")))
                 }
-                ("blas_threads", v) if !matches!(v, IpoptValue::Integer(_)) => {
+                ("blas_threads", v) if !matches!(v, IpoptValue::Int(_)) => {
                     return Err(self.invalid(&key, "must be an integer"))
                 }
                 _ => {}
@@ -1040,8 +1027,15 @@ mod tests {
         let e = StudyKind::of_file(&file).unwrap_err().to_string();
         assert!(e.contains("line 1, column 8, key `kind`"), "{e}");
         assert!(
-            e.contains("expected `torque-driven-stance` or `moco-2d-walking`"),
+            e.contains(
+                "expected one of `torque-driven-stance`, `moco-2d-walking`, `muscle-driven-tracking`"
+            ),
             "{e}"
+        );
+        std::fs::write(&file, "kind = \"muscle-driven-tracking\"\n").unwrap();
+        assert_eq!(
+            StudyKind::of_file(&file).unwrap(),
+            StudyKind::MuscleDrivenTracking
         );
         let e = parse(&format!("kind = \"moco-2d-walking\"\n{MINIMAL}"))
             .unwrap_err()
@@ -1079,8 +1073,8 @@ mod tests {
                 "{key}: {text}"
             );
         }
-        assert_eq!(study.ipopt["max_iter"], IpoptValue::Integer(3000));
-        assert_eq!(study.ipopt["tol"], IpoptValue::Number(1e-4));
+        assert_eq!(study.ipopt["max_iter"], IpoptValue::Int(3000));
+        assert_eq!(study.ipopt["tol"], IpoptValue::Num(1e-4));
     }
 
     #[test]
@@ -1150,7 +1144,7 @@ mod tests {
         study.contact.stiffness = Some(2.0e6);
         study
             .ipopt
-            .insert("linear_solver".into(), IpoptValue::Text("mumps".into()));
+            .insert("linear_solver".into(), IpoptValue::Str("mumps".into()));
         let text = study.to_toml().unwrap();
         let back = Study::parse(&text, Path::new("study.toml")).unwrap();
         assert_eq!(back, study);

@@ -123,6 +123,15 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
             "rmsd.{key}"
         );
     }
+    let report = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    for text in [
+        "RMSD against the 2022 paper",
+        "grf_r_y",
+        "soleus_r",
+        "hill_equilibrium",
+    ] {
+        assert!(report.contains(text), "report.html lacks `{text}`");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -541,10 +541,10 @@ fn real_trial_stance_at_reduced_size_tracks_like_table_1() {
     study.transcription.nodes = 30;
     study
         .ipopt
-        .insert("tol".into(), sprint::study::IpoptValue::Number(1e-3));
+        .insert("tol".into(), sprint::study::IpoptValue::Num(1e-3));
     study
         .ipopt
-        .insert("max_iter".into(), sprint::study::IpoptValue::Integer(400));
+        .insert("max_iter".into(), sprint::study::IpoptValue::Int(400));
     let dir = temp_dir("real_trial");
     let out = dir.join("out");
     let outcome = run_tracking(&study, &out, &mut QuietProgress, None).unwrap();

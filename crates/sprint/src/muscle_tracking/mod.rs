@@ -660,7 +660,7 @@ pub fn run_muscle_tracking(
             study.transcription.degree
         ),
     );
-    let (solution, _history) = crate::tracking::solve_with_progress(
+    let (solution, history) = crate::tracking::solve_with_progress(
         &ocp_problem,
         p,
         &prepared.guess,
@@ -680,7 +680,14 @@ pub fn run_muscle_tracking(
     );
     let n_variables = ocp_problem.states.len() * solution.states.time.len()
         + ocp_problem.controls.len() * solution.controls.time.len();
-    write_outputs(study, &prepared, &solution, n_variables, output_dir)
+    write_outputs(
+        study,
+        &prepared,
+        &solution,
+        &history,
+        n_variables,
+        output_dir,
+    )
 }
 
 fn rms(v: impl Iterator<Item = f64>) -> f64 {
@@ -696,6 +703,7 @@ fn write_outputs(
     study: &MuscleTrackingStudy,
     prepared: &Prepared,
     solution: &Solution,
+    history: &[ocp::IterationInfo],
     n_variables: usize,
     dir: &Path,
 ) -> Result<MuscleTrackingOutcome, TrackingError> {
@@ -1038,6 +1046,9 @@ fn write_outputs(
         crate::output::write_atomic(&path, &png)?;
         files.push(path);
     }
+    let path = dir.join("convergence.csv");
+    crate::output::write_atomic(&path, crate::tracking::convergence_csv(history).as_bytes())?;
+    files.push(path);
     let mut outcome = MuscleTrackingOutcome {
         name: name.clone(),
         converged: !solution.partial,
@@ -1055,8 +1066,231 @@ fn write_outputs(
         serde_json::to_string_pretty(&outcome).map_err(|e| out_err(&summary, e.to_string()))?;
     crate::output::write_atomic(&summary, json.as_bytes())?;
     files.push(summary);
+    let path = dir.join("report.html");
+    files.push(path.clone());
+    let mut report = report_data(
+        prepared,
+        &outcome,
+        xs,
+        &sim_grf,
+        &sim_tau,
+        t_x,
+        &t_u[..n_starts],
+        history,
+    );
+    for f in &files {
+        if let Ok(rel) = f.strip_prefix(dir) {
+            let rel = rel.to_string_lossy().replace('\\', "/");
+            report.add_file(crate::html_report::describe_file(&rel, name));
+        }
+    }
+    crate::output::write_atomic(&path, crate::html_report::render(&report).as_bytes())?;
     outcome.files = files;
     Ok(outcome)
+}
+
+/// The page `report.html` shows: the RMSD table against the paper, constraint violations,
+/// plots of kinematics, GRF (BW), net moments and activations, the stick figure.
+#[allow(clippy::too_many_arguments)]
+fn report_data(
+    prepared: &Prepared,
+    outcome: &MuscleTrackingOutcome,
+    xs: &[Vec<f64>],
+    sim_grf: &[Vec<[f64; 3]>],
+    sim_tau: &[Vec<f64>],
+    t_x: &[f64],
+    t_u: &[f64],
+    history: &[ocp::IterationInfo],
+) -> crate::html_report::ReportData {
+    use crate::html_report::{Animation, Line, LineKind, Panel, PlotGroup, ReportData, Section};
+    let p = &prepared.problem;
+    let exp = &prepared.exp;
+    let model = &exp.model;
+    let l = &p.layout;
+    let r = &p.reference;
+    let panel =
+        |title: String, unit: &str, min_span: f64, time: &[f64], e: Vec<f64>, sim: Vec<f64>| {
+            Panel {
+                title,
+                unit: unit.into(),
+                min_span,
+                time: time.to_vec(),
+                lines: vec![
+                    Line {
+                        label: "experimental".into(),
+                        kind: LineKind::Experimental,
+                        values: e,
+                    },
+                    Line {
+                        label: "simulated".into(),
+                        kind: LineKind::Simulated,
+                        values: sim,
+                    },
+                ],
+            }
+        };
+    let at = |t: f64, column: &str| r.column(column).map_or(f64::NAN, |c| r.row_at(t)[c]);
+    let kinematics = (0..model.nq())
+        .map(|c| {
+            let name = &model.coordinates[c].name;
+            let (unit, k) = if is_rotational(model, c) {
+                ("deg", 180.0 / std::f64::consts::PI)
+            } else {
+                ("m", 1.0)
+            };
+            panel(
+                name.clone(),
+                unit,
+                if k == 1.0 { 0.01 } else { 1.0 },
+                t_x,
+                t_x.iter().map(|&t| at(t, name) * k).collect(),
+                xs.iter().map(|x| x[l.q.at(c)] * k).collect(),
+            )
+        })
+        .collect();
+    let feet: Vec<String> = p
+        .model
+        .contact
+        .as_ref()
+        .map_or(Vec::new(), |c| c.feet.clone());
+    let bw = exp.body_weight_n;
+    let mut grf = Vec::new();
+    for (f, foot) in feet.iter().enumerate() {
+        for (a, axis) in ["x", "y", "z"].iter().enumerate() {
+            let name = format!("grf_{foot}_{axis}");
+            grf.push(panel(
+                name.clone(),
+                "BW",
+                0.05,
+                t_x,
+                t_x.iter().map(|&t| at(t, &name) / bw).collect(),
+                sim_grf.iter().map(|g| g[f][a] / bw).collect(),
+            ));
+        }
+    }
+    let moments = prepared
+        .tracked_moments
+        .iter()
+        .map(|&c| {
+            let name = format!("{}_moment", model.coordinates[c].name);
+            panel(
+                name.clone(),
+                "N·m",
+                5.0,
+                t_u,
+                t_u.iter().map(|&t| at(t, &name)).collect(),
+                sim_tau.iter().map(|row| row[c]).collect(),
+            )
+        })
+        .collect();
+    let activations = p
+        .model
+        .muscles
+        .iter()
+        .enumerate()
+        .map(|(m, mu)| Panel {
+            title: mu.muscle.name.clone(),
+            unit: "".into(),
+            min_span: 0.1,
+            time: t_x.to_vec(),
+            lines: vec![Line {
+                label: "activation".into(),
+                kind: LineKind::Simulated,
+                values: xs.iter().map(|x| x[l.activation.at(m)]).collect(),
+            }],
+        })
+        .collect();
+    let groups = vec![
+        PlotGroup {
+            id: "kinematics".into(),
+            title: "Kinematics (Figure S1)".into(),
+            panels: kinematics,
+        },
+        PlotGroup {
+            id: "grf".into(),
+            title: "Ground reaction forces (Figure S2)".into(),
+            panels: grf,
+        },
+        PlotGroup {
+            id: "moments".into(),
+            title: "Net joint moments, inverse dynamics against simulated (Figure S3)".into(),
+            panels: moments,
+        },
+        PlotGroup {
+            id: "activations".into(),
+            title: "Muscle activations".into(),
+            panels: activations,
+        },
+    ];
+    let q: Vec<Vec<f64>> = xs.iter().map(|x| l.q.of(x).to_vec()).collect();
+    let sections = vec![
+        Section {
+            title: "RMSD against the 2022 paper's Results".into(),
+            rows: outcome
+                .rmsd
+                .rows()
+                .iter()
+                .map(|(k, v, paper)| (k.to_string(), format!("{v:.4} (paper {paper})")))
+                .collect(),
+        },
+        Section {
+            title: "Largest constraint violation at the interval starts, by group".into(),
+            rows: outcome
+                .constraint_violation
+                .iter()
+                .map(|(k, v)| (k.clone(), format!("{v:.3e}")))
+                .collect(),
+        },
+        Section {
+            title: "Pelvis dynamics rows (no pelvis actuators: the ground moves the athlete)"
+                .into(),
+            rows: outcome
+                .pelvis_residual_max
+                .iter()
+                .map(|(k, v)| (k.clone(), format!("{v:.3e}")))
+                .collect(),
+        },
+        Section {
+            title: "Polynomial muscle geometry".into(),
+            rows: vec![
+                ("muscles".into(), outcome.polynomial_fit.muscles.to_string()),
+                (
+                    "unconverged fits".into(),
+                    outcome.polynomial_fit.unconverged.join(", "),
+                ),
+                (
+                    "largest RMS length error".into(),
+                    format!("{:.2} mm", outcome.polynomial_fit.max_rms_length_error_mm),
+                ),
+                (
+                    "largest RMS moment-arm error".into(),
+                    format!(
+                        "{:.2} mm",
+                        outcome.polynomial_fit.max_rms_moment_arm_error_mm
+                    ),
+                ),
+            ],
+        },
+    ];
+    ReportData {
+        title: format!("sprintsim muscle-driven tracking: {}", outcome.name),
+        subtitle: format!(
+            "{:.3}–{:.3} s, {} state nodes, 92-muscle implicit dynamics (2022 paper, Table 1), body weight {:.1} N",
+            exp.window.0,
+            exp.window.1,
+            t_x.len(),
+            bw
+        ),
+        rmse: None,
+        reference: crate::report::RmseTable::ABSTRACT_2018,
+        residuals: None,
+        solver: outcome.solver.clone(),
+        convergence: history.to_vec(),
+        groups,
+        animation: Some(Animation::from_motion(model, t_x, &q, exp.contact.floor_height_m)),
+        sections,
+        files: Vec::new(),
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
