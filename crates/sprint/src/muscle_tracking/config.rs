@@ -175,6 +175,16 @@ pub struct Bounds2022 {
 pub struct GuessSection {
     /// Activation guess; F̃T is guessed from the Hill equilibrium at it.
     pub activation: f64,
+    /// u_GRF guess: `"zero"` (the paper) or `"measured"` (the filtered plate forces).
+    pub grf: GrfGuess,
+}
+
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GrfGuess {
+    #[default]
+    Zero,
+    Measured,
 }
 
 impl Default for MuscleTrackingStudy {
@@ -331,7 +341,10 @@ impl Default for Bounds2022 {
 
 impl Default for GuessSection {
     fn default() -> Self {
-        Self { activation: 0.1 }
+        Self {
+            activation: 0.1,
+            grf: GrfGuess::Zero,
+        }
     }
 }
 

@@ -584,6 +584,13 @@ pub fn prepare(
         };
         columns.push((a.name.clone(), values));
     }
+    if study.guess.grf == config::GrfGuess::Measured {
+        for (f, foot) in foot_names.iter().enumerate() {
+            for (axis, a) in ["x", "y", "z"].iter().enumerate() {
+                columns.push((format!("grf_{foot}_{a}"), col(3 * nq + 3 * f + axis)));
+            }
+        }
+    }
     let a0 = study.guess.activation;
     let mut arms = vec![0.0; problem.model.max_spanned().max(1)];
     for (m, mu) in problem.model.muscles.iter().enumerate() {
@@ -1028,6 +1035,9 @@ fn write_outputs(
     let poly_path = dir.join(format!("{name}_polynomials.json"));
     crate::output::write_atomic(&poly_path, fit.to_json().as_bytes())?;
     files.push(poly_path);
+    let fit_path = dir.join(format!("{name}_polynomial_fit.csv"));
+    crate::output::write_atomic(&fit_path, fit.fit_quality_table().as_bytes())?;
+    files.push(fit_path);
 
     // Figures like the paper's S1 (kinematics), S2 (GRF), S3 (net moments).
     let figures = figures(
@@ -1327,8 +1337,8 @@ fn figures(
         kin.push((
             name.clone(),
             vec![
-                Series::dashed("experimental", rows.times(), exp),
-                Series::solid("simulated", t_x, sim),
+                Series::solid("experimental", rows.times(), exp),
+                Series::dashed("simulated", t_x, sim),
             ],
         ));
     }
@@ -1340,8 +1350,8 @@ fn figures(
             grf.push((
                 format!("grf_{foot}_{axis} (N)"),
                 vec![
-                    Series::dashed("measured", t_x, exp),
-                    Series::solid("simulated", t_x, sim),
+                    Series::solid("measured", t_x, exp),
+                    Series::dashed("simulated", t_x, sim),
                 ],
             ));
         }
@@ -1365,8 +1375,8 @@ fn figures(
         tau.push((
             name,
             vec![
-                Series::dashed("inverse dynamics", t_u, exp),
-                Series::solid("simulated", t_u, sim),
+                Series::solid("inverse dynamics", t_u, exp),
+                Series::dashed("simulated", t_u, sim),
             ],
         ));
     }
