@@ -1,0 +1,145 @@
+//! `MskProblem`'s rows against the model functions called directly, on the 2022 paper's model
+//! (`../shared/data`): the skeletal-dynamics rows are τ_ID(q, v, u_v̇, drag) − τ_actuators −
+//! τ_springs (eq. 1.5), the net moments are the actuators' and springs' generalised forces,
+//! the dynamics are eq. 1.1–1.4, and the integrand applies weight and normalisation.
+
+use model::elements::{AirDrag, CoordinateActuator, RotationalSpring};
+use model::multibody::{
+    forward_kinematics, rnea, station_position, station_velocity, Data, ExternalWrench,
+};
+use model::muscle::DeGrooteSettings;
+use msk::goals::{control_minimisation, coordinate_tracking, TrackedCoordinate};
+use msk::{BoundsRules, MskModel, MskProblem, Reference};
+use ocp::{FinalTime, OcpFunctions, Point};
+use spatial::Vec3;
+use std::path::Path;
+
+fn sprinter() -> model::Model {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/haralabidis2022_sprint/sprinter_hamner37dof_contact.osim");
+    osim::model_reader::read_model(&path).unwrap()
+}
+
+#[test]
+fn rows_equal_the_model_functions_called_directly() {
+    let multibody = sprinter();
+    let nq = multibody.nq();
+    let mut m = MskModel::new(multibody.clone(), DeGrooteSettings::haralabidis2022());
+    m.add_actuator(CoordinateActuator::reserve("knee_angle_r", 10.0).unwrap())
+        .unwrap();
+    let mut arm = CoordinateActuator::reserve("arm_flex_l", 1.0).unwrap();
+    arm.name = "arm_flex_l_actuator".into();
+    arm.optimal_force = 100.0;
+    m.add_actuator(arm).unwrap();
+    m.add_spring(RotationalSpring::new("mtp_angle_r", 65.0, 0.5, 0.1).unwrap())
+        .unwrap();
+    let q: Vec<f64> = (0..nq).map(|i| 0.05 * ((i as f64) * 0.7).sin()).collect();
+    let v: Vec<f64> = (0..nq).map(|i| 0.3 * ((i as f64) * 1.3).cos()).collect();
+    let pelvis = multibody.body_id("pelvis").unwrap();
+    m.set_drag_at_com(AirDrag::haralabidis2022(), pelvis, &q);
+    let times = vec![0.0, 0.5, 1.0];
+    let mut reference = Reference::new(times.clone()).unwrap();
+    reference
+        .add_column("knee_angle_r", &[0.2, 0.3, 0.4])
+        .unwrap();
+    let mut problem = MskProblem::new(
+        m,
+        reference,
+        0.0,
+        FinalTime::Fixed(1.0),
+        &BoundsRules::default(),
+    )
+    .unwrap();
+    let l = problem.layout.clone();
+    assert_eq!((l.tendon_force.len, l.grf.len, l.actuators.len), (0, 0, 2));
+    let knee = multibody.coordinate_id("knee_angle_r").unwrap().0;
+    let goal = coordinate_tracking(
+        "kinematics",
+        2.0,
+        &l,
+        &problem.reference,
+        &[TrackedCoordinate {
+            coordinate: knee,
+            name: "knee_angle_r".into(),
+            column: "knee_angle_r".into(),
+            normalisation: 0.5,
+        }],
+    )
+    .unwrap();
+    problem.add_goal(goal).unwrap();
+    let names = vec!["knee_angle_r_reserve".to_string(), "arm".to_string()];
+    problem
+        .add_goal(control_minimisation("controls", 3.0, l.actuators, &names, &[10.0, 1.0]).unwrap())
+        .unwrap();
+
+    let mut x = vec![0.0; l.n_states];
+    l.q.of_mut(&mut x).copy_from_slice(&q);
+    l.v.of_mut(&mut x).copy_from_slice(&v);
+    let mut u = vec![0.0; l.n_controls];
+    let accel: Vec<f64> = (0..nq).map(|i| ((i as f64) * 0.4).sin()).collect();
+    l.acceleration.of_mut(&mut u).copy_from_slice(&accel);
+    u[l.actuators.at(0)] = 4.0;
+    u[l.actuators.at(1)] = -0.25;
+
+    // Eq. 1.5 by hand: drag at the point fixed in the pelvis, then RNEA.
+    let d = problem.model.drag.clone().unwrap();
+    let mut data = Data::<f64>::new(&multibody);
+    forward_kinematics(&multibody, &mut data, &q, &v);
+    let p = Vec3::from_array(d.point_in_body);
+    let ext = [ExternalWrench {
+        body: pelvis,
+        force_in_world: d.drag.force(station_velocity(&data, pelvis, &p)),
+        point_in_world: station_position(&data, pelvis, &p),
+        torque_in_world: Vec3::zero(),
+    }];
+    let mut expected = rnea(&multibody, &mut data, &q, &v, &accel, &ext).to_vec();
+    let arm_l = multibody.coordinate_id("arm_flex_l").unwrap().0;
+    let mtp = multibody.coordinate_id("mtp_angle_r").unwrap().0;
+    expected[knee] -= 4.0;
+    expected[arm_l] -= -25.0;
+    expected[mtp] -= -(65.0 * (q[mtp] - 0.1) + 0.5 * v[mtp]);
+    let rows = problem.path_values(0.5, &x, &u);
+    for c in 0..nq {
+        assert!(
+            (rows[l.skeletal.at(c)] - expected[c]).abs() < 1e-9 * (1.0 + expected[c].abs()),
+            "{}: {} vs {}",
+            multibody.coordinates[c].name,
+            rows[l.skeletal.at(c)],
+            expected[c]
+        );
+    }
+    assert!(
+        expected[3].abs() > 1.0,
+        "the pelvis row carries gravity and drag"
+    );
+    let tau = problem.net_moments(&x, &u);
+    assert_eq!((tau[knee], tau[arm_l]), (4.0, -25.0));
+    assert!((tau[mtp] + 65.0 * (q[mtp] - 0.1) + 0.5 * v[mtp]).abs() < 1e-12);
+
+    // Eq. 1.1–1.4 and the integrand: 2 ((q − 0.3) / 0.5)², 3 (4 / 10)², 3 (−0.25 / 1)².
+    let pt = Point {
+        t: 0.5,
+        x: &x,
+        xdot: &[],
+        u: &u,
+        p: &[],
+    };
+    let mut xdot = vec![0.0; l.n_states];
+    problem.dynamics(&pt, &mut xdot);
+    assert_eq!(l.q.of(&xdot), &v[..]);
+    assert_eq!(l.v.of(&xdot), &accel[..]);
+    let mut integrand = vec![0.0; 3];
+    problem.integrand(&pt, &mut integrand);
+    let e = (q[knee] - 0.3) / 0.5;
+    assert!((integrand[0] - 2.0 * e * e).abs() < 1e-12);
+    assert!((integrand[1] - 3.0 * 0.16).abs() < 1e-12);
+    assert!((integrand[2] - 3.0 * 0.0625).abs() < 1e-12);
+    assert_eq!(
+        problem.ocp().unwrap().integrals,
+        [
+            "kinematics/knee_angle_r",
+            "controls/knee_angle_r_reserve",
+            "controls/arm"
+        ]
+    );
+}
