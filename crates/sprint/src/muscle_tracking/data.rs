@@ -20,12 +20,13 @@ struct PlateLoads {
 /// τ_ID at every target time of `exp` (row per time, column per coordinate): M(q̈) + c − g −
 /// Σ Jᵀ f_plate, the plates of each foot applied to its calcaneus at their centre of pressure
 /// while the plate's vertical force exceeds `threshold_n` (below it the centre of pressure is
-/// undefined).
+/// undefined). `filter`: Butterworth order per pass and cut-off (Hz), applied forward and
+/// backward to every plate column at the plates' rate.
 pub fn inverse_dynamics_moments(
     exp: &Experiment,
     grf_path: &Path,
     plates: &[(Foot, Vec<String>)],
-    filter: Option<&signal::Butterworth>,
+    filter: Option<(usize, f64)>,
     threshold_n: f64,
 ) -> Result<Vec<Vec<f64>>, TrackingError> {
     let model = &exp.model;
@@ -36,6 +37,14 @@ pub fn inverse_dynamics_moments(
     let bad = |message: String| TrackingError::Input {
         file: grf_path.to_path_buf(),
         message,
+    };
+    let filter = match filter {
+        Some((order, cutoff_hz)) => {
+            let step = signal::uniform_step(&grf.time)
+                .map_err(|e| bad(format!("time column is not uniformly sampled: {e}")))?;
+            Some(signal::Butterworth::lowpass(order, cutoff_hz, 1.0 / step))
+        }
+        None => None,
     };
     let mut loads = Vec::new();
     for (foot, prefixes) in plates {
@@ -55,7 +64,7 @@ pub fn inverse_dynamics_moments(
                         .column_index(&label)
                         .ok_or_else(|| bad(format!("has no column `{label}`")))?;
                     let raw = grf.column_at(c);
-                    columns.push(match filter {
+                    columns.push(match &filter {
                         Some(f) => signal::zero_lag(f, &raw)
                             .map_err(|e| bad(format!("filtering `{label}`: {e}")))?,
                         None => raw,

@@ -350,21 +350,6 @@ pub fn prepare(
         "Computing",
         "net joint moments of the filtered data by inverse dynamics",
     );
-    let grf_fs = 1.0
-        / signal::uniform_step(
-            &osim::table::read_table(&study.grf.file)
-                .map_err(|e| TrackingError::Input {
-                    file: study.grf.file.clone(),
-                    message: e.to_string(),
-                })?
-                .time,
-        )
-        .map_err(|e| TrackingError::Input {
-            file: study.grf.file.clone(),
-            message: format!("time column is not uniformly sampled: {e}"),
-        })?;
-    let filter =
-        signal::Butterworth::lowpass(study.filter.order / 2, study.filter.cutoff_hz, grf_fs);
     let plates = vec![
         (Foot::Right, study.grf.right_prefixes.clone()),
         (Foot::Left, study.grf.left_prefixes.clone()),
@@ -373,7 +358,10 @@ pub fn prepare(
         &exp,
         &study.grf.file,
         &plates,
-        study.filter.grf.then_some(&filter),
+        study
+            .filter
+            .grf
+            .then_some((study.filter.order / 2, study.filter.cutoff_hz)),
         study.window.threshold_n,
     )?;
 
