@@ -1273,10 +1273,11 @@ fn report_data(
     ReportData {
         title: format!("sprintsim muscle-driven tracking: {}", outcome.name),
         subtitle: format!(
-            "{:.3}–{:.3} s, {} state nodes, 92-muscle implicit dynamics (2022 paper, Table 1), body weight {:.1} N",
+            "{:.3}–{:.3} s, {} state nodes, {} muscles, implicit dynamics (2022 paper, Table 1), body weight {:.1} N",
             exp.window.0,
             exp.window.1,
             t_x.len(),
+            p.model.muscles.len(),
             bw
         ),
         rmse: None,
