@@ -580,6 +580,39 @@ pub fn apply_ipopt_options(s: &mut ocp::IpoptSettings, options: &BTreeMap<String
     }
 }
 
+/// Checks the values of an `[ipopt]` table that sprintsim knows the range of (tolerances > 0,
+/// `max_iter` ≥ 0 and `blas_threads` ≥ 1 integers, every number finite); IPOPT checks the rest.
+/// The error is the key (`ipopt.tol`) and why.
+pub(crate) fn check_ipopt_options(
+    options: &BTreeMap<String, IpoptValue>,
+) -> Result<(), (String, String)> {
+    for (name, value) in options {
+        let key = format!("ipopt.{name}");
+        let bad = |reason: String| Err((key.clone(), reason));
+        if let IpoptValue::Num(x) = value {
+            if !x.is_finite() {
+                return bad("must be finite".into());
+            }
+        }
+        match (name.as_str(), value) {
+            ("tol" | "acceptable_tol" | "constr_viol_tol", IpoptValue::Num(x)) if *x <= 0.0 => {
+                return bad(format!("= {x} must be > 0"))
+            }
+            ("max_iter", IpoptValue::Int(n)) if *n < 0 => {
+                return bad(format!("= {n} must be >= 0"))
+            }
+            ("blas_threads", IpoptValue::Int(n)) if *n < 1 => {
+                return bad(format!("= {n} must be >= 1"))
+            }
+            ("max_iter" | "blas_threads", v) if !matches!(v, IpoptValue::Int(_)) => {
+                return bad("must be an integer".into())
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
 impl Study {
     /// Reads `path`, parses it, resolves relative paths against its folder, validates it and
     /// checks that every file it names exists.
@@ -760,32 +793,7 @@ impl Study {
 
         self.validate_contact()?;
 
-        for (name, value) in &self.ipopt {
-            let key = format!("ipopt.{name}");
-            if let IpoptValue::Num(x) = value {
-                if !x.is_finite() {
-                    return Err(self.invalid(&key, "must be finite"));
-                }
-            }
-            match (name.as_str(), value) {
-                ("tol" | "acceptable_tol" | "constr_viol_tol", IpoptValue::Num(x)) if *x <= 0.0 => {
-                    return Err(self.invalid(&key, format!("= {x} must be > 0")))
-                }
-                ("max_iter", IpoptValue::Int(n)) if *n < 0 => {
-                    return Err(self.invalid(&key, format!("= {n} must be >= 0")))
-                }
-                ("max_iter", v) if !matches!(v, IpoptValue::Int(_)) => {
-                    return Err(self.invalid(&key, "must be an integer"))
-                }
-                ("blas_threads", IpoptValue::Int(n)) if *n < 1 => {
-                    return Err(self.invalid(&key, format!("= {n} must be >= 1")))
-                }
-                ("blas_threads", v) if !matches!(v, IpoptValue::Int(_)) => {
-                    return Err(self.invalid(&key, "must be an integer"))
-                }
-                _ => {}
-            }
-        }
+        check_ipopt_options(&self.ipopt).map_err(|(key, reason)| self.invalid(&key, reason))?;
         Ok(())
     }
 

@@ -141,8 +141,8 @@ fn a_study_without_contact_parameters_is_rejected_naming_the_key() {
     std::fs::create_dir_all(&dir).unwrap();
     let text = std::fs::read_to_string(example()).unwrap();
     let shared = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared");
-    let text = text
-        .replace("../../shared", &shared.display().to_string())
+    let full = text.replace("../../shared", &shared.display().to_string());
+    let text = full
         .lines()
         .filter(|l| !l.starts_with("parameters = "))
         .collect::<Vec<_>>()
@@ -161,5 +161,8 @@ fn a_study_without_contact_parameters_is_rejected_naming_the_key() {
     .unwrap();
     let e = MuscleTrackingStudy::load(&path).unwrap_err().to_string();
     assert!(e.contains("kinematic") && e.contains("line"), "{e}");
+    std::fs::write(&path, full.replace("max_iter = 3000", "max_iter = 2.5")).unwrap();
+    let e = MuscleTrackingStudy::load(&path).unwrap_err().to_string();
+    assert!(e.contains("ipopt.max_iter") && e.contains("integer"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -504,6 +504,8 @@ impl MuscleTrackingStudy {
                 return Err(self.invalid(key, format!("= {v} must be finite and ≥ 0")));
             }
         }
+        crate::study::check_ipopt_options(&self.ipopt)
+            .map_err(|(key, reason)| self.invalid(&key, reason))?;
         if !(0.0..=1.0).contains(&self.guess.activation) {
             return Err(self.invalid("guess.activation", "must be in [0, 1]"));
         }
