@@ -61,7 +61,10 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
             .position(|s| (s - t).abs() < 1e-9)
             .unwrap()
     };
-    let (tau_a, tau_d) = (0.015, 0.060);
+    let (tau_a, tau_d) = (
+        study.muscles.activation_time_constant,
+        study.muscles.deactivation_time_constant,
+    );
     let mut worst_hill: f64 = 0.0;
     for (k, &t) in controls.time.iter().enumerate() {
         let r = row_of(t);
