@@ -1,12 +1,21 @@
 //! Foot–ground contact: smooth Hunt–Crossley spheres (the 2022 paper: four on each lower
-//! rearfoot, two on each forefoot) against a horizontal floor, with fixed parameters, summed
-//! per foot (H − C_GRF of eq. 1.9).
+//! rearfoot, two on each forefoot) against a horizontal floor under each foot, with fixed
+//! parameters, summed per foot (H − C_GRF of eq. 1.9).
+//!
+//! The floor height is a property of each foot, not of the laboratory: force plates are not
+//! always level with one another (in the 2022 trial the centres of pressure of the two stance
+//! plates lie 12 mm apart in height), and a single plane would press one foot's fixed spheres
+//! centimetres deeper than the other's. [`FootContact::fit_floor_heights`] finds, for each
+//! foot, the height at which the fixed spheres best reproduce that foot's measured vertical
+//! force at the measured kinematics.
 
 use model::contact::{
     smooth_sphere_half_space_force, HalfSpace, SmoothContactParameters, SphereKinematics,
 };
-use model::multibody::{station_position, station_velocity, Data, ExternalWrench};
-use model::BodyId;
+use model::multibody::{
+    forward_kinematics, station_position, station_velocity, Data, ExternalWrench,
+};
+use model::{BodyId, Model};
 use spatial::{Scalar, Vec3};
 
 /// One contact sphere: OpenSim name, body, centre in the body frame, radius, foot index.
@@ -20,14 +29,33 @@ pub struct StudySphere {
     pub foot: usize,
 }
 
-/// The spheres, the feet they belong to (names, e.g. `r`, `l`), the floor and the parameters.
+/// The spheres, the feet they belong to (names, e.g. `r`, `l`), each foot's floor and the
+/// parameters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FootContact {
     pub feet: Vec<String>,
     pub spheres: Vec<StudySphere>,
-    /// Floor plane y = height (normal +y).
-    pub floor_height_m: f64,
+    /// Floor plane y = height (normal +y) under each foot of [`FootContact::feet`].
+    pub floor_heights_m: Vec<f64>,
     pub parameters: SmoothContactParameters<f64>,
+}
+
+/// One measured frame for [`FootContact::fit_floor_heights`]: coordinates, speeds and each
+/// foot's measured vertical force (N).
+pub struct MeasuredFrame<'a> {
+    pub q: &'a [f64],
+    pub v: &'a [f64],
+    pub vertical_force_n: &'a [f64],
+}
+
+/// Each foot's floor height and the RMS vertical-force error at it (N) over the frames.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FloorFit {
+    pub heights_m: Vec<f64>,
+    pub rms_vertical_error_n: Vec<f64>,
+    /// False for a foot never in stance in the frames: its floor stays at the search's centre
+    /// (with no measured load any floor below the foot fits, and none can be chosen).
+    pub fitted: Vec<bool>,
 }
 
 impl FootContact {
@@ -40,18 +68,12 @@ impl FootContact {
         feet: &mut [Vec3<T>],
     ) {
         let params = self.parameters.cast::<T>();
-        let floor = HalfSpace::floor_y(T::from_f64(self.floor_height_m));
         for f in feet.iter_mut() {
             *f = Vec3::zero();
         }
         for sphere in &self.spheres {
-            let loc = Vec3::from_f64(Vec3::from_array(sphere.location));
-            let kin = SphereKinematics {
-                centre_in_world: station_position(data, sphere.body, &loc),
-                centre_velocity_in_world: station_velocity(data, sphere.body, &loc),
-                angular_velocity_in_world: data.angular_velocity[sphere.body.0],
-                radius: T::from_f64(sphere.radius),
-            };
+            let floor = HalfSpace::floor_y(T::from_f64(self.floor_heights_m[sphere.foot]));
+            let kin = self.kinematics(data, sphere);
             let force = smooth_sphere_half_space_force(&params, &kin, &floor);
             feet[sphere.foot] += force.force_in_world;
             ext.push(ExternalWrench {
@@ -61,5 +83,102 @@ impl FootContact {
                 torque_in_world: Vec3::zero(),
             });
         }
+    }
+
+    fn kinematics<T: Scalar>(&self, data: &Data<T>, sphere: &StudySphere) -> SphereKinematics<T> {
+        let loc = Vec3::from_f64(Vec3::from_array(sphere.location));
+        SphereKinematics {
+            centre_in_world: station_position(data, sphere.body, &loc),
+            centre_velocity_in_world: station_velocity(data, sphere.body, &loc),
+            angular_velocity_in_world: data.angular_velocity[sphere.body.0],
+            radius: T::from_f64(sphere.radius),
+        }
+    }
+
+    /// For each foot, the floor height within `search` (m, [low, high]) that minimises the sum
+    /// over `frames` of the squared difference between the spheres' vertical force and the
+    /// measured one, with the parameters and sphere centres fixed: a scan at 1 mm, then a
+    /// golden-section search to 1 µm around the best grid point. Frames without measured force
+    /// count too (a floor that lifts a swinging foot's spheres into contact is penalised). A
+    /// foot whose measured force never exceeds `stance_threshold_n` is not fitted.
+    pub fn fit_floor_heights(
+        &self,
+        model: &Model,
+        frames: &[MeasuredFrame<'_>],
+        search: [f64; 2],
+        stance_threshold_n: f64,
+    ) -> FloorFit {
+        let mut data = Data::new(model);
+        let mut kinematics: Vec<Vec<SphereKinematics<f64>>> = Vec::with_capacity(frames.len());
+        for frame in frames {
+            forward_kinematics(model, &mut data, frame.q, frame.v);
+            kinematics.push(
+                self.spheres
+                    .iter()
+                    .map(|s| self.kinematics(&data, s))
+                    .collect(),
+            );
+        }
+        let mut fit = FloorFit {
+            heights_m: Vec::with_capacity(self.feet.len()),
+            rms_vertical_error_n: Vec::with_capacity(self.feet.len()),
+            fitted: Vec::with_capacity(self.feet.len()),
+        };
+        for foot in 0..self.feet.len() {
+            let cost = |height: f64| -> f64 {
+                let floor = HalfSpace::floor_y(height);
+                frames
+                    .iter()
+                    .zip(&kinematics)
+                    .map(|(frame, kin)| {
+                        let fy: f64 = self
+                            .spheres
+                            .iter()
+                            .zip(kin)
+                            .filter(|(s, _)| s.foot == foot)
+                            .map(|(_, k)| {
+                                smooth_sphere_half_space_force(&self.parameters, k, &floor)
+                                    .force_in_world
+                                    .y
+                            })
+                            .sum();
+                        (fy - frame.vertical_force_n[foot]).powi(2)
+                    })
+                    .sum()
+            };
+            let loaded = frames
+                .iter()
+                .any(|f| f.vertical_force_n[foot] > stance_threshold_n);
+            if !loaded {
+                let centre = 0.5 * (search[0] + search[1]);
+                fit.heights_m.push(centre);
+                fit.rms_vertical_error_n
+                    .push((cost(centre) / frames.len().max(1) as f64).sqrt());
+                fit.fitted.push(false);
+                continue;
+            }
+            let steps = ((search[1] - search[0]) / 1e-3).ceil().max(1.0) as usize;
+            let grid = |i: usize| search[0] + (search[1] - search[0]) * i as f64 / steps as f64;
+            let best = (0..=steps)
+                .map(|i| (i, cost(grid(i))))
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map_or(0, |(i, _)| i);
+            let (mut a, mut b) = (grid(best.saturating_sub(1)), grid((best + 1).min(steps)));
+            let ratio = (5f64.sqrt() - 1.0) / 2.0;
+            while b - a > 1e-6 {
+                let (c, d) = (b - ratio * (b - a), a + ratio * (b - a));
+                if cost(c) < cost(d) {
+                    b = d;
+                } else {
+                    a = c;
+                }
+            }
+            let height = 0.5 * (a + b);
+            fit.heights_m.push(height);
+            fit.rms_vertical_error_n
+                .push((cost(height) / frames.len().max(1) as f64).sqrt());
+            fit.fitted.push(true);
+        }
+        fit
     }
 }

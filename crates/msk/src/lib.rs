@@ -34,7 +34,7 @@ pub use contact::{FootContact, StudySphere};
 pub use goals::{Goal, Signal, Term};
 pub use layout::{Block, Layout};
 pub use model::{MskModel, MuscleActuator};
-pub use problem::{BoundsRules, MskProblem, PathGroup};
+pub use problem::{BoundsRules, MskProblem, PathGroup, ReferenceClock};
 pub use reference::Reference;
 
 /// Errors of the layer: every message names the element (coordinate, muscle, actuator, goal).

@@ -89,6 +89,18 @@ impl PathGroup {
     }
 }
 
+/// Which clock the reference's times are on.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ReferenceClock {
+    /// Times in seconds: a point at time t reads the row at t (tracking of data).
+    #[default]
+    Absolute,
+    /// Times are normalised τ ∈ [0, 1]: a point reads the row at its τ, so that a problem with a
+    /// free final time tracks another solution mesh point by mesh point (the 2022 paper's
+    /// predictive simulations track the tracking solution's moments, eq. 10).
+    Normalised,
+}
+
 /// Per-thread evaluation scratch, one per scalar type.
 struct Workspace<T> {
     data: Data<T>,
@@ -106,6 +118,7 @@ pub struct MskProblem {
     pub goals: Vec<Goal>,
     pub initial_time: f64,
     pub final_time: FinalTime,
+    pub reference_clock: ReferenceClock,
     pub state_names: Vec<String>,
     pub control_names: Vec<String>,
     pub path_names: Vec<String>,
@@ -250,6 +263,7 @@ impl MskProblem {
             goals: Vec::new(),
             initial_time,
             final_time,
+            reference_clock: ReferenceClock::Absolute,
             state_names,
             control_names,
             path_names,
@@ -303,7 +317,8 @@ impl MskProblem {
     }
 
     /// The [`OcpProblem`] (explicit linear dynamics eq. 1.1–1.4, path constraints eq. 1.5–1.9,
-    /// one integral per goal term named `<goal>/<term>`, the final-time goals as Mayer terms).
+    /// one integral per goal term named `<goal>/<term>`, the final-time goals as Mayer terms of
+    /// the duration tf − t0, eq. 9).
     pub fn ocp(&self) -> Result<OcpProblem, ocp::OcpError> {
         let mut p = OcpProblem::new(self.initial_time, self.final_time);
         for (k, n) in self.state_names.iter().enumerate() {
@@ -417,6 +432,7 @@ impl MskProblem {
         let mut out = vec![0.0; self.layout.n_path];
         let pt = Point {
             t,
+            tau: self.normalised_time(t),
             x,
             xdot: &[],
             u,
@@ -424,6 +440,15 @@ impl MskProblem {
         };
         self.path(&pt, &mut out);
         out
+    }
+
+    /// τ of time `t` with the final time's fixed value or guess.
+    fn normalised_time(&self, t: f64) -> f64 {
+        let tf = match self.final_time {
+            FinalTime::Fixed(tf) => tf,
+            FinalTime::Free { guess, .. } => guess,
+        };
+        (t - self.initial_time) / (tf - self.initial_time)
     }
 
     /// The largest violation of each path group's bounds at (x, u).
@@ -520,7 +545,10 @@ impl OcpFunctions for MskProblem {
     }
 
     fn integrand<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
-        let target = self.reference.row_at(pt.t.re());
+        let target = self.reference.row_at(match self.reference_clock {
+            ReferenceClock::Absolute => pt.t.re(),
+            ReferenceClock::Normalised => pt.tau,
+        });
         let l = &self.layout;
         let mut body = |tau: &[T]| {
             for (o, &(g, k)) in self.integrals.iter().enumerate() {
@@ -559,7 +587,7 @@ impl OcpFunctions for MskProblem {
         let mut o = 0;
         for goal in &self.goals {
             if goal.mode == GoalMode::FinalTime {
-                out[o] = ends.tf * goal.weight;
+                out[o] = (ends.tf - ends.t0) * goal.weight;
                 o += 1;
             }
         }

@@ -119,6 +119,7 @@ fn rows_equal_the_model_functions_called_directly() {
     // Eq. 1.1–1.4 and the integrand: 2 ((q − 0.3) / 0.5)², 3 (4 / 10)², 3 (−0.25 / 1)².
     let pt = Point {
         t: 0.5,
+        tau: 0.5,
         x: &x,
         xdot: &[],
         u: &u,

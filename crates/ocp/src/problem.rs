@@ -321,6 +321,9 @@ impl OcpProblem {
 /// [`OcpFunctions::dynamics`] of an implicit problem.
 pub struct Point<'a, T> {
     pub t: T,
+    /// The point's normalised time τ ∈ [0, 1] (t = t0 + τ (tf − t0)): with a free final time,
+    /// the same τ is the same mesh point whatever tf is.
+    pub tau: f64,
     pub x: &'a [T],
     pub xdot: &'a [T],
     pub u: &'a [T],

@@ -419,6 +419,7 @@ fn eval_block<T: Scalar, F: OcpFunctions>(
                         f.explicit_dynamics(
                             &Point {
                                 t,
+                                tau,
                                 x,
                                 xdot: &[],
                                 u,
@@ -427,11 +428,22 @@ fn eval_block<T: Scalar, F: OcpFunctions>(
                             xdot,
                         );
                     }
-                    f.dynamics(&Point { t, x, xdot, u, p }, residuals);
+                    f.dynamics(
+                        &Point {
+                            t,
+                            tau,
+                            x,
+                            xdot,
+                            u,
+                            p,
+                        },
+                        residuals,
+                    );
                 }
                 Block::Dynamics => f.dynamics(
                     &Point {
                         t,
+                        tau,
                         x,
                         xdot: &[],
                         u,
@@ -442,6 +454,7 @@ fn eval_block<T: Scalar, F: OcpFunctions>(
                 Block::Integrand => f.integrand(
                     &Point {
                         t,
+                        tau,
                         x,
                         xdot: &[],
                         u,
@@ -452,6 +465,7 @@ fn eval_block<T: Scalar, F: OcpFunctions>(
                 Block::Path => f.path(
                     &Point {
                         t,
+                        tau,
                         x,
                         xdot: &[],
                         u,

@@ -1973,6 +1973,7 @@ fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcri
         problem.dynamics(
             &Point {
                 t,
+                tau: (t - st.time[0]) / (st.time[st.time.len() - 1] - st.time[0]),
                 x: &st.rows[r],
                 xdot: &[],
                 u: &row,
@@ -2013,6 +2014,8 @@ fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcri
                     problem.dynamics(
                         &Point {
                             t: st.time[start + j],
+                            tau: (st.time[start + j] - st.time[0])
+                                / (st.time[rows - 1] - st.time[0]),
                             x: &st.rows[start + j],
                             xdot: &[],
                             u: &row,

@@ -147,6 +147,10 @@ pub enum StudyKind {
     /// The 2022 paper's muscle-driven tracking: [`crate::muscle_tracking::MuscleTrackingStudy`].
     #[serde(rename = "muscle-driven-tracking")]
     MuscleDrivenTracking,
+    /// The 2022 paper's predictive simulations with chosen net moments left free, run by
+    /// `sprintsim predict`: [`crate::prediction::PredictionStudy`].
+    #[serde(rename = "predictive-free-moments")]
+    PredictiveFreeMoments,
 }
 
 impl StudyKind {
@@ -156,6 +160,7 @@ impl StudyKind {
             StudyKind::TorqueDrivenStance => "torque-driven-stance",
             StudyKind::Moco2dWalking => "moco-2d-walking",
             StudyKind::MuscleDrivenTracking => "muscle-driven-tracking",
+            StudyKind::PredictiveFreeMoments => "predictive-free-moments",
         }
     }
 

@@ -446,6 +446,7 @@ fn dual_derivatives_match_finite_differences() {
             let mut l = vec![0.0; 3];
             let pt = Point {
                 t,
+                tau: 0.5,
                 x: &z[..nx],
                 xdot: &[],
                 u: &z[nx..],
@@ -473,6 +474,7 @@ fn dual_derivatives_match_finite_differences() {
             let mut l = vec![Dual::<8>::constant(0.0); 3];
             let pt = Point {
                 t: Dual::constant(t),
+                tau: 0.5,
                 x: &zd[..nx],
                 xdot: &[],
                 u: &zd[nx..],

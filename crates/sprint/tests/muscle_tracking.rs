@@ -3,11 +3,13 @@
 //! must converge, and its written states and controls must satisfy, at every interval start,
 //! the Hill equilibrium (eq. 1.6, recomputed here from the written polynomials), the activation
 //! bounds (eq. 1.7–1.8) and the GRF consistency (eq. 1.9), with the pelvis moved by the ground
-//! alone (no pelvis actuators: its skeletal-dynamics rows at zero).
+//! alone (no pelvis actuators: its skeletal-dynamics rows at zero). Then the knee-free
+//! prediction (eq. 5–12) from that run: its boundary constraints, duration bounds and mask.
 
 use model::muscle::{degroote_muscles, hill_equilibrium_residual};
 use model::path::polynomial::PolynomialSet;
 use sprint::muscle_tracking::{run_muscle_tracking, MuscleTrackingStudy};
+use sprint::prediction::{run_prediction, FreeJoint, PredictionStudy};
 use sprint::QuietProgress;
 use std::path::{Path, PathBuf};
 
@@ -134,6 +136,74 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
         "hill_equilibrium",
     ] {
         assert!(report.contains(text), "report.html lacks `{text}`");
+    }
+
+    // The knee-free prediction from this tracking run (eq. 5-12 at the same reduced size).
+    let predictive = PredictionStudy::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/haralabidis2022_study.toml"),
+    )
+    .unwrap();
+    let free = FreeJoint::parse_list("knee").unwrap();
+    let pdir = dir.join("K-free");
+    let pred = run_prediction(
+        &predictive,
+        &study,
+        &dir,
+        &free,
+        &pdir,
+        &mut QuietProgress,
+        None,
+    )
+    .unwrap();
+    assert!(pred.converged, "{:?}", pred.solver);
+    assert_eq!(pred.label, "K-free");
+    let b = &pred.boundary;
+    assert!(b.initial_state_max_error < 1e-6, "eq. 5: {b:?}");
+    assert!(b.final_pelvis_tx_error_m < 1e-6, "eq. 6: {b:?}");
+    assert!(
+        b.final_joint_angle_max_deviation_deg <= 10.0 + 1e-6,
+        "eq. 7: {b:?}"
+    );
+    let d = pred.outcomes.duration_s;
+    assert!(
+        (0.95 * 0.04 - 1e-9..=0.04 + 1e-9).contains(&d),
+        "duration {d}"
+    );
+    assert!((pred.tracking_outcomes.duration_s - 0.04).abs() < 1e-9);
+    // The mask frees exactly the knee moments: their terms are absent (0), every other
+    // tracked moment's is not.
+    assert_eq!(
+        pred.free_moments,
+        ["knee_angle_r_moment", "knee_angle_l_moment"]
+    );
+    assert_eq!(pred.moment_tracking.len(), 31);
+    for (m, v) in &pred.moment_tracking {
+        if m.starts_with("knee_angle_") {
+            assert_eq!(*v, 0.0, "{m}");
+        } else {
+            assert!(*v > 0.0, "{m} is tracked: {v}");
+        }
+    }
+    assert!(
+        pred.constraint_violation["skeletal_dynamics"] < 1e-2,
+        "{:?}",
+        pred.constraint_violation
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(pdir.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "power_w",
+        "terminal_com_velocity_m_s",
+        "duration_s",
+        "impulses",
+        "takeoff_angles",
+        "peak_moments",
+    ] {
+        assert!(!summary["outcomes"][key].is_null(), "outcomes.{key}");
+        assert!(
+            !summary["tracking_outcomes"][key].is_null(),
+            "tracking_outcomes.{key}"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -24,6 +24,12 @@ pub enum Command {
     /// Data-tracking simulation of a study (TOML): torque-driven stance tracking with contact
     /// calibration (2018 abstract), or OpenSim Moco's 2D walking tracking example.
     Track(track::TrackArgs),
+    /// A predictive simulation of the 2022 paper from a finished tracking run: the named joints'
+    /// net moments left free, the others tracked, the duration minimised (eq. 5–12).
+    Predict(track::PredictArgs),
+    /// The whole 2022 study: the tracking, the seven predictions (A, K, H, A-K, A-H, K-H,
+    /// A-K-H free) and the tables of the paper's Figures 3–6 and 9; resumable.
+    Study(track::StudyArgs),
     /// The built-in example: a generated sprinter tracks a synthetic stance from perturbed
     /// contact parameters and reports how far it recovers the known ones.
     Demo(track::DemoArgs),
@@ -59,6 +65,8 @@ pub fn exec(command: Command, shell: &mut Shell) -> anyhow::Result<i32> {
         Command::Id(args) => id::exec(args, shell),
         Command::Bench(args) => bench::exec(args, shell),
         Command::Track(args) => track::exec_track(args, shell),
+        Command::Predict(args) => track::exec_predict(args, shell),
+        Command::Study(args) => track::exec_study(args, shell),
         Command::Demo(args) => track::exec_demo(args, shell),
         Command::RunTool(args) => run_tool::exec(args, shell),
         Command::Muscles { command } => muscles::exec(command, shell),

@@ -20,6 +20,33 @@ pub struct TrackArgs {
 }
 
 #[derive(clap::Args)]
+pub struct PredictArgs {
+    /// The predictive study (TOML, `kind = "predictive-free-moments"`), which names the tracking
+    /// study it starts from.
+    pub study: PathBuf,
+    /// The output folder of a finished `sprintsim track` run of that tracking study.
+    #[arg(long)]
+    pub tracking: PathBuf,
+    /// The joints whose flexion–extension net moments (both sides) are left free:
+    /// `ankle`, `knee`, `hip` or their initials, comma-separated (e.g. `knee,hip`).
+    #[arg(long)]
+    pub free: String,
+    /// Directory for every output (created if missing).
+    #[arg(long)]
+    pub output: PathBuf,
+}
+
+#[derive(clap::Args)]
+pub struct StudyArgs {
+    /// The predictive study (TOML, `kind = "predictive-free-moments"`).
+    pub study: PathBuf,
+    /// Directory for the tracking, the seven predictions and the tables (created if missing;
+    /// simulations already converged there are not solved again).
+    #[arg(long)]
+    pub output: PathBuf,
+}
+
+#[derive(clap::Args)]
 pub struct DemoArgs {
     /// Directory for every output (created if missing).
     #[arg(long, default_value = "out/demo")]
@@ -104,6 +131,11 @@ pub fn exec_track(args: TrackArgs, shell: &mut Shell) -> anyhow::Result<i32> {
             }
             finish(&outcome.solver, &args.output, stop, shell)
         }
+        StudyKind::PredictiveFreeMoments => anyhow::bail!(
+            "`{}` is a predictive study: run it with `sprintsim predict {} --tracking DIR --free JOINTS --output OUT`",
+            args.study.display(),
+            args.study.display()
+        ),
         StudyKind::TorqueDrivenStance => {
             let study = Study::load(&args.study)?;
             let outcome =
@@ -113,6 +145,78 @@ pub fn exec_track(args: TrackArgs, shell: &mut Shell) -> anyhow::Result<i32> {
             finish(&outcome.solver, &args.output, stop, shell)
         }
     }
+}
+
+pub fn exec_predict(args: PredictArgs, shell: &mut Shell) -> anyhow::Result<i32> {
+    let free = sprint::prediction::FreeJoint::parse_list(&args.free)
+        .map_err(|e| anyhow::anyhow!("--free {}: {e}", args.free))?;
+    let study = sprint::prediction::PredictionStudy::load(&args.study)?;
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("cannot create `{}`", args.output.display()))?;
+    let stop = ocp::interrupt::sigint_flag();
+    let tracking = study.tracking_study()?;
+    let outcome = sprint::prediction::run_prediction(
+        &study,
+        &tracking,
+        &args.tracking,
+        &free,
+        &args.output,
+        &mut ShellProgress(shell),
+        Some(stop),
+    )?;
+    let (p, t) = (&outcome.outcomes, &outcome.tracking_outcomes);
+    println!("{:<36} {:>12} {:>12}", "", "tracking", outcome.label);
+    for (what, a, b) in [
+        ("average horizontal power (W)", t.power_w, p.power_w),
+        (
+            "terminal horizontal CoM velocity (m/s)",
+            t.terminal_com_velocity_m_s,
+            p.terminal_com_velocity_m_s,
+        ),
+        ("duration (s)", t.duration_s, p.duration_s),
+    ] {
+        println!("{what:<36} {a:>12.3} {b:>12.3}");
+    }
+    let b = &outcome.boundary;
+    println!(
+        "eq. 5 initial state error {:.2e}, eq. 6 final pelvis_tx error {:.2e} m, eq. 7 largest final joint-angle change {:.2} deg",
+        b.initial_state_max_error, b.final_pelvis_tx_error_m, b.final_joint_angle_max_deviation_deg
+    );
+    finish(&outcome.solver, &args.output, stop, shell)
+}
+
+pub fn exec_study(args: StudyArgs, shell: &mut Shell) -> anyhow::Result<i32> {
+    let study = sprint::prediction::PredictionStudy::load(&args.study)?;
+    let tracking = study.tracking_study()?;
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("cannot create `{}`", args.output.display()))?;
+    let stop = ocp::interrupt::sigint_flag();
+    let rows = sprint::prediction::study::run_study(
+        &study,
+        &tracking,
+        &args.output,
+        &mut ShellProgress(shell),
+        Some(stop),
+    )?;
+    println!(
+        "{:<12} {:>10} {:>12} {:>10} {:>6}",
+        "simulation", "power (W)", "v_end (m/s)", "time (s)", "conv."
+    );
+    for r in &rows {
+        let o = &r.outcomes;
+        println!(
+            "{:<12} {:>10.1} {:>12.3} {:>10.3} {:>6}",
+            r.simulation, o.power_w, o.terminal_com_velocity_m_s, o.duration_s, r.converged
+        );
+    }
+    let all = rows.len() == 1 + sprint::prediction::study::PREDICTIONS.len();
+    let converged = all && rows.iter().all(|r| r.converged);
+    shell.status("Finished", format!("tables in {}", args.output.display()));
+    Ok(flag_unconverged(
+        exit_code(converged, stop),
+        &args.output,
+        shell,
+    ))
 }
 
 fn finish(

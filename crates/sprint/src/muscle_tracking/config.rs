@@ -18,7 +18,8 @@
 //! [actuators]   reserve_max_nm = 10.0, mtp_reserve_max_nm = 40.0, upper_limb_max_nm = 100.0
 //! [springs]     mtp_stiffness_nm_per_rad = 65.0, mtp_damping_nms_per_rad = 0.0
 //! [drag]        enabled = true, drag_coefficient = 0.9, height_m = 1.79, ...
-//! [contact]     parameters = "calibration.json", spheres = [...], floor_height_m = 0.0
+//! [contact]     parameters = "calibration.json", spheres = [...], floor_height_m = 0.0,
+//!               fit_floor_heights = true, friction coefficients, transition_velocity
 //! [weights]     kinematics = 0.1, grf = 0.05, moments = 0.01, effort = 0.01,
 //!               reserves = 0.001, accelerations = 0.001, muscle_rates = 0.001
 //! [normalisation] range_fraction = 0.1, pelvis_tx_m = 0.01
@@ -133,7 +134,11 @@ pub struct Contact2022 {
     /// The calibrated centres (right foot; the left mirrors z), stiffness and dissipation.
     pub parameters: PathBuf,
     pub spheres: Vec<String>,
+    /// The floor under both feet (m), or the centre of the ±5 cm search of `fit_floor_heights`.
     pub floor_height_m: f64,
+    /// Fit each foot's floor height to its measured vertical force at the measured kinematics
+    /// ([`msk::FootContact::fit_floor_heights`]) instead of using `floor_height_m` for both.
+    pub fit_floor_heights: bool,
     pub static_friction: f64,
     pub dynamic_friction: f64,
     pub viscous_friction: f64,
@@ -299,10 +304,11 @@ impl Default for Contact2022 {
             parameters: PathBuf::new(),
             spheres: Vec::new(),
             floor_height_m: 0.0,
+            fit_floor_heights: false,
             static_friction: 0.95,
             dynamic_friction: 0.3,
             viscous_friction: 0.3,
-            transition_velocity: 0.2,
+            transition_velocity: 0.001,
         }
     }
 }

@@ -30,6 +30,7 @@ use model::path::polynomial::{
     fit_polynomials, ranges_covering_motion, PolynomialFitSettings, PolynomialSet,
 };
 use model::path::{MusclePaths, PathOptions};
+use msk::contact::{FloorFit, MeasuredFrame};
 use msk::goals::{
     activation_effort, control_minimisation, coordinate_tracking, grf_tracking,
     net_moment_tracking, TrackedCoordinate, TrackedGrf, TrackedMoment,
@@ -52,6 +53,8 @@ pub struct Prepared {
     /// Coordinates whose net moments are tracked (all but the pelvis and the MTPs: 29).
     pub tracked_moments: Vec<usize>,
     pub polynomials: PolynomialSet,
+    /// Each foot's fitted floor (`contact.fit_floor_heights`), in the order of `exp.feet`.
+    pub floor_fit: Option<FloorFit>,
 }
 
 /// RMSDs of the paper's Results (`summary.json` `rmsd`).
@@ -88,8 +91,20 @@ pub struct MuscleTrackingOutcome {
     /// Each goal's weighted value.
     pub goals: BTreeMap<String, f64>,
     pub polynomial_fit: PolynomialFitSummary,
+    pub floor: FloorSummary,
     #[serde(skip)]
     pub files: Vec<PathBuf>,
+}
+
+/// The floor under each foot (`summary.json` `floor`): its height (m) and, when fitted, the RMS
+/// vertical-force error of the fixed spheres at the measured kinematics there (BW).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct FloorSummary {
+    pub fitted: bool,
+    /// Feet without stance in the window, whose floor stays at `contact.floor_height_m`.
+    pub not_fitted: Vec<String>,
+    pub heights_m: BTreeMap<String, f64>,
+    pub rms_vertical_error_bw: BTreeMap<String, f64>,
 }
 
 #[derive(Clone, Debug, Default, Serialize)]
@@ -177,10 +192,181 @@ fn is_rotational(model: &model::Model, c: usize) -> bool {
 }
 
 /// Loads every input and builds the problem and its guess.
-pub fn prepare(
+/// The model of a 2022 study and its data, shared by the tracking and the predictions: the
+/// experiment (filtered kinematics and plates), the 92 muscles with their polynomial geometry,
+/// reserves, upper-limb actuators, MTP springs, contact (with each foot's floor) and drag, and
+/// the inverse-dynamics net moments of the data.
+pub struct ModelParts {
+    pub exp: Experiment,
+    pub model: MskModel,
+    pub polynomials: PolynomialSet,
+    pub floor_fit: Option<FloorFit>,
+    /// τ_ID per target time (rows) and coordinate.
+    pub id_moments: Vec<Vec<f64>>,
+}
+
+/// Bounds from the data: q, v and u_v̇ within the data's range widened by `bounds.state_margin`
+/// of it on each side, GRF controls within ± `bounds.grf_max_n` (the paper's).
+pub fn data_bounds(study: &MuscleTrackingStudy, exp: &Experiment) -> BoundsRules {
+    let mut rules = BoundsRules::default();
+    let m = study.bounds.state_margin;
+    let widen = |lo: f64, hi: f64, min: f64| {
+        let r = (hi - lo).max(min);
+        Bounds::new(lo - m * r, hi + m * r)
+    };
+    for (c, coordinate) in exp.model.coordinates.iter().enumerate() {
+        let name = &coordinate.name;
+        rules.set(name, widen(exp.q_min[c], exp.q_max[c], 1e-2));
+        rules.set(
+            &format!("{name}_u"),
+            widen(exp.qdot_min[c], exp.qdot_max[c], 0.1),
+        );
+        rules.set(
+            &format!("{name}_accel"),
+            widen(exp.qddot_min[c], exp.qddot_max[c], 1.0),
+        );
+    }
+    rules.set_pattern(
+        "grf_*",
+        Bounds::new(-study.bounds.grf_max_n, study.bounds.grf_max_n),
+    );
+    rules
+}
+
+/// u_v̇'s normalisations (eq. 4 and 12): `normalisation.range_fraction` of each coordinate's
+/// q̈ range in the data (at least 1).
+pub fn acceleration_normalisations(study: &MuscleTrackingStudy, exp: &Experiment) -> Vec<f64> {
+    let nq = exp.nq();
+    (0..nq)
+        .map(|c| {
+            let (lo, hi) = exp
+                .targets
+                .iter()
+                .map(|r| r[2 * nq + c])
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+                    (a.min(x), b.max(x))
+                });
+            (study.normalisation.range_fraction * (hi - lo)).max(1.0)
+        })
+        .collect()
+}
+
+/// The labels of a net-moment table: per coordinate `<name>_moment` (rotational) or
+/// `<name>_force`, then the same with `_<second>` (the column it is compared with).
+pub fn net_moment_labels(model: &model::Model, second: &str) -> Vec<String> {
+    let mut labels = Vec::new();
+    for (c, coordinate) in model.coordinates.iter().enumerate() {
+        let suffix = if is_rotational(model, c) {
+            "moment"
+        } else {
+            "force"
+        };
+        labels.push(format!("{}_{suffix}", coordinate.name));
+        labels.push(format!("{}_{suffix}_{second}", coordinate.name));
+    }
+    labels
+}
+
+/// The weights of eq. 3–4 (tracking) and 11–12 (predictions).
+pub struct ControlWeights {
+    pub effort: f64,
+    pub reserves: f64,
+    pub accelerations: f64,
+    pub muscle_rates: f64,
+}
+
+/// The effort (eq. 3 / 11) and control (eq. 4 / 12) goals: activations weighted by F_max, the
+/// reserves by their bounds, u_v̇ by `accel_norm` (10 % of the data's q̈ range), the muscle
+/// rates by their bounds.
+pub fn add_effort_and_control_goals(
+    problem: &mut MskProblem,
+    w: &ControlWeights,
+    accel_norm: &dyn Fn(usize) -> f64,
+) -> Result<(), TrackingError> {
+    let msk_err = |e: msk::MskError| TrackingError::Problem(OcpError::BadProblem(e.to_string()));
+    let l = problem.layout.clone();
+    problem
+        .add_goal(activation_effort("effort", w.effort, &problem.model, &l))
+        .map_err(msk_err)?;
+    let control_goal = |name: &str, weight: f64, block: msk::Block, n: &dyn Fn(usize) -> f64| {
+        let names: Vec<String> = block
+            .range()
+            .map(|k| problem.control_names[k].clone())
+            .collect();
+        let norms: Vec<f64> = (0..block.len).map(n).collect();
+        control_minimisation(name, weight, block, &names, &norms)
+    };
+    let reserves: Vec<usize> = (0..l.actuators.len)
+        .filter(|&k| problem.model.actuators[k].role == ActuatorRole::Reserve)
+        .collect();
+    let actuator_bound = |k: usize| {
+        let a = &problem.model.actuators[k];
+        a.max_control.abs().max(a.min_control.abs()) * a.optimal_force
+    };
+    let reserve_goal = {
+        let names: Vec<String> = reserves
+            .iter()
+            .map(|&k| problem.model.actuators[k].name.clone())
+            .collect();
+        let norms: Vec<f64> = reserves.iter().map(|&k| actuator_bound(k)).collect();
+        msk::Goal {
+            name: "reserves".into(),
+            weight: w.reserves,
+            mode: msk::goals::GoalMode::Integral(
+                reserves
+                    .iter()
+                    .zip(names.into_iter().zip(norms))
+                    .map(|(&k, (name, n))| msk::Term {
+                        name,
+                        signal: msk::Signal::Control(l.actuators.at(k)),
+                        target: None,
+                        normalisation: n,
+                    })
+                    .collect(),
+            ),
+        }
+    };
+    let rate_bound = |name: &str| {
+        problem
+            .control_bounds(name)
+            .map_or(1.0, |b| b.upper.abs().max(b.lower.abs()))
+    };
+    let goals = vec![
+        Ok(reserve_goal),
+        control_goal("accelerations", w.accelerations, l.acceleration, accel_norm),
+        control_goal(
+            "tendon_force_rates",
+            w.muscle_rates,
+            l.tendon_force_rate,
+            &|k| rate_bound(&problem.control_names[l.tendon_force_rate.at(k)]),
+        ),
+        control_goal(
+            "activation_rates",
+            w.muscle_rates,
+            l.activation_rate,
+            &|k| {
+                problem
+                    .control_bounds(&problem.control_names[l.activation_rate.at(k)])
+                    .map_or(1.0, |b| b.upper)
+            },
+        ),
+    ];
+    let goals: Vec<msk::Goal> = goals
+        .into_iter()
+        .collect::<Result<_, _>>()
+        .map_err(msk_err)?;
+    for g in goals {
+        problem.add_goal(g).map_err(msk_err)?;
+    }
+
+    Ok(())
+}
+
+/// Builds [`ModelParts`] from the study file.
+pub fn build_model(
     study: &MuscleTrackingStudy,
     progress: &mut dyn StudyProgress,
-) -> Result<Prepared, TrackingError> {
+) -> Result<ModelParts, TrackingError> {
     progress.status("Loading", &format!("study `{}`", study.source.display()));
     let calibrated = CalibratedContactParameters::read(&study.contact.parameters).map_err(|e| {
         TrackingError::Input {
@@ -309,7 +495,7 @@ pub fn prepare(
             .map_err(|e| model_err(e.to_string()))?;
     }
     let feet = exp.feet.clone();
-    msk_model.contact = Some(FootContact {
+    let mut contact = FootContact {
         feet: feet
             .iter()
             .map(|f| f.suffix().trim_start_matches('_').to_string())
@@ -326,9 +512,56 @@ pub fn prepare(
                 foot: feet.iter().position(|f| *f == s.foot).unwrap_or(0),
             })
             .collect(),
-        floor_height_m: exp.contact.floor_height_m,
+        floor_heights_m: vec![exp.contact.floor_height_m; feet.len()],
         parameters: exp.contact.parameters,
-    });
+    };
+    let floor_fit = if study.contact.fit_floor_heights {
+        progress.status(
+            "Fitting",
+            "each foot's floor height to its measured vertical force",
+        );
+        let vertical: Vec<Vec<f64>> = exp
+            .targets
+            .iter()
+            .map(|r| (0..feet.len()).map(|k| r[3 * nq + 3 * k + 1]).collect())
+            .collect();
+        let frames: Vec<MeasuredFrame<'_>> = exp
+            .targets
+            .iter()
+            .zip(&vertical)
+            .map(|(r, v)| MeasuredFrame {
+                q: &r[..nq],
+                v: &r[nq..2 * nq],
+                vertical_force_n: v,
+            })
+            .collect();
+        let h = exp.contact.floor_height_m;
+        let fit = contact.fit_floor_heights(
+            &model,
+            &frames,
+            [h - 0.05, h + 0.05],
+            study.window.threshold_n,
+        );
+        contact.floor_heights_m = fit.heights_m.clone();
+        let bw = exp.body_weight_n;
+        let report: Vec<String> = contact
+            .feet
+            .iter()
+            .zip(fit.heights_m.iter().zip(&fit.rms_vertical_error_n))
+            .map(|(foot, (h, e))| {
+                format!(
+                    "{foot} {:.1} mm (RMS vertical error {:.3} BW)",
+                    1e3 * h,
+                    e / bw
+                )
+            })
+            .collect();
+        progress.status("Floor", &report.join(", "));
+        Some(fit)
+    } else {
+        None
+    };
+    msk_model.contact = Some(contact);
     if study.drag.enabled {
         let d = &study.drag;
         let drag = AirDrag::new(
@@ -365,6 +598,33 @@ pub fn prepare(
         study.window.threshold_n,
     )?;
 
+    Ok(ModelParts {
+        exp,
+        model: msk_model,
+        polynomials,
+        floor_fit,
+        id_moments,
+    })
+}
+
+pub fn prepare(
+    study: &MuscleTrackingStudy,
+    progress: &mut dyn StudyProgress,
+) -> Result<Prepared, TrackingError> {
+    let ModelParts {
+        exp,
+        model: msk_model,
+        polynomials,
+        floor_fit,
+        id_moments,
+    } = build_model(study, progress)?;
+    let model = exp.model.clone();
+    let nq = model.nq();
+    let pelvis: Vec<usize> = exp.pelvis_coordinates();
+    let model_err = |message: String| TrackingError::Model {
+        path: study.model.path.clone(),
+        message,
+    };
     // Reference and goals.
     let times = exp.target_times.clone();
     let mut reference = Reference::new(times.clone()).map_err(|e| model_err(e.to_string()))?;
@@ -432,29 +692,7 @@ pub fn prepare(
         });
     }
 
-    // Bounds: q, v, u_v̇ from the data (± margin × range), GRF ± bound.
-    let mut rules = BoundsRules::default();
-    let m = study.bounds.state_margin;
-    let widen = |lo: f64, hi: f64, min: f64| {
-        let r = (hi - lo).max(min);
-        Bounds::new(lo - m * r, hi + m * r)
-    };
-    for c in 0..nq {
-        let name = &model.coordinates[c].name;
-        rules.set(name, widen(exp.q_min[c], exp.q_max[c], 1e-2));
-        rules.set(
-            &format!("{name}_u"),
-            widen(exp.qdot_min[c], exp.qdot_max[c], 0.1),
-        );
-        rules.set(
-            &format!("{name}_accel"),
-            widen(exp.qddot_min[c], exp.qddot_max[c], 1.0),
-        );
-    }
-    rules.set_pattern(
-        "grf_*",
-        Bounds::new(-study.bounds.grf_max_n, study.bounds.grf_max_n),
-    );
+    let rules = data_bounds(study, &exp);
     let (t0, t1) = exp.window;
     let mut problem =
         MskProblem::new(msk_model, reference, t0, FinalTime::Fixed(t1), &rules).map_err(msk_err)?;
@@ -474,85 +712,17 @@ pub fn prepare(
     for g in goals {
         problem.add_goal(g.map_err(msk_err)?).map_err(msk_err)?;
     }
-    problem
-        .add_goal(activation_effort("effort", w.effort, &problem.model, &l))
-        .map_err(msk_err)?;
-    let control_goal = |name: &str, weight: f64, block: msk::Block, n: &dyn Fn(usize) -> f64| {
-        let names: Vec<String> = block
-            .range()
-            .map(|k| problem.control_names[k].clone())
-            .collect();
-        let norms: Vec<f64> = (0..block.len).map(n).collect();
-        control_minimisation(name, weight, block, &names, &norms)
-    };
-    let reserves: Vec<usize> = (0..l.actuators.len)
-        .filter(|&k| problem.model.actuators[k].role == ActuatorRole::Reserve)
-        .collect();
-    let actuator_bound = |k: usize| {
-        let a = &problem.model.actuators[k];
-        a.max_control.abs().max(a.min_control.abs()) * a.optimal_force
-    };
-    let reserve_goal = {
-        let names: Vec<String> = reserves
-            .iter()
-            .map(|&k| problem.model.actuators[k].name.clone())
-            .collect();
-        let norms: Vec<f64> = reserves.iter().map(|&k| actuator_bound(k)).collect();
-        msk::Goal {
-            name: "reserves".into(),
-            weight: w.reserves,
-            mode: msk::goals::GoalMode::Integral(
-                reserves
-                    .iter()
-                    .zip(names.into_iter().zip(norms))
-                    .map(|(&k, (name, n))| msk::Term {
-                        name,
-                        signal: msk::Signal::Control(l.actuators.at(k)),
-                        target: None,
-                        normalisation: n,
-                    })
-                    .collect(),
-            ),
-        }
-    };
-    let accel_norm = |k: usize| norm(&col(2 * nq + k), 1.0);
-    let rate_bound = |name: &str| {
-        problem
-            .control_bounds(name)
-            .map_or(1.0, |b| b.upper.abs().max(b.lower.abs()))
-    };
-    let goals = vec![
-        Ok(reserve_goal),
-        control_goal(
-            "accelerations",
-            w.accelerations,
-            l.acceleration,
-            &accel_norm,
-        ),
-        control_goal(
-            "tendon_force_rates",
-            w.muscle_rates,
-            l.tendon_force_rate,
-            &|k| rate_bound(&problem.control_names[l.tendon_force_rate.at(k)]),
-        ),
-        control_goal(
-            "activation_rates",
-            w.muscle_rates,
-            l.activation_rate,
-            &|k| {
-                problem
-                    .control_bounds(&problem.control_names[l.activation_rate.at(k)])
-                    .map_or(1.0, |b| b.upper)
-            },
-        ),
-    ];
-    let goals: Vec<msk::Goal> = goals
-        .into_iter()
-        .collect::<Result<_, _>>()
-        .map_err(msk_err)?;
-    for g in goals {
-        problem.add_goal(g).map_err(msk_err)?;
-    }
+    let accel_norms = acceleration_normalisations(study, &exp);
+    add_effort_and_control_goals(
+        &mut problem,
+        &ControlWeights {
+            effort: w.effort,
+            reserves: w.reserves,
+            accelerations: w.accelerations,
+            muscle_rates: w.muscle_rates,
+        },
+        &|k| accel_norms[k],
+    )?;
 
     // Guess: splined data for q, v, u_v̇; u_UL from inverse dynamics; reserves and GRF 0;
     // activations as the study says, F̃T at Hill equilibrium.
@@ -608,7 +778,21 @@ pub fn prepare(
         id_moments,
         tracked_moments,
         polynomials,
+        floor_fit,
     })
+}
+
+/// The transcription of the study (flipped LGR, its intervals and degree), shared with the
+/// predictions, whose mesh must be the tracking's.
+pub fn ocp_settings(study: &MuscleTrackingStudy) -> OcpSettings {
+    OcpSettings {
+        transcription: ocp::Transcription::Radau {
+            degree: study.transcription.degree,
+        },
+        intervals: study.transcription.intervals,
+        sparsity_samples: 5,
+        ..Default::default()
+    }
 }
 
 /// The IPOPT settings: the paper's (tolerance 1e-3, adaptive barrier, limited-memory Hessian,
@@ -632,14 +816,7 @@ pub fn run_muscle_tracking(
     let prepared = prepare(study, progress)?;
     let p = &prepared.problem;
     let ocp_problem = p.ocp().map_err(TrackingError::Problem)?;
-    let settings = OcpSettings {
-        transcription: ocp::Transcription::Radau {
-            degree: study.transcription.degree,
-        },
-        intervals: study.transcription.intervals,
-        sparsity_samples: 5,
-        ..Default::default()
-    };
+    let settings = ocp_settings(study);
     std::fs::create_dir_all(output_dir).map_err(|e| TrackingError::Output {
         path: output_dir.to_path_buf(),
         message: e.to_string(),
@@ -825,16 +1002,7 @@ fn write_outputs(
             .unwrap_or(0);
         &prepared.id_moments[k]
     };
-    let mut labels = Vec::new();
-    for (c, coordinate) in coord_names.iter().enumerate() {
-        let suffix = if is_rotational(model, c) {
-            "moment"
-        } else {
-            "force"
-        };
-        labels.push(format!("{coordinate}_{suffix}"));
-        labels.push(format!("{coordinate}_{suffix}_inverse_dynamics"));
-    }
+    let labels = net_moment_labels(model, "inverse_dynamics");
     write(
         format!("{name}_net_moments.sto"),
         table(
@@ -984,22 +1152,12 @@ fn write_outputs(
         let goal = term.split('/').next().unwrap_or(term).to_string();
         *goals.entry(goal).or_insert(0.0) += value;
     }
-    let timing = &solution.timing;
-    let iterations = solution.iterations.max(1);
-    let solver = SolverSummary {
-        status: format!("{:?}", solution.status),
-        converged: !solution.partial,
-        iterations: solution.iterations,
-        wall_time_s: timing.total_s,
-        derivative_time_s: timing.derivative_s,
-        function_time_s: timing.function_s,
-        solver_time_s: timing.solver_s,
-        time_per_iteration_s: timing.total_s / iterations as f64,
-        objective: solution.objective,
-        variables: n_variables,
-        nodes: t_x.len(),
-        dynamics: "implicit (2022 paper, Table 1)".into(),
-    };
+    let solver = SolverSummary::of(
+        solution,
+        n_variables,
+        t_x.len(),
+        "implicit (2022 paper, Table 1)",
+    );
     let fit = &prepared.polynomials;
     let polynomial_fit = PolynomialFitSummary {
         muscles: fit.muscles.len(),
@@ -1057,6 +1215,7 @@ fn write_outputs(
         pelvis_residual_max,
         goals,
         polynomial_fit,
+        floor: floor_summary(prepared),
         files: Vec::new(),
     };
     let summary = dir.join("summary.json");
@@ -1085,6 +1244,47 @@ fn write_outputs(
     crate::output::write_atomic(&path, crate::html_report::render(&report).as_bytes())?;
     outcome.files = files;
     Ok(outcome)
+}
+
+/// The animation draws one floor: the lowest of the feet's.
+fn lowest_floor(p: &MskProblem) -> f64 {
+    p.model
+        .contact
+        .as_ref()
+        .and_then(|c| c.floor_heights_m.iter().copied().reduce(f64::min))
+        .unwrap_or(0.0)
+}
+
+fn floor_summary(prepared: &Prepared) -> FloorSummary {
+    let contact = prepared.problem.model.contact.as_ref();
+    let feet = contact.map(|c| c.feet.clone()).unwrap_or_default();
+    let heights = contact
+        .map(|c| c.floor_heights_m.clone())
+        .unwrap_or_default();
+    let bw = prepared.exp.body_weight_n;
+    FloorSummary {
+        fitted: prepared.floor_fit.is_some(),
+        not_fitted: prepared
+            .floor_fit
+            .iter()
+            .flat_map(|f| {
+                feet.iter()
+                    .zip(&f.fitted)
+                    .filter(|(_, &fitted)| !fitted)
+                    .map(|(foot, _)| foot.clone())
+            })
+            .collect(),
+        heights_m: feet.iter().cloned().zip(heights).collect(),
+        rms_vertical_error_bw: prepared
+            .floor_fit
+            .iter()
+            .flat_map(|f| {
+                feet.iter()
+                    .cloned()
+                    .zip(f.rms_vertical_error_n.iter().map(|e| e / bw))
+            })
+            .collect(),
+    }
 }
 
 /// The page `report.html` shows: the RMSD table against the paper, constraint violations,
@@ -1249,6 +1449,28 @@ fn report_data(
                 .collect(),
         },
         Section {
+            title: if outcome.floor.fitted {
+                "Floor under each foot (fitted to its measured vertical force at the measured kinematics)"
+            } else {
+                "Floor under each foot"
+            }
+            .into(),
+            rows: outcome
+                .floor
+                .heights_m
+                .iter()
+                .map(|(foot, h)| {
+                    let fit = outcome
+                        .floor
+                        .rms_vertical_error_bw
+                        .get(foot)
+                        .map(|e| format!(" (RMS vertical error there {e:.3} BW)"))
+                        .unwrap_or_default();
+                    (format!("foot {foot}"), format!("{:.1} mm{fit}", 1e3 * h))
+                })
+                .collect(),
+        },
+        Section {
             title: "Polynomial muscle geometry".into(),
             rows: vec![
                 ("muscles".into(), outcome.polynomial_fit.muscles.to_string()),
@@ -1286,7 +1508,7 @@ fn report_data(
         solver: outcome.solver.clone(),
         convergence: history.to_vec(),
         groups,
-        animation: Some(Animation::from_motion(model, t_x, &q, exp.contact.floor_height_m)),
+        animation: Some(Animation::from_motion(model, t_x, &q, lowest_floor(p))),
         sections,
         files: Vec::new(),
     }

@@ -83,7 +83,7 @@ impl ocp::ProgressSink for IterationAdapter<'_> {
 }
 
 /// Solver figures of `summary.json`.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, serde::Deserialize)]
 pub struct SolverSummary {
     pub status: String,
     pub converged: bool,
@@ -100,6 +100,27 @@ pub struct SolverSummary {
     pub variables: usize,
     pub nodes: usize,
     pub dynamics: String,
+}
+
+impl SolverSummary {
+    /// The summary of `solution` (its status, iterations and time split).
+    pub fn of(solution: &ocp::Solution, variables: usize, nodes: usize, dynamics: &str) -> Self {
+        let timing = &solution.timing;
+        SolverSummary {
+            status: format!("{:?}", solution.status),
+            converged: !solution.partial,
+            iterations: solution.iterations,
+            wall_time_s: timing.total_s,
+            derivative_time_s: timing.derivative_s,
+            function_time_s: timing.function_s,
+            solver_time_s: timing.solver_s,
+            time_per_iteration_s: timing.total_s / solution.iterations.max(1) as f64,
+            objective: solution.objective,
+            variables,
+            nodes,
+            dynamics: dynamics.into(),
+        }
+    }
 }
 
 /// Contact parameters before and after calibration.

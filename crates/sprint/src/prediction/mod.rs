@@ -1,0 +1,641 @@
+//! The 2022 paper's predictive simulations ("Predictive simulations" in its Methods, eq. 5–12):
+//! from a finished muscle-driven tracking run, the same model and bounds, with the chosen net
+//! flexion–extension moments (ankle, knee, hip, both sides) left free, the others tracked to
+//! the tracking solution's, and the duration minimised.
+//!
+//! - Eq. 5: the initial q and v equal the tracking solution's (fixed initial bounds).
+//! - Eq. 6: the final `pelvis_tx` equals the tracking solution's.
+//! - Eq. 7: the final relative joint angles (every coordinate but the pelvis's six) within
+//!   ± `final_state.joint_angle_tolerance_deg` of the tracking solution's.
+//! - Free final time: the duration in [`final_time.min_fraction`, 1] × the tracking's.
+//! - Eq. 8–12: W1 t_f + W2 Σ w^τ ∫((τ_Track − τ_Pred) / (2 % range τ_Track))² + effort and
+//!   control terms as in the tracking (eq. 11–12, the same normalisations). The 31 moments of
+//!   eq. 10 are every coordinate but the pelvis's; w^τ = 0 at the free ones (they are not
+//!   terms of the goal). The tracking solution's moments are compared mesh point by mesh point
+//!   (normalised time, [`msk::ReferenceClock::Normalised`]), as a transcription with the same
+//!   mesh and a free final time does.
+//! - Guess: the tracking solution; bounds: the tracking's (the data's ranges widened).
+
+pub mod config;
+pub mod study;
+
+pub use config::PredictionStudy;
+
+use crate::muscle_tracking::{
+    acceleration_normalisations, add_effort_and_control_goals, build_model, data_bounds,
+    ipopt_settings, net_moment_labels, ocp_settings, ModelParts, MuscleTrackingStudy,
+};
+use crate::outcomes::{FootSeries, Outcomes, Trajectory};
+use crate::study::apply_ipopt_options;
+use crate::tracking::experiment::is_rotational;
+use crate::tracking::{SolverSummary, StudyProgress, TrackingError};
+use msk::goals::{final_time, net_moment_tracking, TrackedMoment};
+use msk::{MskProblem, Reference, ReferenceClock};
+use ocp::{Bounds, FinalTime, OcpError};
+use osim::table::Table;
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+
+/// A joint whose flexion–extension moments (both sides) a prediction leaves free.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FreeJoint {
+    Ankle,
+    Knee,
+    Hip,
+}
+
+impl FreeJoint {
+    pub const ALL: [FreeJoint; 3] = [FreeJoint::Ankle, FreeJoint::Knee, FreeJoint::Hip];
+
+    /// The coordinates whose net moments it frees.
+    pub fn coordinates(self) -> [&'static str; 2] {
+        match self {
+            FreeJoint::Ankle => ["ankle_angle_r", "ankle_angle_l"],
+            FreeJoint::Knee => ["knee_angle_r", "knee_angle_l"],
+            FreeJoint::Hip => ["hip_flexion_r", "hip_flexion_l"],
+        }
+    }
+
+    fn letter(self) -> &'static str {
+        match self {
+            FreeJoint::Ankle => "A",
+            FreeJoint::Knee => "K",
+            FreeJoint::Hip => "H",
+        }
+    }
+
+    /// `ankle,knee` or `a,k` (any order, any case) → sorted, without repeats.
+    pub fn parse_list(text: &str) -> Result<Vec<FreeJoint>, String> {
+        let mut out = Vec::new();
+        for word in text
+            .split([',', '-'])
+            .map(str::trim)
+            .filter(|w| !w.is_empty())
+        {
+            let j = match word.to_ascii_lowercase().as_str() {
+                "a" | "ankle" => FreeJoint::Ankle,
+                "k" | "knee" => FreeJoint::Knee,
+                "h" | "hip" => FreeJoint::Hip,
+                other => {
+                    return Err(format!(
+                        "`{other}` is not a joint that can be left free (ankle, knee, hip)"
+                    ))
+                }
+            };
+            if !out.contains(&j) {
+                out.push(j);
+            }
+        }
+        if out.is_empty() {
+            return Err("name at least one joint to leave free (ankle, knee, hip)".into());
+        }
+        out.sort();
+        Ok(out)
+    }
+
+    /// The paper's label: `A-free`, `K-H-free`, `A-K-H-free`.
+    pub fn label(set: &[FreeJoint]) -> String {
+        let letters: Vec<&str> = set.iter().map(|j| j.letter()).collect();
+        format!("{}-free", letters.join("-"))
+    }
+}
+
+/// The residuals of eq. 5–7 and the duration bounds at the solution.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct BoundaryCheck {
+    /// max |x(0) − x_Track(0)| over q and v (rad, m, rad/s, m/s).
+    pub initial_state_max_error: f64,
+    /// |pelvis_tx(end) − pelvis_tx_Track(end)| (m).
+    pub final_pelvis_tx_error_m: f64,
+    /// max |q_j(end) − q_j,Track(end)| over the relative joint angles (degrees).
+    pub final_joint_angle_max_deviation_deg: f64,
+    pub duration_bounds_s: [f64; 2],
+}
+
+/// What `predict` returns and writes to `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct PredictionOutcome {
+    pub name: String,
+    pub label: String,
+    pub free: Vec<FreeJoint>,
+    pub free_moments: Vec<String>,
+    pub converged: bool,
+    pub outcomes: Outcomes,
+    pub tracking_outcomes: Outcomes,
+    pub boundary: BoundaryCheck,
+    /// Each tracked moment's weighted tracking term (the free moments have none: 0).
+    pub moment_tracking: BTreeMap<String, f64>,
+    pub constraint_violation: BTreeMap<String, f64>,
+    pub solver: SolverSummary,
+    #[serde(skip)]
+    pub files: Vec<PathBuf>,
+}
+
+/// A tracking run's solution, read back from its folder, as the prediction's rows.
+struct TrackingRun {
+    /// State rows at the state nodes and the control of each node's interval, in the problem's
+    /// variable order.
+    time: Vec<f64>,
+    x: Vec<Vec<f64>>,
+    u: Vec<Vec<f64>>,
+}
+
+fn input_err(file: &Path, message: impl Into<String>) -> TrackingError {
+    TrackingError::Input {
+        file: file.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+/// The columns `names` of `table`, row by row (an error names the missing column).
+fn columns_in_order(
+    table: &Table,
+    names: &[String],
+    file: &Path,
+) -> Result<Vec<Vec<f64>>, TrackingError> {
+    let idx: Vec<usize> = names
+        .iter()
+        .map(|n| {
+            table
+                .column_labels
+                .iter()
+                .position(|l| l == n)
+                .ok_or_else(|| input_err(file, format!("has no column `{n}`")))
+        })
+        .collect::<Result<_, _>>()?;
+    Ok(table
+        .data
+        .iter()
+        .map(|r| idx.iter().map(|&i| r[i]).collect())
+        .collect())
+}
+
+fn read_tracking_run(dir: &Path, name: &str, p: &MskProblem) -> Result<TrackingRun, TrackingError> {
+    let states_path = dir.join(format!("{name}_states.sto"));
+    let controls_path = dir.join(format!("{name}_controls.sto"));
+    let read = |path: &Path| {
+        osim::table::read_table(path).map_err(|e| {
+            input_err(
+                path,
+                format!(
+                    "{e} (give --tracking the output folder of a finished `sprintsim track` run)"
+                ),
+            )
+        })
+    };
+    let states = read(&states_path)?;
+    let controls = read(&controls_path)?;
+    if states.in_degrees == Some(true) || controls.in_degrees == Some(true) {
+        return Err(input_err(
+            &states_path,
+            "is in degrees; sprintsim writes radians here",
+        ));
+    }
+    let x = columns_in_order(&states, &p.state_names, &states_path)?;
+    let u_starts = columns_in_order(&controls, &p.control_names, &controls_path)?;
+    if u_starts.is_empty() || x.len() < 2 {
+        return Err(input_err(&states_path, "has fewer than two rows"));
+    }
+    // Each node's interval: the last interval start at or before it (the final node belongs
+    // to the last interval).
+    let u = states
+        .time
+        .iter()
+        .map(|&t| {
+            let k = controls
+                .time
+                .partition_point(|&s| s <= t + 1e-9 * (1.0 + t.abs()));
+            u_starts[k.clamp(1, u_starts.len()) - 1].clone()
+        })
+        .collect();
+    Ok(TrackingRun {
+        time: states.time,
+        x,
+        u,
+    })
+}
+
+/// The outcome measures of rows (x, u) at `time` of problem `p`.
+fn outcomes_of(
+    p: &MskProblem,
+    time: &[f64],
+    x: &[Vec<f64>],
+    u: &[Vec<f64>],
+    threshold_n: f64,
+) -> Result<Outcomes, TrackingError> {
+    let l = &p.layout;
+    let model = &p.model.multibody;
+    let q: Vec<Vec<f64>> = x.iter().map(|r| l.q.of(r).to_vec()).collect();
+    let v: Vec<Vec<f64>> = x.iter().map(|r| l.v.of(r).to_vec()).collect();
+    let tau: Vec<Vec<f64>> = x.iter().zip(u).map(|(x, u)| p.net_moments(x, u)).collect();
+    let contact: Vec<Vec<[f64; 3]>> = x.iter().map(|r| p.contact_forces(r)).collect();
+    let feet = p
+        .model
+        .contact
+        .as_ref()
+        .map_or(Vec::new(), |c| c.feet.clone());
+    let grf: Vec<Vec<[f64; 3]>> = (0..feet.len())
+        .map(|f| contact.iter().map(|c| c[f]).collect())
+        .collect();
+    let mut series = Vec::new();
+    for (f, foot) in feet.iter().enumerate() {
+        let calcaneus = model.body_id(&format!("calcn_{foot}")).ok_or_else(|| {
+            TrackingError::Problem(OcpError::BadProblem(format!(
+                "the model has no body `calcn_{foot}`"
+            )))
+        })?;
+        series.push(FootSeries {
+            name: foot.clone(),
+            calcaneus,
+            grf: &grf[f],
+        });
+    }
+    let trajectory = Trajectory {
+        time,
+        q: &q,
+        v: &v,
+        feet: series,
+        net_moments: &tau,
+        stance_threshold_n: threshold_n,
+    };
+    Outcomes::compute(model, &trajectory)
+        .map_err(|e| TrackingError::Problem(OcpError::BadProblem(e.to_string())))
+}
+
+/// One prediction from the run of `tracking` (the study `study.tracking` names, read by
+/// [`PredictionStudy::tracking_study`]) in `tracking_dir`, written to `output_dir`.
+pub fn run_prediction(
+    study: &PredictionStudy,
+    tracking: &MuscleTrackingStudy,
+    tracking_dir: &Path,
+    free: &[FreeJoint],
+    output_dir: &Path,
+    progress: &mut dyn StudyProgress,
+    stop: Option<&AtomicBool>,
+) -> Result<PredictionOutcome, TrackingError> {
+    let mut tracking = tracking.clone();
+    let polynomials = tracking_dir.join(format!("{}_polynomials.json", tracking.name));
+    if polynomials.is_file() {
+        tracking.muscles.polynomials = Some(polynomials);
+    }
+    let ModelParts { exp, model, .. } = build_model(&tracking, progress)?;
+    let (t0, t1) = exp.window;
+    let duration = t1 - t0;
+    let msk_err = |e: msk::MskError| TrackingError::Problem(OcpError::BadProblem(e.to_string()));
+    let label = FreeJoint::label(free);
+    let free_coordinates: Vec<&str> = free.iter().flat_map(|j| j.coordinates()).collect();
+    let coordinates: Vec<String> = exp
+        .model
+        .coordinates
+        .iter()
+        .map(|c| c.name.clone())
+        .collect();
+    let pelvis = exp.pelvis_coordinates();
+
+    // The problem without goals first: the tracking run is read in its variable order.
+    let min_duration = study.final_time.min_fraction * duration;
+    let final_time = FinalTime::Free {
+        bounds: Bounds::new(t0 + min_duration, t1),
+        guess: t1,
+    };
+    let mut rules = data_bounds(&tracking, &exp);
+    let placeholder = Reference::new(vec![0.0, 1.0]).map_err(msk_err)?;
+    let probe =
+        MskProblem::new(model.clone(), placeholder, t0, final_time, &rules).map_err(msk_err)?;
+    let run = read_tracking_run(tracking_dir, &tracking.name, &probe)?;
+    let l = probe.layout.clone();
+    let (x0, xf) = (&run.x[0], &run.x[run.x.len() - 1]);
+    if (run.time[0] - t0).abs() > 1e-6 || (run.time[run.time.len() - 1] - t1).abs() > 1e-6 {
+        return Err(input_err(
+            tracking_dir,
+            format!(
+                "holds a solution over {:.4}–{:.4} s, not the study's window {t0:.4}–{t1:.4} s",
+                run.time[0],
+                run.time[run.time.len() - 1]
+            ),
+        ));
+    }
+    // Eq. 5–7.
+    let tol = study.final_state.joint_angle_tolerance_deg.to_radians();
+    for (c, name) in coordinates.iter().enumerate() {
+        rules.set(&format!("initial:{name}"), Bounds::fixed(l.q.of(x0)[c]));
+        rules.set(&format!("initial:{name}_u"), Bounds::fixed(l.v.of(x0)[c]));
+        let end = l.q.of(xf)[c];
+        if name == "pelvis_tx" {
+            rules.set(&format!("final:{name}"), Bounds::fixed(end));
+        } else if !pelvis.contains(&c) {
+            rules.set(&format!("final:{name}"), Bounds::new(end - tol, end + tol));
+        }
+    }
+
+    // The tracking solution's moments at its nodes, on the normalised clock.
+    let tau_track: Vec<Vec<f64>> = run
+        .x
+        .iter()
+        .zip(&run.u)
+        .map(|(x, u)| probe.net_moments(x, u))
+        .collect();
+    let norm_times: Vec<f64> = run.time.iter().map(|t| (t - t0) / duration).collect();
+    let mut reference = Reference::new(norm_times).map_err(msk_err)?;
+    let mut tracked = Vec::new();
+    let mut free_moments = Vec::new();
+    for (c, name) in coordinates.iter().enumerate() {
+        if pelvis.contains(&c) {
+            continue;
+        }
+        let column = format!("{name}_moment");
+        if free_coordinates.contains(&name.as_str()) {
+            free_moments.push(column);
+            continue;
+        }
+        let values: Vec<f64> = tau_track.iter().map(|r| r[c]).collect();
+        reference.add_column(&column, &values).map_err(msk_err)?;
+        let (lo, hi) = values
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+                (a.min(*v), b.max(*v))
+            });
+        tracked.push(TrackedMoment {
+            coordinate: c,
+            name: column.clone(),
+            column,
+            normalisation: (study.normalisation.moment_range_fraction * (hi - lo)).max(1e-3),
+        });
+    }
+    let mut p = MskProblem::new(model, reference, t0, final_time, &rules).map_err(msk_err)?;
+    p.reference_clock = ReferenceClock::Normalised;
+    let w = &study.weights;
+    p.add_goal(final_time_goal(w.time)).map_err(msk_err)?;
+    let moments =
+        net_moment_tracking("moments", w.moments, &p.reference, &tracked).map_err(msk_err)?;
+    p.add_goal(moments).map_err(msk_err)?;
+    let accel_norms = acceleration_normalisations(&tracking, &exp);
+    add_effort_and_control_goals(&mut p, &w.control_weights(), &|k| accel_norms[k])?;
+
+    // Guess: the tracking solution.
+    let mut columns: Vec<(String, Vec<f64>)> = Vec::new();
+    for (k, name) in p.state_names.iter().enumerate() {
+        columns.push((name.clone(), run.x.iter().map(|r| r[k]).collect()));
+    }
+    for (k, name) in p.control_names.iter().enumerate() {
+        columns.push((name.clone(), run.u.iter().map(|r| r[k]).collect()));
+    }
+    let mut guess = p.guess(run.time.clone(), columns);
+    guess.final_time = Some(t1);
+
+    let ocp_problem = p.ocp().map_err(TrackingError::Problem)?;
+    let settings = ocp_settings(&tracking);
+    let mut ipopt = ipopt_settings(&tracking);
+    apply_ipopt_options(&mut ipopt, &study.ipopt);
+    std::fs::create_dir_all(output_dir).map_err(|e| TrackingError::Output {
+        path: output_dir.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    progress.status(
+        "Solving",
+        &format!(
+            "{label}: {} tracked moments, {} free ({}), duration in [{:.3}, {:.3}] s, IPOPT",
+            tracked.len(),
+            free_moments.len(),
+            free_moments.join(", "),
+            min_duration,
+            duration
+        ),
+    );
+    let (solution, history) = crate::tracking::solve_with_progress(
+        &ocp_problem,
+        &p,
+        &guess,
+        &settings,
+        ipopt,
+        progress,
+        stop,
+    )?;
+    if solution.states.labels != p.state_names || solution.controls.labels != p.control_names {
+        return Err(TrackingError::Output {
+            path: output_dir.to_path_buf(),
+            message: "the solution's columns are not the problem's".into(),
+        });
+    }
+
+    // Rows of the prediction at its nodes, each with its interval's control.
+    let t_x = &solution.states.time;
+    let t_u = &solution.controls.time;
+    let xs = &solution.states.rows;
+    let us: Vec<Vec<f64>> = t_x
+        .iter()
+        .map(|&t| {
+            let k = t_u.partition_point(|&s| s <= t + 1e-9 * (1.0 + t.abs()));
+            solution.controls.rows[k.clamp(1, t_u.len()) - 1].clone()
+        })
+        .collect();
+    let threshold = tracking.window.threshold_n;
+    let outcomes = outcomes_of(&p, t_x, xs, &us, threshold)?;
+    let tracking_outcomes = outcomes_of(&p, &run.time, &run.x, &run.u, threshold)?;
+    let (px0, pxf) = (&xs[0], &xs[xs.len() - 1]);
+    let mut boundary = BoundaryCheck {
+        duration_bounds_s: [min_duration, duration],
+        ..Default::default()
+    };
+    for (c, coordinate) in coordinates.iter().enumerate() {
+        let e = (l.q.of(px0)[c] - l.q.of(x0)[c])
+            .abs()
+            .max((l.v.of(px0)[c] - l.v.of(x0)[c]).abs());
+        boundary.initial_state_max_error = boundary.initial_state_max_error.max(e);
+        let d = (l.q.of(pxf)[c] - l.q.of(xf)[c]).abs();
+        if coordinate == "pelvis_tx" {
+            boundary.final_pelvis_tx_error_m = d;
+        } else if !pelvis.contains(&c) {
+            boundary.final_joint_angle_max_deviation_deg = boundary
+                .final_joint_angle_max_deviation_deg
+                .max(d.to_degrees());
+        }
+    }
+    let mut moment_tracking = BTreeMap::new();
+    for column in &free_moments {
+        moment_tracking.insert(column.clone(), 0.0);
+    }
+    for (term, value) in &solution.objective_terms {
+        if let Some(m) = term.strip_prefix("moments/") {
+            moment_tracking.insert(m.to_string(), *value);
+        }
+    }
+    let mut constraint_violation: BTreeMap<String, f64> = BTreeMap::new();
+    for (k, &t) in t_u.iter().enumerate() {
+        let r = t_x
+            .iter()
+            .position(|&s| (s - t).abs() <= 1e-9 * (1.0 + t.abs()))
+            .unwrap_or(0);
+        for (g, v) in p.path_violations(t, &xs[r], &solution.controls.rows[k]) {
+            let e = constraint_violation
+                .entry(g.key().to_string())
+                .or_insert(0.0);
+            *e = e.max(v);
+        }
+    }
+    let n_variables =
+        ocp_problem.states.len() * t_x.len() + ocp_problem.controls.len() * t_u.len() + 1;
+    let solver = SolverSummary::of(
+        &solution,
+        n_variables,
+        t_x.len(),
+        "implicit (2022 paper, Table 1), free final time",
+    );
+    let mut outcome = PredictionOutcome {
+        name: study.name.clone(),
+        label,
+        free: free.to_vec(),
+        free_moments,
+        converged: !solution.partial,
+        outcomes,
+        tracking_outcomes,
+        boundary,
+        moment_tracking,
+        constraint_violation,
+        solver,
+        files: Vec::new(),
+    };
+    outcome.files = write_prediction(
+        &p,
+        &outcome,
+        t_x,
+        xs,
+        &us,
+        &tau_track_at(&p, &run, t_x, t0, t1),
+        &history,
+        output_dir,
+    )?;
+    Ok(outcome)
+}
+
+fn final_time_goal(weight: f64) -> msk::Goal {
+    final_time("time", weight)
+}
+
+/// The tracking solution's moments at the prediction's nodes (the same normalised times).
+fn tau_track_at(p: &MskProblem, run: &TrackingRun, t_x: &[f64], t0: f64, t1: f64) -> Vec<Vec<f64>> {
+    let tf = t_x[t_x.len() - 1];
+    t_x.iter()
+        .map(|&t| {
+            let tau = (t - t0) / (tf - t0);
+            let target = t0 + tau * (t1 - t0);
+            let k = run
+                .time
+                .iter()
+                .enumerate()
+                .min_by(|a, b| (a.1 - target).abs().total_cmp(&(b.1 - target).abs()))
+                .map_or(0, |(k, _)| k);
+            p.net_moments(&run.x[k], &run.u[k])
+        })
+        .collect()
+}
+
+#[allow(clippy::too_many_arguments)]
+fn write_prediction(
+    p: &MskProblem,
+    outcome: &PredictionOutcome,
+    t_x: &[f64],
+    xs: &[Vec<f64>],
+    us: &[Vec<f64>],
+    tau_track: &[Vec<f64>],
+    history: &[ocp::IterationInfo],
+    dir: &Path,
+) -> Result<Vec<PathBuf>, TrackingError> {
+    let model = &p.model.multibody;
+    let l = &p.layout;
+    let nq = model.nq();
+    let name = format!("{}_{}", outcome.name, outcome.label);
+    let mut files = Vec::new();
+    let out_err = |path: &Path, message: String| TrackingError::Output {
+        path: path.to_path_buf(),
+        message,
+    };
+    let mut write = |file: String, labels: Vec<String>, rows: Vec<Vec<f64>>, deg: bool| {
+        let path = dir.join(file);
+        let table = Table {
+            name: name.clone(),
+            column_labels: labels,
+            time: t_x.to_vec(),
+            data: rows,
+            in_degrees: Some(deg),
+            metadata: Vec::new(),
+        };
+        osim::table::write_sto(&path, &table).map_err(|e| out_err(&path, e.to_string()))?;
+        files.push(path);
+        Ok::<(), TrackingError>(())
+    };
+    write(
+        format!("{name}_states.sto"),
+        p.state_names.clone(),
+        xs.to_vec(),
+        false,
+    )?;
+    write(
+        format!("{name}_controls.sto"),
+        p.control_names.clone(),
+        us.to_vec(),
+        false,
+    )?;
+    let coordinates: Vec<String> = model.coordinates.iter().map(|c| c.name.clone()).collect();
+    write(
+        format!("{name}_kinematics.mot"),
+        coordinates.clone(),
+        xs.iter()
+            .map(|x| {
+                (0..nq)
+                    .map(|c| {
+                        let v = l.q.of(x)[c];
+                        if is_rotational(model, c) {
+                            v.to_degrees()
+                        } else {
+                            v
+                        }
+                    })
+                    .collect()
+            })
+            .collect(),
+        true,
+    )?;
+    let labels = net_moment_labels(model, "tracking");
+    write(
+        format!("{name}_net_moments.sto"),
+        labels,
+        xs.iter()
+            .zip(us)
+            .zip(tau_track)
+            .map(|((x, u), track)| {
+                let tau = p.net_moments(x, u);
+                (0..nq).flat_map(|c| [tau[c], track[c]]).collect()
+            })
+            .collect(),
+        false,
+    )?;
+    let feet = p
+        .model
+        .contact
+        .as_ref()
+        .map_or(Vec::new(), |c| c.feet.clone());
+    let grf_labels: Vec<String> = feet
+        .iter()
+        .flat_map(|f| ["x", "y", "z"].map(|a| format!("grf_{f}_{a}")))
+        .collect();
+    write(
+        format!("{name}_grf.mot"),
+        grf_labels,
+        xs.iter()
+            .map(|x| p.contact_forces(x).iter().flatten().copied().collect())
+            .collect(),
+        false,
+    )?;
+    let path = dir.join("convergence.csv");
+    crate::output::write_atomic(&path, crate::tracking::convergence_csv(history).as_bytes())?;
+    files.push(path);
+    let path = dir.join("summary.json");
+    let json = serde_json::to_string_pretty(outcome).map_err(|e| out_err(&path, e.to_string()))?;
+    crate::output::write_atomic(&path, json.as_bytes())?;
+    files.push(path);
+    Ok(files)
+}

@@ -1,0 +1,382 @@
+//! The whole 2022 study: the tracking, then the seven predictions from it (A, K, H, A-K, A-H,
+//! K-H, A-K-H free), each in its own folder with its own `log.txt`, then the tables of the
+//! paper's Figures 3–6 and 9 as CSV and `study_summary.json`.
+//!
+//! Resumable: a simulation whose folder holds a `summary.json` that says `"converged": true`
+//! is read, not solved again. The predictions run one after another: each solve already uses
+//! every core for its derivatives.
+
+use super::{run_prediction, FreeJoint, PredictionStudy};
+use crate::muscle_tracking::{run_muscle_tracking, MuscleTrackingStudy};
+use crate::outcomes::Outcomes;
+use crate::tracking::{SolverSummary, StudyProgress, TrackingError};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// The seven predictions of the paper, in its order.
+pub const PREDICTIONS: [&[FreeJoint]; 7] = [
+    &[FreeJoint::Ankle],
+    &[FreeJoint::Knee],
+    &[FreeJoint::Hip],
+    &[FreeJoint::Ankle, FreeJoint::Knee],
+    &[FreeJoint::Ankle, FreeJoint::Hip],
+    &[FreeJoint::Knee, FreeJoint::Hip],
+    &[FreeJoint::Ankle, FreeJoint::Knee, FreeJoint::Hip],
+];
+
+/// One row of the study's tables: `T` (the tracking) or a prediction's label.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct StudyRow {
+    pub simulation: String,
+    pub converged: bool,
+    #[serde(flatten)]
+    pub outcomes: Outcomes,
+    pub solver: Option<SolverSummary>,
+}
+
+/// What a finished simulation's `summary.json` holds that the study reads back.
+#[derive(Deserialize)]
+struct FinishedPrediction {
+    converged: bool,
+    outcomes: Outcomes,
+    tracking_outcomes: Outcomes,
+    solver: SolverSummary,
+}
+
+fn finished(dir: &Path) -> bool {
+    std::fs::read_to_string(dir.join("summary.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["converged"].as_bool())
+        .unwrap_or(false)
+}
+
+/// Progress into a simulation's `log.txt`, and on to the study's sink under its label.
+struct Logged<'a> {
+    label: String,
+    log: std::fs::File,
+    parent: &'a mut dyn StudyProgress,
+}
+
+impl StudyProgress for Logged<'_> {
+    fn status(&mut self, stage: &str, message: &str) {
+        let _ = writeln!(self.log, "{stage} {message}");
+        self.parent
+            .status(stage, &format!("[{}] {message}", self.label));
+    }
+    fn iteration(&mut self, info: &ocp::IterationInfo) {
+        let _ = writeln!(
+            self.log,
+            "iter {} objective {:.6e} inf_pr {:.2e} inf_du {:.2e} mu {:.1e} {:.1} s",
+            info.iteration,
+            info.objective,
+            info.primal_infeasibility,
+            info.dual_infeasibility,
+            info.mu,
+            info.elapsed_s
+        );
+        self.parent.iteration(info);
+    }
+}
+
+fn logged<'a>(
+    dir: &Path,
+    label: &str,
+    parent: &'a mut dyn StudyProgress,
+) -> Result<Logged<'a>, TrackingError> {
+    std::fs::create_dir_all(dir).map_err(|e| TrackingError::Output {
+        path: dir.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let path = dir.join("log.txt");
+    let log = std::fs::File::create(&path).map_err(|e| TrackingError::Output {
+        path,
+        message: e.to_string(),
+    })?;
+    Ok(Logged {
+        label: label.into(),
+        log,
+        parent,
+    })
+}
+
+/// The tracking and the seven predictions under `output_dir`, then the tables.
+pub fn run_study(
+    study: &PredictionStudy,
+    tracking: &MuscleTrackingStudy,
+    output_dir: &Path,
+    progress: &mut dyn StudyProgress,
+    stop: Option<&AtomicBool>,
+) -> Result<Vec<StudyRow>, TrackingError> {
+    let tracking_dir = output_dir.join("tracking");
+    if finished(&tracking_dir) {
+        progress.status(
+            "Fresh",
+            "tracking: a converged solution is there, not solved again",
+        );
+    } else {
+        let mut log = logged(&tracking_dir, "T", progress)?;
+        run_muscle_tracking(tracking, &tracking_dir, &mut log, stop)?;
+    }
+    let mut rows: Vec<StudyRow> = Vec::new();
+    let mut tracking_row: Option<StudyRow> = None;
+    for free in PREDICTIONS {
+        if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+            break;
+        }
+        let label = FreeJoint::label(free);
+        let dir = output_dir.join(&label);
+        if !finished(&dir) {
+            let mut log = logged(&dir, &label, progress)?;
+            run_prediction(study, tracking, &tracking_dir, free, &dir, &mut log, stop)?;
+        } else {
+            progress.status("Fresh", &format!("{label}: a converged solution is there"));
+        }
+        let path = dir.join("summary.json");
+        let text = std::fs::read_to_string(&path).map_err(|e| TrackingError::Input {
+            file: path.clone(),
+            message: e.to_string(),
+        })?;
+        let done: FinishedPrediction =
+            serde_json::from_str(&text).map_err(|e| TrackingError::Input {
+                file: path.clone(),
+                message: e.to_string(),
+            })?;
+        tracking_row.get_or_insert_with(|| StudyRow {
+            simulation: "T".into(),
+            converged: true,
+            outcomes: done.tracking_outcomes.clone(),
+            solver: None,
+        });
+        rows.push(StudyRow {
+            simulation: label,
+            converged: done.converged,
+            outcomes: done.outcomes,
+            solver: Some(done.solver),
+        });
+    }
+    if let Some(t) = tracking_row {
+        rows.insert(0, t);
+    }
+    write_tables(&rows, output_dir)?;
+    Ok(rows)
+}
+
+/// `study_summary.json` and the CSV tables of Figures 3 (performance), 4 (impulses), 5
+/// (touchdown and stance durations), 6 (take-off angles) and 9 (peak moments).
+pub fn write_tables(rows: &[StudyRow], dir: &Path) -> Result<Vec<PathBuf>, TrackingError> {
+    let out_err = |path: &Path, e: String| TrackingError::Output {
+        path: path.to_path_buf(),
+        message: e,
+    };
+    let mut files = Vec::new();
+    let mut write = |name: &str, header: Vec<String>, body: Vec<Vec<String>>| {
+        let path = dir.join(name);
+        let mut w = csv::Writer::from_writer(Vec::new());
+        w.write_record(&header)
+            .map_err(|e| out_err(&path, e.to_string()))?;
+        for r in body {
+            w.write_record(&r)
+                .map_err(|e| out_err(&path, e.to_string()))?;
+        }
+        let bytes = w.into_inner().map_err(|e| out_err(&path, e.to_string()))?;
+        crate::output::write_atomic(&path, &bytes)?;
+        files.push(path);
+        Ok::<(), TrackingError>(())
+    };
+    let s = |v: f64| format!("{v:.6}");
+    let h = |names: &[&str]| names.iter().map(|n| n.to_string()).collect::<Vec<_>>();
+    write(
+        "figure3_performance.csv",
+        h(&[
+            "simulation",
+            "power_w",
+            "terminal_com_velocity_m_s",
+            "duration_s",
+        ]),
+        rows.iter()
+            .map(|r| {
+                let o = &r.outcomes;
+                vec![
+                    r.simulation.clone(),
+                    s(o.power_w),
+                    s(o.terminal_com_velocity_m_s),
+                    s(o.duration_s),
+                ]
+            })
+            .collect(),
+    )?;
+    let per_foot = |f: &dyn Fn(&StudyRow, &str) -> Option<Vec<String>>| -> Vec<Vec<String>> {
+        rows.iter()
+            .flat_map(|r| {
+                ["r", "l"].iter().filter_map(move |foot| {
+                    f(r, foot).map(|mut v| {
+                        v.insert(0, foot.to_string());
+                        v.insert(0, r.simulation.clone());
+                        v
+                    })
+                })
+            })
+            .collect()
+    };
+    write(
+        "figure4_impulses.csv",
+        h(&[
+            "simulation",
+            "foot",
+            "net_ns",
+            "propulsive_ns",
+            "braking_ns",
+        ]),
+        per_foot(&|r, foot| {
+            r.outcomes
+                .impulses
+                .get(foot)
+                .map(|i| vec![s(i.net_ns), s(i.propulsive_ns), s(i.braking_ns)])
+        }),
+    )?;
+    write(
+        "figure5_touchdown.csv",
+        h(&[
+            "simulation",
+            "foot",
+            "foot_velocity_m_s",
+            "com_foot_distance_m",
+            "stance_duration_s",
+        ]),
+        per_foot(&|r, foot| {
+            let t = r.outcomes.touchdown.get(foot)?;
+            let d = r.outcomes.impulses.get(foot)?.duration_s;
+            Some(vec![s(t.foot_velocity_m_s), s(t.com_foot_distance_m), s(d)])
+        }),
+    )?;
+    write(
+        "figure6_takeoff.csv",
+        h(&[
+            "simulation",
+            "foot",
+            "hip_flexion_deg",
+            "knee_angle_deg",
+            "thigh_deg",
+            "trunk_deg",
+            "trunk_thigh_deg",
+        ]),
+        per_foot(&|r, foot| {
+            r.outcomes.takeoff_angles.get(foot).map(|a| {
+                vec![
+                    s(a.hip_flexion_deg),
+                    s(a.knee_angle_deg),
+                    s(a.thigh_deg),
+                    s(a.trunk_deg),
+                    s(a.trunk_thigh_deg),
+                ]
+            })
+        }),
+    )?;
+    let keys: Vec<String> = rows
+        .iter()
+        .flat_map(|r| r.outcomes.peak_moments.keys().cloned())
+        .collect::<std::collections::BTreeSet<_>>()
+        .into_iter()
+        .collect();
+    let mut header = vec!["simulation".to_string()];
+    header.extend(keys.iter().cloned());
+    write(
+        "figure9_peak_moments.csv",
+        header,
+        rows.iter()
+            .map(|r| {
+                let mut v = vec![r.simulation.clone()];
+                v.extend(keys.iter().map(|k| {
+                    r.outcomes
+                        .peak_moments
+                        .get(k)
+                        .map_or(String::new(), |x| s(*x))
+                }));
+                v
+            })
+            .collect(),
+    )?;
+    let summary: BTreeMap<&str, &StudyRow> =
+        rows.iter().map(|r| (r.simulation.as_str(), r)).collect();
+    let path = dir.join("study_summary.json");
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| out_err(&path, e.to_string()))?;
+    crate::output::write_atomic(&path, json.as_bytes())?;
+    files.push(path);
+    Ok(files)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::outcomes::{StanceImpulses, TakeoffAngles, Touchdown};
+
+    fn row(name: &str, power: f64) -> StudyRow {
+        let mut o = Outcomes {
+            power_w: power,
+            terminal_com_velocity_m_s: 6.0,
+            duration_s: 0.42,
+            ..Default::default()
+        };
+        o.impulses.insert(
+            "r".into(),
+            StanceImpulses {
+                net_ns: 60.0,
+                propulsive_ns: 80.0,
+                braking_ns: -20.0,
+                duration_s: 0.2,
+            },
+        );
+        o.touchdown.insert(
+            "r".into(),
+            Touchdown {
+                foot_velocity_m_s: -1.5,
+                com_foot_distance_m: 0.1,
+            },
+        );
+        o.takeoff_angles
+            .insert("r".into(), TakeoffAngles::default());
+        o.peak_moments.insert("knee_r_flexor_nm".into(), 141.2);
+        StudyRow {
+            simulation: name.into(),
+            converged: true,
+            outcomes: o,
+            solver: None,
+        }
+    }
+
+    #[test]
+    fn tables_have_a_row_per_simulation_and_foot() {
+        let dir = std::env::temp_dir().join(format!("sprint_study_tables_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let rows = vec![row("T", 1148.7), row("A-K-H-free", 1401.2)];
+        write_tables(&rows, &dir).unwrap();
+        let perf = std::fs::read_to_string(dir.join("figure3_performance.csv")).unwrap();
+        assert_eq!(
+            perf.lines().collect::<Vec<_>>(),
+            [
+                "simulation,power_w,terminal_com_velocity_m_s,duration_s",
+                "T,1148.700000,6.000000,0.420000",
+                "A-K-H-free,1401.200000,6.000000,0.420000",
+            ]
+        );
+        let imp = std::fs::read_to_string(dir.join("figure4_impulses.csv")).unwrap();
+        assert_eq!(
+            imp.lines().nth(2),
+            Some("A-K-H-free,r,60.000000,80.000000,-20.000000")
+        );
+        let td = std::fs::read_to_string(dir.join("figure5_touchdown.csv")).unwrap();
+        assert_eq!(td.lines().nth(1), Some("T,r,-1.500000,0.100000,0.200000"));
+        let peaks = std::fs::read_to_string(dir.join("figure9_peak_moments.csv")).unwrap();
+        assert_eq!(peaks.lines().next(), Some("simulation,knee_r_flexor_nm"));
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("study_summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["A-K-H-free"]["power_w"].as_f64(), Some(1401.2));
+        assert!(summary["T"]["impulses"]["r"]["net_ns"].is_number());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
