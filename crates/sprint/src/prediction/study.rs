@@ -162,7 +162,88 @@ pub fn run_study(
         rows.insert(0, t);
     }
     write_tables(&rows, output_dir)?;
+    let mut runs = vec![("T".to_string(), tracking_dir.join(&tracking.name))];
+    for r in rows.iter().skip(1) {
+        runs.push((
+            r.simulation.clone(),
+            output_dir
+                .join(&r.simulation)
+                .join(format!("{}_{}", study.name, r.simulation)),
+        ));
+    }
+    write_time_series(&runs, output_dir)?;
     Ok(rows)
+}
+
+/// The sagittal coordinates of the paper's Figures 8 and 10.
+const FIGURE_COORDINATES: [&str; 6] = [
+    "ankle_angle_r",
+    "knee_angle_r",
+    "hip_flexion_r",
+    "ankle_angle_l",
+    "knee_angle_l",
+    "hip_flexion_l",
+];
+
+/// `figure8_joint_angles.csv` (degrees) and `figure10_net_moments.csv` (N·m): every
+/// simulation's ankle, knee and hip angles and net moments over time (seconds from its start
+/// and normalised), long format, from each run's `<prefix>_kinematics.mot` and
+/// `<prefix>_net_moments.sto`.
+pub fn write_time_series(runs: &[(String, PathBuf)], dir: &Path) -> Result<(), TrackingError> {
+    for (file, suffix, column) in [
+        ("figure8_joint_angles.csv", "_kinematics.mot", ""),
+        ("figure10_net_moments.csv", "_net_moments.sto", "_moment"),
+    ] {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        let path = dir.join(file);
+        let csv_err = |e: csv::Error| TrackingError::Output {
+            path: path.clone(),
+            message: e.to_string(),
+        };
+        let mut header = vec![
+            "simulation".to_string(),
+            "time_s".into(),
+            "time_normalised".into(),
+        ];
+        header.extend(FIGURE_COORDINATES.iter().map(|c| format!("{c}{column}")));
+        w.write_record(&header).map_err(csv_err)?;
+        for (simulation, prefix) in runs {
+            let source = PathBuf::from(format!("{}{suffix}", prefix.display()));
+            let table = osim::table::read_table(&source).map_err(|e| TrackingError::Input {
+                file: source.clone(),
+                message: e.to_string(),
+            })?;
+            let idx: Vec<usize> = header[3..]
+                .iter()
+                .map(|c| {
+                    table
+                        .column_labels
+                        .iter()
+                        .position(|l| l == c)
+                        .ok_or_else(|| TrackingError::Input {
+                            file: source.clone(),
+                            message: format!("has no column `{c}`"),
+                        })
+                })
+                .collect::<Result<_, _>>()?;
+            let (t0, t1) = (table.time[0], table.time[table.time.len() - 1]);
+            for (t, row) in table.time.iter().zip(&table.data) {
+                let mut record = vec![
+                    simulation.clone(),
+                    format!("{:.6}", t - t0),
+                    format!("{:.6}", (t - t0) / (t1 - t0)),
+                ];
+                record.extend(idx.iter().map(|&i| format!("{:.6}", row[i])));
+                w.write_record(&record).map_err(csv_err)?;
+            }
+        }
+        let bytes = w.into_inner().map_err(|e| TrackingError::Output {
+            path: path.clone(),
+            message: e.to_string(),
+        })?;
+        crate::output::write_atomic(&path, &bytes)?;
+    }
+    Ok(())
 }
 
 /// `study_summary.json` and the CSV tables of Figures 3 (performance), 4 (impulses), 5
