@@ -276,6 +276,15 @@ pub fn run_prediction(
     progress: &mut dyn StudyProgress,
     stop: Option<&AtomicBool>,
 ) -> Result<PredictionOutcome, TrackingError> {
+    for file in ["states.sto", "controls.sto"] {
+        let path = tracking_dir.join(format!("{}_{file}", tracking.name));
+        if !path.is_file() {
+            return Err(input_err(
+                &path,
+                "does not exist (give --tracking the output folder of a finished `sprintsim track` run of the tracking study)",
+            ));
+        }
+    }
     let mut tracking = tracking.clone();
     let polynomials = tracking_dir.join(format!("{}_polynomials.json", tracking.name));
     if polynomials.is_file() {
