@@ -610,31 +610,24 @@ fn run_tool_runs_an_opensim_setup_with_its_paths_relative_to_the_setup() {
 fn predict_names_a_bad_joint_and_a_missing_tracking_run() {
     let dir = temp_dir("predict_bad");
     let study = repo_root().join("examples/haralabidis2022_study.toml");
-    let out = sprintsim(&[
-        "-q",
-        "predict",
-        s(&study),
-        "--tracking",
-        s(&dir),
-        "--free",
-        "knee,elbow",
-        "--output",
-        s(&dir.join("out")),
-    ]);
+    let predict = |free: &str| {
+        sprintsim(&[
+            "-q",
+            "predict",
+            s(&study),
+            "--tracking",
+            s(&dir),
+            "--free",
+            free,
+            "--output",
+            s(&dir.join("out")),
+        ])
+    };
+    let out = predict("knee,elbow");
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(err.contains("`elbow`") && err.contains("--free"), "{err}");
-    let out = sprintsim(&[
-        "-q",
-        "predict",
-        s(&study),
-        "--tracking",
-        s(&dir),
-        "--free",
-        "knee",
-        "--output",
-        s(&dir.join("out")),
-    ]);
+    let out = predict("knee");
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(

@@ -817,10 +817,7 @@ pub fn run_muscle_tracking(
     let p = &prepared.problem;
     let ocp_problem = p.ocp().map_err(TrackingError::Problem)?;
     let settings = ocp_settings(study);
-    std::fs::create_dir_all(output_dir).map_err(|e| TrackingError::Output {
-        path: output_dir.to_path_buf(),
-        message: e.to_string(),
-    })?;
+    crate::tracking::create_output_dir(output_dir)?;
     progress.status(
         "Solving",
         &format!(

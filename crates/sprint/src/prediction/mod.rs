@@ -399,10 +399,7 @@ pub fn run_prediction(
     let settings = ocp_settings(&tracking);
     let mut ipopt = ipopt_settings(&tracking);
     apply_ipopt_options(&mut ipopt, &study.ipopt);
-    std::fs::create_dir_all(output_dir).map_err(|e| TrackingError::Output {
-        path: output_dir.to_path_buf(),
-        message: e.to_string(),
-    })?;
+    crate::tracking::create_output_dir(output_dir)?;
     progress.status(
         "Solving",
         &format!(

@@ -102,6 +102,14 @@ pub struct SolverSummary {
     pub dynamics: String,
 }
 
+/// Creates a study's output folder (and its parents), naming it on failure.
+pub fn create_output_dir(output_dir: &Path) -> Result<(), TrackingError> {
+    std::fs::create_dir_all(output_dir).map_err(|e| TrackingError::Output {
+        path: output_dir.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
 impl SolverSummary {
     /// The summary of `solution` (its status, iterations and time split).
     pub fn of(solution: &ocp::Solution, variables: usize, nodes: usize, dynamics: &str) -> Self {
@@ -228,10 +236,7 @@ pub fn track_experiment(
         sparsity_samples: SPARSITY_SAMPLES,
         ..Default::default()
     };
-    std::fs::create_dir_all(output_dir).map_err(|e| TrackingError::Output {
-        path: output_dir.to_path_buf(),
-        message: e.to_string(),
-    })?;
+    create_output_dir(output_dir)?;
     progress.status(
         "Solving",
         &format!(
