@@ -191,18 +191,14 @@ fn is_rotational(model: &model::Model, c: usize) -> bool {
     model.coordinates[c].motion_type != MotionType::Translational
 }
 
-/// Loads every input and builds the problem and its guess.
 /// The model of a 2022 study and its data, shared by the tracking and the predictions: the
 /// experiment (filtered kinematics and plates), the 92 muscles with their polynomial geometry,
-/// reserves, upper-limb actuators, MTP springs, contact (with each foot's floor) and drag, and
-/// the inverse-dynamics net moments of the data.
+/// reserves, upper-limb actuators, MTP springs, contact (with each foot's floor) and drag.
 pub struct ModelParts {
     pub exp: Experiment,
     pub model: MskModel,
     pub polynomials: PolynomialSet,
     pub floor_fit: Option<FloorFit>,
-    /// τ_ID per target time (rows) and coordinate.
-    pub id_moments: Vec<Vec<f64>>,
 }
 
 /// Bounds from the data: q, v and u_v̇ within the data's range widened by `bounds.state_margin`
@@ -578,6 +574,32 @@ pub fn build_model(
         msk_model.set_drag_at_com(drag, body, &exp.targets[0][..nq]);
     }
 
+    Ok(ModelParts {
+        exp,
+        model: msk_model,
+        polynomials,
+        floor_fit,
+    })
+}
+
+/// Loads every input and builds the tracking problem and its guess.
+pub fn prepare(
+    study: &MuscleTrackingStudy,
+    progress: &mut dyn StudyProgress,
+) -> Result<Prepared, TrackingError> {
+    let ModelParts {
+        exp,
+        model: msk_model,
+        polynomials,
+        floor_fit,
+    } = build_model(study, progress)?;
+    let model = exp.model.clone();
+    let nq = model.nq();
+    let pelvis: Vec<usize> = exp.pelvis_coordinates();
+    let model_err = |message: String| TrackingError::Model {
+        path: study.model.path.clone(),
+        message,
+    };
     // Experimental net moments.
     progress.status(
         "Computing",
@@ -598,33 +620,6 @@ pub fn build_model(
         study.window.threshold_n,
     )?;
 
-    Ok(ModelParts {
-        exp,
-        model: msk_model,
-        polynomials,
-        floor_fit,
-        id_moments,
-    })
-}
-
-pub fn prepare(
-    study: &MuscleTrackingStudy,
-    progress: &mut dyn StudyProgress,
-) -> Result<Prepared, TrackingError> {
-    let ModelParts {
-        exp,
-        model: msk_model,
-        polynomials,
-        floor_fit,
-        id_moments,
-    } = build_model(study, progress)?;
-    let model = exp.model.clone();
-    let nq = model.nq();
-    let pelvis: Vec<usize> = exp.pelvis_coordinates();
-    let model_err = |message: String| TrackingError::Model {
-        path: study.model.path.clone(),
-        message,
-    };
     // Reference and goals.
     let times = exp.target_times.clone();
     let mut reference = Reference::new(times.clone()).map_err(|e| model_err(e.to_string()))?;
