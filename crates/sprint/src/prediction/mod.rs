@@ -348,7 +348,7 @@ pub fn run_prediction(
         .map(|(x, u)| probe.net_moments(x, u))
         .collect();
     let norm_times: Vec<f64> = run.time.iter().map(|t| (t - t0) / duration).collect();
-    let mut reference = Reference::new(norm_times).map_err(msk_err)?;
+    let mut reference = Reference::new(norm_times.clone()).map_err(msk_err)?;
     let mut tracked = Vec::new();
     let mut free_moments = Vec::new();
     for (c, name) in coordinates.iter().enumerate() {
@@ -510,7 +510,7 @@ pub fn run_prediction(
         t_x,
         xs,
         &us,
-        &tau_track_at(&p, &run, t_x, t0, t1),
+        &tau_track_at(&tau_track, &norm_times, t_x),
         &history,
         output_dir,
     )?;
@@ -521,20 +521,19 @@ fn final_time_goal(weight: f64) -> msk::Goal {
     final_time("time", weight)
 }
 
-/// The tracking solution's moments at the prediction's nodes (the same normalised times).
-fn tau_track_at(p: &MskProblem, run: &TrackingRun, t_x: &[f64], t0: f64, t1: f64) -> Vec<Vec<f64>> {
-    let tf = t_x[t_x.len() - 1];
+/// The tracking solution's moments (at its nodes, `norm_times`) at the prediction's nodes: the
+/// row of the same normalised time (the same mesh point).
+fn tau_track_at(tau_track: &[Vec<f64>], norm_times: &[f64], t_x: &[f64]) -> Vec<Vec<f64>> {
+    let (t0, tf) = (t_x[0], t_x[t_x.len() - 1]);
     t_x.iter()
         .map(|&t| {
             let tau = (t - t0) / (tf - t0);
-            let target = t0 + tau * (t1 - t0);
-            let k = run
-                .time
+            let k = norm_times
                 .iter()
                 .enumerate()
-                .min_by(|a, b| (a.1 - target).abs().total_cmp(&(b.1 - target).abs()))
+                .min_by(|a, b| (a.1 - tau).abs().total_cmp(&(b.1 - tau).abs()))
                 .map_or(0, |(k, _)| k);
-            p.net_moments(&run.x[k], &run.u[k])
+            tau_track[k].clone()
         })
         .collect()
 }
