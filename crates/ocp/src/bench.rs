@@ -21,7 +21,7 @@ use crate::problem::{
     Bounds, ConstraintInfo, DynamicsForm, Endpoints, FinalTime, Guess, OcpFunctions, OcpProblem,
     Point,
 };
-use crate::transcription::{OcpSettings, Transcribed, Transcription};
+use crate::transcription::{HessianMode, OcpSettings, Transcribed, Transcription};
 use crate::{IpoptSettings, IpoptSolver, Nlp, NlpSolver, OcpError};
 use serde::Serialize;
 use spatial::Scalar;
@@ -78,6 +78,9 @@ pub struct BenchConfig {
     /// IPOPT options (`max_iter` is set from `iterations`). Default: the library's defaults
     /// plus [`bench_ipopt_settings`]'s MUMPS ordering and scaling choices.
     pub ipopt: IpoptSettings,
+    /// The Hessian the solve uses; with [`HessianMode::Exact`] one exact Hessian evaluation is
+    /// timed too.
+    pub hessian: HessianMode,
 }
 
 /// The library's IPOPT defaults with the choices `sprintsim bench` found faster on the paper
@@ -111,6 +114,7 @@ impl Default for BenchConfig {
             threads: 0,
             formulation: Formulation::Paper,
             ipopt: bench_ipopt_settings(),
+            hessian: HessianMode::LimitedMemory,
         }
     }
 }
@@ -132,11 +136,19 @@ pub struct BenchReport {
     pub jacobian_evaluation_cpu_s: f64,
     /// One value evaluation (f and g), mean of 5.
     pub function_evaluation_s: f64,
+    /// Exact Hessian (`hessian = Exact` only; 0 otherwise): lower-triangle nonzeros, per point
+    /// kind (local nonzeros, reverse sweeps), one evaluation's wall and CPU time (mean of 5).
+    pub hessian_nonzeros: usize,
+    pub hessian_point_kinds: Vec<(usize, usize)>,
+    pub hessian_evaluation_s: f64,
+    pub hessian_evaluation_cpu_s: f64,
     pub iterations: usize,
     pub solve_s: f64,
     pub per_iteration_s: f64,
     pub derivative_per_iteration_s: f64,
     pub function_per_iteration_s: f64,
+    /// Exact Hessian evaluations per iteration (0 with the limited-memory Hessian).
+    pub hessian_per_iteration_s: f64,
     pub ipopt_per_iteration_s: f64,
     /// CPU seconds per iteration of the solving thread (IPOPT's own work; evaluations run on
     /// the pool threads).
@@ -714,6 +726,7 @@ pub fn run_benchmark(
         },
         intervals: config.intervals,
         threads: config.threads,
+        hessian: config.hessian,
         ..Default::default()
     };
     let start = Instant::now();
@@ -751,6 +764,26 @@ pub fn run_benchmark(
         tr.eval_g(&x, &mut g);
         fun_s += t.elapsed().as_secs_f64();
     }
+    // One exact Hessian at the guess with unit multipliers, after its Jacobian (which
+    // `eval_h` needs and which is cached at the same point).
+    let (mut hess_s, mut hess_cpu) = (0.0, 0.0);
+    let hessian_nonzeros = tr.hessian_structure().map_or(0, |(r, _)| r.len());
+    if hessian_nonzeros > 0 {
+        let lambda = vec![1.0; m];
+        let mut h = vec![0.0; hessian_nonzeros];
+        for r in 0..REPEATS {
+            let x: Vec<f64> = x0
+                .iter()
+                .map(|v| v * (1.0 + 2e-6 * (r + 1) as f64))
+                .collect();
+            tr.eval_jac_g(&x, &mut jac);
+            let t = Instant::now();
+            let cpu = cpu_times().0;
+            tr.eval_h(&x, 1.0, &lambda, &mut h);
+            hess_s += t.elapsed().as_secs_f64();
+            hess_cpu += cpu_times().0 - cpu;
+        }
+    }
     let evaluation_only = BenchReport {
         config: config.clone(),
         variables: n,
@@ -761,11 +794,16 @@ pub fn run_benchmark(
         jacobian_evaluation_s: jac_s / REPEATS as f64,
         jacobian_evaluation_cpu_s: jac_cpu / REPEATS as f64,
         function_evaluation_s: fun_s / REPEATS as f64,
+        hessian_nonzeros,
+        hessian_point_kinds: tr.hessian_point_structure(),
+        hessian_evaluation_s: hess_s / REPEATS as f64,
+        hessian_evaluation_cpu_s: hess_cpu / REPEATS as f64,
         iterations: 0,
         solve_s: 0.0,
         per_iteration_s: 0.0,
         derivative_per_iteration_s: 0.0,
         function_per_iteration_s: 0.0,
+        hessian_per_iteration_s: 0.0,
         ipopt_per_iteration_s: 0.0,
         ipopt_cpu_per_iteration_s: 0.0,
         steady_per_iteration_s: f64::NAN,
@@ -795,6 +833,7 @@ pub fn run_benchmark(
     let iterations = result.iterations.max(1);
     let derivative = after.derivative_s - before.derivative_s;
     let function = after.function_s - before.function_s;
+    let hessian = after.hessian_s - before.hessian_s;
     let per = |v: f64| v / iterations as f64;
     let steady_per_iteration_s = match (forward.first_s, forward.last) {
         (Some(first), Some((k, last))) if k > 0 => (last - first) / k as f64,
@@ -806,7 +845,8 @@ pub fn run_benchmark(
         per_iteration_s: per(solve_s),
         derivative_per_iteration_s: per(derivative),
         function_per_iteration_s: per(function),
-        ipopt_per_iteration_s: per((solve_s - derivative - function).max(0.0)),
+        hessian_per_iteration_s: per(hessian),
+        ipopt_per_iteration_s: per((solve_s - derivative - function - hessian).max(0.0)),
         ipopt_cpu_per_iteration_s: per(thread_cpu),
         steady_per_iteration_s,
         status: format!("{:?}", result.status),

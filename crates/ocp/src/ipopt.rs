@@ -200,15 +200,31 @@ impl IpoptSettings {
     }
 }
 
+/// The dual point and barrier parameter of a previous solve.
+#[derive(Clone, Debug)]
+struct WarmStart {
+    lambda: Vec<f64>,
+    z_lower: Vec<f64>,
+    z_upper: Vec<f64>,
+    mu: f64,
+}
+
 /// The IPOPT [`NlpSolver`].
 #[derive(Clone, Debug, Default)]
 pub struct IpoptSolver {
     pub settings: IpoptSettings,
+    /// The multipliers and barrier parameter to warm start from ([`NlpSolver::warm_start`]).
+    warm: Option<WarmStart>,
+    iteration_limit: Option<usize>,
 }
 
 impl IpoptSolver {
     pub fn new(settings: IpoptSettings) -> Self {
-        Self { settings }
+        Self {
+            settings,
+            warm: None,
+            iteration_limit: None,
+        }
     }
 }
 
@@ -297,6 +313,9 @@ struct CallbackData<'a, 'b> {
     start: Instant,
     objective_scale: f64,
     iterations: usize,
+    mu: f64,
+    iteration_limit: Option<usize>,
+    limit_reached: bool,
 }
 
 /// Runs `f` on the callback data; a panic in user code becomes `false` (IPOPT then stops or
@@ -403,23 +422,46 @@ extern "C" fn cb_jac_g(
     })
 }
 
-/// No exact Hessian is provided: the solver runs with `hessian_approximation limited-memory`.
+/// The Hessian of the Lagrangian: its lower-triangle pattern when `values` is null, else its
+/// values at `x` for `obj_factor · f + λᵀ g` (only called when the NLP provides a Hessian).
 #[allow(clippy::too_many_arguments)]
 extern "C" fn cb_h(
-    _n: Index,
-    _x: *mut Number,
+    n: Index,
+    x: *mut Number,
     _new_x: CBool,
-    _obj_factor: Number,
-    _m: Index,
-    _lambda: *mut Number,
+    obj_factor: Number,
+    m: Index,
+    lambda: *mut Number,
     _new_lambda: CBool,
-    _nele: Index,
-    _irow: *mut Index,
-    _jcol: *mut Index,
-    _values: *mut Number,
-    _u: *mut c_void,
+    nele: Index,
+    irow: *mut Index,
+    jcol: *mut Index,
+    values: *mut Number,
+    u: *mut c_void,
 ) -> CBool {
-    cbool(false)
+    with_data(u, |d| {
+        if values.is_null() {
+            let Some((r, c)) = d.nlp.hessian_structure() else {
+                return false;
+            };
+            // SAFETY: IPOPT passes index arrays of length nele.
+            let (ri, ci) = unsafe {
+                (
+                    std::slice::from_raw_parts_mut(irow, nele as usize),
+                    std::slice::from_raw_parts_mut(jcol, nele as usize),
+                )
+            };
+            for k in 0..nele as usize {
+                ri[k] = r[k] as Index;
+                ci[k] = c[k] as Index;
+            }
+            true
+        } else {
+            // SAFETY: x of length n, lambda of length m, values of length nele.
+            let (x, l, v) = unsafe { (slice(x, n), slice(lambda, m), slice_mut(values, nele)) };
+            d.nlp.eval_h(x, obj_factor, l, v)
+        }
+    })
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -448,7 +490,12 @@ extern "C" fn cb_intermediate(
             restoration: alg_mod == 1,
             elapsed_s: d.start.elapsed().as_secs_f64(),
         };
+        d.mu = mu;
         d.control.progress.iteration(&info);
+        if d.iteration_limit.is_some_and(|l| d.iterations >= l) {
+            d.limit_reached = true;
+            return false;
+        }
         !d.control.stop.is_some_and(|s| s.load(Ordering::Relaxed))
     })
 }
@@ -489,8 +536,9 @@ impl NlpSolver for IpoptSolver {
         let (gl, gu) = nlp.constraint_bounds();
         let (mut xl, mut xu, mut gl, mut gu) = (xl.to_vec(), xu.to_vec(), gl.to_vec(), gu.to_vec());
         let nnz = nlp.jacobian_structure().0.len();
+        let nnz_h = nlp.hessian_structure().map_or(0, |(r, _)| r.len());
         let too_big = |k: usize| k > Index::MAX as usize;
-        if too_big(n) || too_big(m) || too_big(nnz) {
+        if too_big(n) || too_big(m) || too_big(nnz) || too_big(nnz_h) {
             return Err(OcpError::Ipopt(format!(
                 "problem too large for IPOPT's int indices (n {n}, m {m}, nonzeros {nnz})"
             )));
@@ -505,7 +553,7 @@ impl NlpSolver for IpoptSolver {
                 gl.as_mut_ptr(),
                 gu.as_mut_ptr(),
                 nnz as Index,
-                0,
+                nnz_h as Index,
                 0,
                 cb_f,
                 cb_g,
@@ -518,7 +566,41 @@ impl NlpSolver for IpoptSolver {
             return Err(OcpError::Ipopt("CreateIpoptProblem returned null".into()));
         }
         let handle = Handle(raw);
-        for (name, value) in &self.settings.options {
+        // An NLP with its own Hessian is solved with it, whatever the options say.
+        let mut options = self.settings.options.clone();
+        if nlp.hessian_structure().is_some() {
+            options.retain(|(k, _)| !k.starts_with("hessian_approximation"));
+            options.push((
+                "hessian_approximation".into(),
+                IpoptValue::Str("exact".into()),
+            ));
+        }
+        // A warm start: IPOPT's recommended small pushes off the bounds, the barrier parameter
+        // where the previous solve left it.
+        let warm = self
+            .warm
+            .as_ref()
+            .filter(|w| w.lambda.len() == m && w.z_lower.len() == n);
+        if let Some(mu) = warm.map(|w| w.mu) {
+            let mut set = |k: &str, v: IpoptValue| {
+                options.retain(|(name, _)| name != k);
+                options.push((k.into(), v));
+            };
+            set("warm_start_init_point", IpoptValue::Str("yes".into()));
+            if mu.is_finite() && mu > 0.0 {
+                set("mu_init", IpoptValue::Num(mu));
+            }
+            for k in [
+                "warm_start_bound_push",
+                "warm_start_bound_frac",
+                "warm_start_slack_bound_push",
+                "warm_start_slack_bound_frac",
+                "warm_start_mult_bound_push",
+            ] {
+                set(k, IpoptValue::Num(1e-9));
+            }
+        }
+        for (name, value) in &options {
             let bad = || OcpError::IpoptOption {
                 name: name.clone(),
                 value: format!("{value:?}"),
@@ -556,11 +638,15 @@ impl NlpSolver for IpoptSolver {
             start: Instant::now(),
             objective_scale,
             iterations: 0,
+            mu: f64::NAN,
+            iteration_limit: self.iteration_limit,
+            limit_reached: false,
         };
         let mut x = x0.to_vec();
-        let mut lambda = vec![0.0; m];
-        let mut zl = vec![0.0; n];
-        let mut zu = vec![0.0; n];
+        let (mut lambda, mut zl, mut zu) = match warm {
+            Some(w) => (w.lambda.clone(), w.z_lower.clone(), w.z_upper.clone()),
+            None => (vec![0.0; m], vec![0.0; n], vec![0.0; n]),
+        };
         let mut g = vec![0.0; m];
         let mut obj = f64::NAN;
         // SAFETY: arrays sized n/m as IPOPT expects; `data` outlives the call.
@@ -576,13 +662,32 @@ impl NlpSolver for IpoptSolver {
                 &mut data as *mut CallbackData as *mut c_void,
             )
         };
+        let status = if data.limit_reached {
+            SolveStatus::MaxIterations
+        } else {
+            map_status(code)
+        };
         Ok(NlpResult {
-            status: map_status(code),
+            status,
             x,
             lambda,
             objective: obj,
             iterations: data.iterations,
+            z_lower: zl,
+            z_upper: zu,
+            mu: data.mu,
         })
+    }
+    fn warm_start(&mut self, from: Option<&NlpResult>) {
+        self.warm = from.map(|r| WarmStart {
+            lambda: r.lambda.clone(),
+            z_lower: r.z_lower.clone(),
+            z_upper: r.z_upper.clone(),
+            mu: r.mu,
+        });
+    }
+    fn limit_iterations(&mut self, max: Option<usize>) {
+        self.iteration_limit = max;
     }
 }
 

@@ -38,8 +38,11 @@
 //! solution.write(std::path::Path::new("out"), "double_integrator").expect("written");
 //! ```
 //!
-//! Choices: Hessian by IPOPT's limited-memory quasi-Newton (the papers' choice; no exact
-//! Hessian); Hermite–Simpson is not provided; dynamics explicit, implicit or semi-implicit
+//! Choices: Hessian by IPOPT's limited-memory quasi-Newton (the papers' choice, the default)
+//! or exact ([`HessianMode::Exact`]: reverse sweeps over a tape of dual numbers,
+//! [`spatial::tape`], per point kind with its own detected and coloured pattern; optionally
+//! after [`OcpSettings::limited_memory_iterations`] limited-memory iterations, warm-started);
+//! Hermite–Simpson is not provided; dynamics explicit, implicit or semi-implicit
 //! ([`DynamicsForm::Implicit`]'s `explicit` list: q̇ = v and first-order muscle dynamics need
 //! no ẋ variables, only q̈ do, as in the 2022 paper); path constraints at every node
 //! (trapezoidal) or at interval starts (Radau, as the paper); Radau controls are constant per
@@ -72,7 +75,9 @@ pub use problem::{
     Point, StateInfo, VariableInfo,
 };
 pub use solution::{write_atomic, Solution, SolveTiming, Table};
-pub use transcription::{EvalTiming, OcpSettings, Transcribed, Transcription, LANES};
+pub use transcription::{
+    EvalTiming, HessianCheck, HessianMode, OcpSettings, Transcribed, Transcription, LANES,
+};
 pub use workspace::{with_thread_workspace, WorkspaceId};
 
 use std::path::PathBuf;
@@ -136,7 +141,56 @@ pub fn solve<F: OcpFunctions>(
     let start = Instant::now();
     let mut tr = Transcribed::new(problem, functions, guess, settings)?;
     let x0 = tr.initial_point().to_vec();
-    let result = solver.solve(&mut tr, &x0, control)?;
+    let switch = settings.hessian == HessianMode::Exact && settings.limited_memory_iterations > 0;
+    let result = if switch {
+        let SolveControl { progress, stop } = control;
+        tr.offer_hessian(false);
+        solver.limit_iterations(Some(settings.limited_memory_iterations));
+        let mut last_elapsed = 0.0;
+        let mut recorded = |info: &IterationInfo| {
+            last_elapsed = info.elapsed_s;
+            progress.iteration(info);
+        };
+        let first = solver.solve(
+            &mut tr,
+            &x0,
+            SolveControl {
+                progress: &mut recorded,
+                stop,
+            },
+        );
+        solver.limit_iterations(None);
+        let first = first?;
+        let stopped = stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed));
+        if first.status != SolveStatus::MaxIterations || stopped {
+            first
+        } else {
+            tr.offer_hessian(true);
+            solver.warm_start(Some(&first));
+            let offset = first.iterations;
+            // The second solve continues the first's iteration count and clock.
+            let mut shifted = |info: &IterationInfo| {
+                let mut i = *info;
+                i.iteration += offset;
+                i.elapsed_s += last_elapsed;
+                progress.iteration(&i);
+            };
+            let second = solver.solve(
+                &mut tr,
+                &first.x,
+                SolveControl {
+                    progress: &mut shifted,
+                    stop,
+                },
+            );
+            solver.warm_start(None);
+            let mut second = second?;
+            second.iterations += offset;
+            second
+        }
+    } else {
+        solver.solve(&mut tr, &x0, control)?
+    };
     let solution = Solution::from_result(&mut tr, &result, start.elapsed().as_secs_f64());
     if result.status.is_converged() {
         Ok(solution)

@@ -26,6 +26,22 @@ pub trait Nlp {
     fn eval_g(&mut self, x: &[f64], g: &mut [f64]) -> bool;
     /// Jacobian values in the order of [`Nlp::jacobian_structure`].
     fn eval_jac_g(&mut self, x: &[f64], values: &mut [f64]) -> bool;
+    /// The (row, column) pairs, row ≥ column, of the Lagrangian Hessian's lower triangle, no
+    /// duplicates; `None` when the NLP has no Hessian (the solver then approximates it).
+    fn hessian_structure(&self) -> Option<(&[u32], &[u32])> {
+        None
+    }
+    /// The Hessian of `obj_factor · f(x) + Σ λᵢ gᵢ(x)` in the order of
+    /// [`Nlp::hessian_structure`].
+    fn eval_h(
+        &mut self,
+        _x: &[f64],
+        _obj_factor: f64,
+        _lambda: &[f64],
+        _values: &mut [f64],
+    ) -> bool {
+        false
+    }
 }
 
 /// Solver outcome in words (IPOPT's `ApplicationReturnStatus`, Clarabel-style tiers).
@@ -99,6 +115,11 @@ pub struct NlpResult {
     pub lambda: Vec<f64>,
     pub objective: f64,
     pub iterations: usize,
+    /// Bound multipliers of the variables' lower and upper bounds.
+    pub z_lower: Vec<f64>,
+    pub z_upper: Vec<f64>,
+    /// The barrier parameter at the last iteration (NaN if none ran).
+    pub mu: f64,
 }
 
 /// Per-solve controls passed by the caller: where progress goes and a stop flag (set by a
@@ -117,4 +138,10 @@ pub trait NlpSolver {
         x0: &[f64],
         control: SolveControl<'_>,
     ) -> Result<NlpResult, crate::OcpError>;
+    /// Start the next solves from `from`'s primal and dual point (`None`: a cold start).
+    /// Back ends that cannot warm start ignore it.
+    fn warm_start(&mut self, _from: Option<&NlpResult>) {}
+    /// Stop the next solves after `max` iterations with [`SolveStatus::MaxIterations`]
+    /// (`None`: the back end's own limit).
+    fn limit_iterations(&mut self, _max: Option<usize>) {}
 }

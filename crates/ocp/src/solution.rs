@@ -111,10 +111,13 @@ pub struct SolveTiming {
     pub function_s: f64,
     /// Derivative evaluations (∇f, Jacobian; these include the values at the same point).
     pub derivative_s: f64,
+    /// Exact Hessian evaluations (zero with the limited-memory Hessian).
+    pub hessian_s: f64,
     /// Everything else: IPOPT's own work (linear algebra, line search, L-BFGS).
     pub solver_s: f64,
     pub function_evaluations: usize,
     pub derivative_evaluations: usize,
+    pub hessian_evaluations: usize,
 }
 
 impl SolveTiming {
@@ -123,9 +126,11 @@ impl SolveTiming {
             total_s,
             function_s: eval.function_s,
             derivative_s: eval.derivative_s,
-            solver_s: (total_s - eval.function_s - eval.derivative_s).max(0.0),
+            hessian_s: eval.hessian_s,
+            solver_s: (total_s - eval.function_s - eval.derivative_s - eval.hessian_s).max(0.0),
             function_evaluations: eval.function_evaluations,
             derivative_evaluations: eval.derivative_evaluations,
+            hessian_evaluations: eval.hessian_evaluations,
         }
     }
 }

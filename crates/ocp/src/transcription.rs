@@ -39,6 +39,9 @@ use std::collections::HashMap;
 use std::sync::Mutex;
 use std::time::Instant;
 
+mod hessian;
+pub use hessian::HessianCheck;
+
 /// Dual-number width: derivative directions per pass.
 pub const LANES: usize = 16;
 type D = Dual<LANES>;
@@ -74,6 +77,27 @@ pub struct OcpSettings {
     pub scale_objective: bool,
     /// Random points at which per-point sparsity is detected.
     pub sparsity_samples: usize,
+    /// Second derivatives for the solver: IPOPT's limited-memory quasi-Newton approximation
+    /// (the papers' choice) or the exact Hessian of the Lagrangian.
+    pub hessian: HessianMode,
+    /// With the exact Hessian: first this many iterations with the limited-memory one, then the
+    /// exact one, warm-started from there (0: exact from the start). Far from the solution
+    /// the exact Hessian of a contact-rich problem is strongly indefinite, and IPOPT's
+    /// regularisation of it shortens the steps; near it, Newton steps converge fast.
+    pub limited_memory_iterations: usize,
+}
+
+/// Where the NLP's second derivatives come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HessianMode {
+    /// IPOPT's limited-memory BFGS update from gradients.
+    #[default]
+    LimitedMemory,
+    /// The exact Hessian from reverse sweeps over the model functions' tape (`hessian` module
+    /// of the transcription): fewer iterations, each with a Hessian evaluation and a denser
+    /// factorisation.
+    Exact,
 }
 
 impl Default for OcpSettings {
@@ -86,6 +110,8 @@ impl Default for OcpSettings {
             scale_constraints: true,
             scale_objective: true,
             sparsity_samples: 3,
+            hessian: HessianMode::LimitedMemory,
+            limited_memory_iterations: 0,
         }
     }
 }
@@ -269,6 +295,8 @@ pub struct EvalTiming {
     pub derivative_s: f64,
     pub function_evaluations: usize,
     pub derivative_evaluations: usize,
+    pub hessian_s: f64,
+    pub hessian_evaluations: usize,
 }
 
 /// The transcribed NLP (scaled), ready for an [`crate::NlpSolver`].
@@ -321,6 +349,10 @@ pub struct Transcribed<'f, F: OcpFunctions> {
     best: Option<(f64, f64, Vec<f64>)>,
     /// The last non-finite evaluation, described.
     pub(crate) last_non_finite: Option<String>,
+    /// The exact Hessian's pattern and buffers (`HessianMode::Exact` only).
+    hessian: Option<hessian::Hessian>,
+    /// Whether the solver is offered the exact Hessian ([`Transcribed::offer_hessian`]).
+    offer_hessian: bool,
 }
 
 /// SplitMix64: a tiny deterministic generator for sparsity sampling.
@@ -515,6 +547,38 @@ fn eval_point<T: Scalar, F: OcpFunctions>(
     for &(b, start, len) in blocks {
         eval_block(f, d, func, b, tau, z, &mut out[start..start + len]);
     }
+}
+
+/// Sample `sample` of `samples` for sparsity detection: a point of the kind spread over its
+/// points, and its inputs drawn uniformly in their bounds `(xl, xu)`, or within `range` of the
+/// guess `x0` when unbounded.
+fn sparsity_sample(
+    kind: &Kind,
+    sample: usize,
+    samples: usize,
+    rng: &mut SplitMix,
+    (xl, xu, x0): (&[f64], &[f64], &[f64]),
+    range: &[f64],
+) -> (usize, Vec<f64>) {
+    let npts = kind.num_points();
+    let pt = if samples == 1 {
+        npts / 2
+    } else {
+        sample * (npts - 1) / (samples - 1)
+    };
+    let n_in = kind.n_in;
+    let vals = (0..n_in)
+        .map(|i| {
+            let j = kind.inputs[pt * n_in + i] as usize;
+            let r = rng.next_unit();
+            if xl[j].is_finite() && xu[j].is_finite() {
+                xl[j] + r * (xu[j] - xl[j])
+            } else {
+                x0[j] + (2.0 * r - 1.0) * range[j]
+            }
+        })
+        .collect();
+    (pt, vals)
 }
 
 fn kind_sizes(d: &Dims, func: KindFn) -> (usize, usize) {
@@ -1198,9 +1262,14 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
             timing: EvalTiming::default(),
             best: None,
             last_non_finite: None,
+            hessian: None,
+            offer_hessian: true,
         };
         tr.detect_sparsity(&xl, &xu, &x0);
         tr.build_structure();
+        if settings.hessian == HessianMode::Exact {
+            tr.build_hessian(&xl, &xu, &x0);
+        }
         // Scaled bounds and starting point.
         tr.xl = (0..n)
             .map(|j| (xl[j] - tr.center[j]) / tr.range[j])
@@ -1230,25 +1299,15 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
             let mut nonzero = vec![false; n_in * n_out];
             let mut z = vec![D::default(); n_in];
             let mut out = vec![D::default(); n_out];
-            let npts = kind.num_points();
             for sample in 0..self.settings.sparsity_samples {
-                let samples = self.settings.sparsity_samples;
-                let pt = if samples == 1 {
-                    npts / 2
-                } else {
-                    sample * (npts - 1) / (samples - 1)
-                };
-                let vals: Vec<f64> = (0..n_in)
-                    .map(|i| {
-                        let j = kind.inputs[pt * n_in + i] as usize;
-                        let r = rng.next_unit();
-                        if xl[j].is_finite() && xu[j].is_finite() {
-                            xl[j] + r * (xu[j] - xl[j])
-                        } else {
-                            x0[j] + (2.0 * r - 1.0) * self.range[j]
-                        }
-                    })
-                    .collect();
+                let (pt, vals) = sparsity_sample(
+                    kind,
+                    sample,
+                    self.settings.sparsity_samples,
+                    &mut rng,
+                    (xl, xu, x0),
+                    &self.range,
+                );
                 for chunk in 0..n_in.div_ceil(LANES) {
                     for (i, zi) in z.iter_mut().enumerate() {
                         *zi = D::constant(vals[i]);
@@ -1874,6 +1933,12 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
     }
 
     /// The scaled starting point.
+    /// Offers the exact Hessian (built with `HessianMode::Exact`) to the solver, or withholds
+    /// it so the solver approximates it.
+    pub fn offer_hessian(&mut self, on: bool) {
+        self.offer_hessian = on;
+    }
+
     pub fn initial_point(&self) -> &[f64] {
         &self.x0_scaled
     }
@@ -2052,5 +2117,11 @@ impl<F: OcpFunctions> Nlp for Transcribed<'_, F> {
             *v = self.jac_all[k] * self.jac_factor[k];
         }
         true
+    }
+    fn hessian_structure(&self) -> Option<(&[u32], &[u32])> {
+        self.hessian_pattern().filter(|_| self.offer_hessian)
+    }
+    fn eval_h(&mut self, x: &[f64], obj_factor: f64, lambda: &[f64], values: &mut [f64]) -> bool {
+        self.evaluate_hessian(x, obj_factor, lambda, values)
     }
 }

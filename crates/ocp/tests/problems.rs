@@ -2,9 +2,9 @@
 //! checks against finite differences and bad-input errors.
 
 use ocp::{
-    solve, Bounds, ConstraintInfo, DynamicsForm, Endpoints, FinalTime, Guess, IpoptSettings,
-    IpoptSolver, Nlp, NoProgress, OcpError, OcpFunctions, OcpProblem, OcpSettings, Point, Solution,
-    SolveControl, Transcribed, Transcription,
+    solve, Bounds, ConstraintInfo, DynamicsForm, Endpoints, FinalTime, Guess, HessianMode,
+    IpoptSettings, IpoptSolver, Nlp, NoProgress, OcpError, OcpFunctions, OcpProblem, OcpSettings,
+    Point, Solution, SolveControl, Transcribed, Transcription,
 };
 use spatial::Scalar;
 
@@ -22,6 +22,41 @@ fn run<F: OcpFunctions>(
         stop: None,
     };
     solve(p, f, guess, s, &mut IpoptSolver::new(settings), control)
+}
+
+/// Solves with the limited-memory and with the exact Hessian, checks that both reach the same
+/// optimum (objective and final time within 1e-6 relative), and returns the exact-Hessian one.
+fn run_both<F: OcpFunctions>(
+    p: &OcpProblem,
+    f: &F,
+    guess: &Guess,
+    s: &OcpSettings,
+) -> Result<Solution, OcpError> {
+    let mut s = s.clone();
+    s.hessian = HessianMode::LimitedMemory;
+    let quasi = run(p, f, guess, &s)?;
+    s.hessian = HessianMode::Exact;
+    let exact = run(p, f, guess, &s)?;
+    // Three limited-memory iterations, then the exact Hessian warm-started from there.
+    s.limited_memory_iterations = 3;
+    let switched = run(p, f, guess, &s)?;
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * a.abs().max(b.abs()).max(1e-3);
+    eprintln!(
+        "  iterations: limited-memory {}, exact {}, 3 + exact {}",
+        quasi.iterations, exact.iterations, switched.iterations
+    );
+    for (name, other) in [("limited-memory", &quasi), ("3 + exact", &switched)] {
+        assert!(
+            close(other.objective, exact.objective) && close(other.final_time, exact.final_time),
+            "{name} J {} t_f {} vs exact J {} t_f {}",
+            other.objective,
+            other.final_time,
+            exact.objective,
+            exact.final_time
+        );
+    }
+    assert!(switched.iterations > 3);
+    Ok(exact)
 }
 
 fn settings(t: Transcription, n: usize) -> OcpSettings {
@@ -83,7 +118,7 @@ fn minimum_time_double_integrator() {
     let (d, u_max) = (3.0, 1.5);
     let exact = 2.0 * (d / u_max).sqrt();
     for t in [Transcription::Trapezoidal, RADAU3] {
-        let sol = run(
+        let sol = run_both(
             &double_integrator(d, u_max),
             &DoubleIntegrator,
             &Guess::default(),
@@ -171,7 +206,7 @@ fn lqr_matches_riccati() {
         (Transcription::Trapezoidal, 100, 5e-4, 5e-3),
         (RADAU3, 20, 3e-3, 5e-3),
     ] {
-        let sol = run(
+        let sol = run_both(
             &lqr_problem(x0, horizon),
             &f,
             &Guess::default(),
@@ -345,7 +380,7 @@ fn brachistochrone_matches_cycloid() {
     guess.columns.insert("v".into(), vec![0.0, 3.0]);
     guess.columns.insert("theta".into(), vec![1.0, 1.0]);
     for (t, n, tol) in [(RADAU3, 40, 2e-4), (Transcription::Trapezoidal, 60, 1e-4)] {
-        let sol = run(&p, &Brachistochrone { g }, &guess, &settings(t, n)).unwrap();
+        let sol = run_both(&p, &Brachistochrone { g }, &guess, &settings(t, n)).unwrap();
         eprintln!(
             "brachistochrone {t:?} N={n}: t_f error {:.3e}",
             (sol.final_time - exact).abs() / exact
@@ -487,7 +522,7 @@ impl OcpFunctions for Oscillator {
 }
 
 /// Explicit, implicit (both ẋ variables) or semi-implicit (ẋ₁ explicit, ẋ₂ a variable).
-#[derive(Clone, Copy, PartialEq)]
+#[derive(Clone, Copy, PartialEq, Debug)]
 enum Form {
     Explicit,
     Implicit,
@@ -689,6 +724,21 @@ fn rich(form: Form) -> OcpProblem {
     p
 }
 
+/// A point strictly inside the scaled bounds (clipped to [−1, 1]), fixed variables at their
+/// value.
+fn random_point(xl: &[f64], xu: &[f64], rng: &mut impl rand::Rng) -> Vec<f64> {
+    (0..xl.len())
+        .map(|j| {
+            let (l, u) = (xl[j].max(-1.0), xu[j].min(1.0));
+            if l == u {
+                l
+            } else {
+                l + (u - l) * rng.gen_range(0.05..0.95)
+            }
+        })
+        .collect()
+}
+
 /// The scaled NLP's Jacobian and gradient (dense, zero outside the pattern) equal central
 /// differences (step 1e-5: truncation ~1e-10, round-off ~1e-11) to 1e-6·(1 + |value|) at three
 /// random points, for both schemes and all three dynamics forms, on a non-uniform mesh. Entries
@@ -696,7 +746,7 @@ fn rich(form: Form) -> OcpProblem {
 /// nonzero.
 #[test]
 fn jacobian_and_gradient_match_finite_differences() {
-    use rand::{Rng, SeedableRng};
+    use rand::SeedableRng;
     let mut rng = rand::rngs::StdRng::seed_from_u64(0);
     for form in [Form::Explicit, Form::Implicit, Form::SemiImplicit] {
         for t in [
@@ -718,16 +768,7 @@ fn jacobian_and_gradient_match_finite_differences() {
                 (l.to_vec(), u.to_vec())
             };
             for _ in 0..3 {
-                let x: Vec<f64> = (0..n)
-                    .map(|j| {
-                        let (l, u) = (xl[j].max(-1.0), xu[j].min(1.0));
-                        if l == u {
-                            l
-                        } else {
-                            l + (u - l) * rng.gen_range(0.05..0.95)
-                        }
-                    })
-                    .collect();
+                let x = random_point(&xl, &xu, &mut rng);
                 let mut vals = vec![0.0; rows.len()];
                 assert!(nlp.eval_jac_g(&x, &mut vals));
                 let mut dense = vec![0.0; m * n];
@@ -760,6 +801,89 @@ fn jacobian_and_gradient_match_finite_differences() {
                         "gradient {j}: {} vs {fd}",
                         grad[j]
                     );
+                }
+            }
+        }
+    }
+}
+
+/// The exact Hessian of the scaled Lagrangian `σ f + λᵀ g` (lower triangle, expanded) equals
+/// central differences of its gradient `σ ∇f + Jᵀ λ` (step 1e-5) to 1e-6·(1 + |value|) at random
+/// points and multipliers, for both schemes and all three dynamics forms, with a free final time
+/// (duration-multiplied terms), parameters, path and boundary constraints. Entries outside the
+/// pattern must have zero finite difference.
+#[test]
+fn hessian_matches_finite_differences_of_the_lagrangian_gradient() {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand::rngs::StdRng::seed_from_u64(1);
+    for form in [Form::Explicit, Form::Implicit, Form::SemiImplicit] {
+        for t in [Transcription::Trapezoidal, RADAU3] {
+            let mut s = settings(t, 4);
+            s.mesh = Some(vec![0.0, 0.2, 0.45, 0.8, 1.0]);
+            s.hessian = HessianMode::Exact;
+            let p = rich(form);
+            let mut nlp = Transcribed::new(&p, &Rich, &Guess::default(), &s).unwrap();
+            let (n, m) = (nlp.num_variables(), nlp.num_constraints());
+            let (jr, jc) = {
+                let (r, c) = nlp.jacobian_structure();
+                (r.to_vec(), c.to_vec())
+            };
+            let (hr, hc) = {
+                let (r, c) = nlp.hessian_structure().expect("exact Hessian");
+                (r.to_vec(), c.to_vec())
+            };
+            assert!(hr.iter().zip(&hc).all(|(r, c)| r >= c), "lower triangle");
+            let (xl, xu) = {
+                let (l, u) = nlp.variable_bounds();
+                (l.to_vec(), u.to_vec())
+            };
+            let sigma = 0.7;
+            let lambda: Vec<f64> = (0..m).map(|_| rng.gen_range(-2.0..2.0)).collect();
+            let lagrangian_gradient = |nlp: &mut Transcribed<'_, Rich>, x: &[f64]| {
+                let mut g = vec![0.0; n];
+                assert!(nlp.eval_grad_f(x, &mut g));
+                for v in &mut g {
+                    *v *= sigma;
+                }
+                let mut jv = vec![0.0; jr.len()];
+                assert!(nlp.eval_jac_g(x, &mut jv));
+                for k in 0..jr.len() {
+                    g[jc[k] as usize] += lambda[jr[k] as usize] * jv[k];
+                }
+                g
+            };
+            for _ in 0..2 {
+                let x = random_point(&xl, &xu, &mut rng);
+                let mut hv = vec![0.0; hr.len()];
+                assert!(nlp.eval_h(&x, sigma, &lambda, &mut hv));
+                let mut dense = vec![0.0; n * n];
+                for k in 0..hr.len() {
+                    let (r, c) = (hr[k] as usize, hc[k] as usize);
+                    dense[r * n + c] += hv[k];
+                    if r != c {
+                        dense[c * n + r] += hv[k];
+                    }
+                }
+                let h = 1e-5;
+                for j in 0..n {
+                    let mut xp = x.clone();
+                    xp[j] += h;
+                    let mut xm = x.clone();
+                    xm[j] -= h;
+                    let (gp, gm) = (
+                        lagrangian_gradient(&mut nlp, &xp),
+                        lagrangian_gradient(&mut nlp, &xm),
+                    );
+                    for i in 0..n {
+                        let fd = (gp[i] - gm[i]) / (2.0 * h);
+                        let an = dense[i * n + j];
+                        assert!(
+                            (fd - an).abs() < 1e-6 * (1.0 + an.abs()),
+                            "{form:?} {t:?}: d2L/d[{}]d[{}] exact {an} vs fd {fd}",
+                            nlp.variable_name(i),
+                            nlp.variable_name(j)
+                        );
+                    }
                 }
             }
         }
@@ -1170,6 +1294,7 @@ fn reproducibility_config() -> ocp::bench::BenchConfig {
         threads: 2,
         formulation: ocp::bench::Formulation::Paper,
         ipopt,
+        hessian: HessianMode::LimitedMemory,
     }
 }
 

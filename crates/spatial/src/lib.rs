@@ -14,6 +14,7 @@ pub mod linalg;
 mod mat3;
 mod scalar;
 mod spatial_vec;
+pub mod tape;
 mod transform;
 mod vec3;
 

@@ -755,8 +755,12 @@ fn solver_html(out: &mut String, s: &SolverSummary) {
             esc(v)
         )
     };
-    let other =
-        (s.wall_time_s - s.derivative_time_s - s.function_time_s - s.solver_time_s).max(0.0);
+    let other = (s.wall_time_s
+        - s.derivative_time_s
+        - s.function_time_s
+        - s.hessian_time_s
+        - s.solver_time_s)
+        .max(0.0);
     let _ = writeln!(
         out,
         "<div class=\"cards\">{}{}{}{}{}</div>",
@@ -782,6 +786,7 @@ fn solver_html(out: &mut String, s: &SolverSummary) {
     let parts = [
         ("derivatives (dual numbers)", s.derivative_time_s, "#1f77b4"),
         ("function values", s.function_time_s, "#17becf"),
+        ("exact Hessian", s.hessian_time_s, "#2ca02c"),
         (
             "IPOPT (linear algebra, line search)",
             s.solver_time_s,
@@ -1011,6 +1016,7 @@ pub(crate) mod tests {
                 wall_time_s: 2.0,
                 derivative_time_s: 0.5,
                 function_time_s: 0.1,
+                hessian_time_s: 0.0,
                 solver_time_s: 1.2,
                 time_per_iteration_s: 0.67,
                 objective: 1.5,

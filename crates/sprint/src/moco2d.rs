@@ -168,6 +168,15 @@ pub struct SolverConfig {
     /// `"adaptive"` (the example's, with `mu_oracle` in `[solver.ipopt]`).
     #[serde(default = "default_mu_strategy")]
     pub mu_strategy: String,
+    /// `"limited-memory"` (IPOPT's quasi-Newton update, the default) or `"exact"` (the exact
+    /// Hessian of the Lagrangian, `ocp::HessianMode`; MocoCasADiSolver's
+    /// `optim_hessian_approximation = "exact"`).
+    #[serde(default)]
+    pub hessian: ocp::HessianMode,
+    /// With `hessian = "exact"`: first this many iterations with the limited-memory Hessian
+    /// (`ocp::OcpSettings::limited_memory_iterations`; 0: exact from the start).
+    #[serde(default)]
+    pub limited_memory_iterations: usize,
     /// Further IPOPT options by name (`[solver.ipopt]`), set last.
     #[serde(default)]
     pub ipopt: BTreeMap<String, crate::study::IpoptValue>,
@@ -1540,6 +1549,8 @@ pub fn solve_and_write(
         // saturates), so a few samples can miss every contact entry. 30 samples make a miss
         // improbable (each sphere is below the floor in roughly a third of them).
         sparsity_samples: SPARSITY_SAMPLES,
+        hessian: cfg.solver.hessian,
+        limited_memory_iterations: cfg.solver.limited_memory_iterations,
         ..OcpSettings::default()
     };
     let mut ipopt = IpoptSolver::default();
@@ -1771,6 +1782,7 @@ fn write_report(
             wall_time_s: outcome.wall_time_s,
             derivative_time_s: t.derivative_s,
             function_time_s: t.function_s,
+            hessian_time_s: t.hessian_s,
             solver_time_s: t.solver_s,
             time_per_iteration_s: outcome.wall_time_s / outcome.iterations.max(1) as f64,
             objective: outcome.objective,

@@ -39,6 +39,8 @@
 //! scheme = "trapezoidal"           # or "legendre-gauss-radau" (alias "lgr")
 //! degree = 3                       # collocation points per interval, Legendre–Gauss–Radau only
 //! dynamics = "explicit"            # "explicit" (q̈ = M⁻¹(τ − c), the 2018 abstract) or "implicit"
+//! hessian = "limited-memory"       # or "exact" (the exact Hessian of the Lagrangian)
+//! limited_memory_iterations = 0    # with "exact": this many limited-memory iterations first
 //!
 //! [filter]                         # zero-lag Butterworth low-pass (forward and backward)
 //! cutoff_hz = 20.0                 # 2022 paper: 20 Hz
@@ -381,6 +383,12 @@ pub struct TranscriptionSection {
     /// Collocation points per interval (Legendre–Gauss–Radau only).
     pub degree: usize,
     pub dynamics: DynamicsForm,
+    /// `"limited-memory"` (IPOPT's quasi-Newton update, the default) or `"exact"` (the exact
+    /// Hessian of the Lagrangian, `ocp::HessianMode`).
+    pub hessian: ocp::HessianMode,
+    /// With `hessian = "exact"`: first this many iterations with the limited-memory Hessian
+    /// (`ocp::OcpSettings::limited_memory_iterations`; 0: exact from the start).
+    pub limited_memory_iterations: usize,
 }
 
 impl Default for TranscriptionSection {
@@ -390,6 +398,8 @@ impl Default for TranscriptionSection {
             scheme: Scheme::Trapezoidal,
             degree: 3,
             dynamics: DynamicsForm::Explicit,
+            hessian: ocp::HessianMode::LimitedMemory,
+            limited_memory_iterations: 0,
         }
     }
 }

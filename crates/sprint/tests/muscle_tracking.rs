@@ -208,6 +208,31 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The exact Hessian of the real problem's Lagrangian (multibody dynamics, 92 muscles, contact
+/// spheres, air drag, MTP springs, every goal) along random directions `d` equals central
+/// differences of the Lagrangian's gradient, `(∇L(x + h d) − ∇L(x − h d)) / 2h`, at a point
+/// near the guess with random multipliers.
+#[test]
+fn exact_hessian_of_the_real_problem_matches_finite_differences() {
+    let mut study = MuscleTrackingStudy::load(&example()).unwrap();
+    study.window.time = sprint::study::TimeWindow::Explicit {
+        t0: 0.328,
+        t1: 0.348,
+    };
+    study.transcription.intervals = 2;
+    study.muscles.fit_samples = 300;
+    let prepared = sprint::muscle_tracking::prepare(&study, &mut QuietProgress).unwrap();
+    let problem = prepared.problem.ocp().unwrap();
+    let mut settings = sprint::muscle_tracking::ocp_settings(&study);
+    settings.hessian = ocp::HessianMode::Exact;
+    let mut nlp =
+        ocp::Transcribed::new(&problem, &prepared.problem, &prepared.guess, &settings).unwrap();
+    let c = nlp
+        .check_hessian_near_start(0.01, 3, 0x2545_F491_4F6C_DD1D)
+        .unwrap();
+    assert!(c.worst_error < 1e-6 * c.largest, "{c:?}");
+}
+
 #[test]
 fn a_study_without_contact_parameters_is_rejected_naming_the_key() {
     let dir = std::env::temp_dir().join(format!("sprint_muscle_bad_{}", std::process::id()));

@@ -512,6 +512,31 @@ fn example(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// The exact Hessian of the 2018 stance problem's Lagrangian (implicit torque-driven dynamics,
+/// 12 contact spheres with every contact parameter free, the pelvis residuals, every tracking
+/// goal) along random directions equals central differences of the Lagrangian's gradient, at
+/// a point near the guess with random multipliers.
+#[test]
+fn exact_hessian_of_the_stance_problem_matches_finite_differences() {
+    let mut study = Study::load(&example("haralabidis2022_stance.toml")).unwrap();
+    study.transcription.nodes = 8;
+    let exp = Experiment::load(&study).unwrap();
+    let functions = sprint::tracking::TrackingFunctions::new(&exp, &study);
+    let (problem, guess) = sprint::tracking::build_problem(&functions, &study);
+    let settings = ocp::OcpSettings {
+        transcription: ocp::Transcription::Trapezoidal,
+        intervals: study.transcription.nodes - 1,
+        sparsity_samples: 5,
+        hessian: ocp::HessianMode::Exact,
+        ..Default::default()
+    };
+    let mut nlp = ocp::Transcribed::new(&problem, &functions, &guess, &settings).unwrap();
+    let c = nlp
+        .check_hessian_near_start(0.01, 3, 0x2545_F491_4F6C_DD1D)
+        .unwrap();
+    assert!(c.worst_error < 1e-6 * c.largest, "{c:?}");
+}
+
 /// The stance study of README's Results on the real trial (`examples/haralabidis2022_stance.toml`,
 /// p02's right stance, 12 spheres with every contact parameter free), as the example file has
 /// it except for the size: 30 nodes instead of 100 and `tol` 1e-3 instead of 1e-4, so that it

@@ -43,9 +43,20 @@ pub struct Args {
     /// or `implicit` (every ẋ a variable with a residual).
     #[arg(long, value_enum, default_value_t = Formulation::Paper)]
     pub formulation: Formulation,
+    /// The collocation benchmark's Hessian: `limited-memory` (IPOPT's quasi-Newton update) or
+    /// `exact` (the exact Hessian; one evaluation is timed too).
+    #[arg(long, value_enum, default_value_t = Hessian::LimitedMemory)]
+    pub hessian: Hessian,
     /// Also write the figures as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+}
+
+/// `--hessian` values (see [`ocp::HessianMode`]).
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum Hessian {
+    LimitedMemory,
+    Exact,
 }
 
 /// `--formulation` values (see [`ocp::bench::Formulation`]).
@@ -193,6 +204,10 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
         muscles: args.muscles,
         free_parameters: args.free_parameters,
         formulation: args.formulation.into(),
+        hessian: match args.hessian {
+            Hessian::LimitedMemory => ocp::HessianMode::LimitedMemory,
+            Hessian::Exact => ocp::HessianMode::Exact,
+        },
         ..Default::default()
     };
     for option in &args.ipopt {
@@ -239,6 +254,34 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
         unit: "s",
         target: "",
     });
+    if r.hessian_nonzeros > 0 {
+        figures.push(Figure {
+            name: "OCP: exact Hessian nonzeros (lower triangle)",
+            value: r.hessian_nonzeros as f64,
+            unit: "",
+            target: "",
+        });
+        figures.push(Figure {
+            name: "OCP: one exact Hessian evaluation (wall)",
+            value: r.hessian_evaluation_s,
+            unit: "s",
+            target: "",
+        });
+        figures.push(Figure {
+            name: "OCP: one exact Hessian evaluation (CPU, all threads)",
+            value: r.hessian_evaluation_cpu_s,
+            unit: "s",
+            target: "",
+        });
+    }
+    if r.iterations > 0 && r.hessian_nonzeros > 0 {
+        figures.push(Figure {
+            name: "OCP: exact Hessian evaluation per iteration",
+            value: r.hessian_per_iteration_s,
+            unit: "s",
+            target: "",
+        });
+    }
     if r.iterations > 0 {
         figures.push(Figure {
             name: "OCP: derivative evaluation per iteration",

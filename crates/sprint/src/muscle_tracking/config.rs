@@ -12,6 +12,7 @@
 //! [grf]         file = "grf.mot", right_prefixes = ["4_"], left_prefixes = ["2_"]
 //! [window]      time = [0.328, 0.764]        # or "auto" (one stance of `foot`)
 //! [transcription] intervals = 150, degree = 3  # flipped Legendre–Gauss–Radau
+//!               hessian = "limited-memory"   # or "exact"; limited_memory_iterations = 0
 //! [filter]      cutoff_hz = 20.0, order = 4
 //! [muscles]     max_isometric_force_scale = 2.0, max_contraction_velocity = 12.0, ...
 //!               polynomials = "fit.json"     # absent: fitted over the motion's range
@@ -69,6 +70,12 @@ pub struct Transcription2022 {
     pub intervals: usize,
     /// Collocation points per interval (the paper: 3).
     pub degree: usize,
+    /// `"limited-memory"` (IPOPT's quasi-Newton update, the paper's and the default) or
+    /// `"exact"` (the exact Hessian of the Lagrangian, `ocp::HessianMode`).
+    pub hessian: ocp::HessianMode,
+    /// With `hessian = "exact"`: first this many iterations with the limited-memory Hessian
+    /// (`ocp::OcpSettings::limited_memory_iterations`; 0: exact from the start).
+    pub limited_memory_iterations: usize,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -223,6 +230,8 @@ impl Default for Transcription2022 {
         Self {
             intervals: 150,
             degree: 3,
+            hessian: ocp::HessianMode::LimitedMemory,
+            limited_memory_iterations: 0,
         }
     }
 }

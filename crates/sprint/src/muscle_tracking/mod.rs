@@ -786,6 +786,8 @@ pub fn ocp_settings(study: &MuscleTrackingStudy) -> OcpSettings {
         },
         intervals: study.transcription.intervals,
         sparsity_samples: 5,
+        hessian: study.transcription.hessian,
+        limited_memory_iterations: study.transcription.limited_memory_iterations,
         ..Default::default()
     }
 }

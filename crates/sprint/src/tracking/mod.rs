@@ -93,6 +93,9 @@ pub struct SolverSummary {
     pub derivative_time_s: f64,
     /// Value evaluations (objective and constraints).
     pub function_time_s: f64,
+    /// Exact Hessian evaluations (`hessian = "exact"`; 0 otherwise).
+    #[serde(default)]
+    pub hessian_time_s: f64,
     /// IPOPT's own work: linear algebra, line search, L-BFGS updates.
     pub solver_time_s: f64,
     pub time_per_iteration_s: f64,
@@ -121,6 +124,7 @@ impl SolverSummary {
             wall_time_s: timing.total_s,
             derivative_time_s: timing.derivative_s,
             function_time_s: timing.function_s,
+            hessian_time_s: timing.hessian_s,
             solver_time_s: timing.solver_s,
             time_per_iteration_s: timing.total_s / solution.iterations.max(1) as f64,
             objective: solution.objective,
@@ -234,6 +238,8 @@ pub fn track_experiment(
         },
         intervals: study.transcription.nodes - 1,
         sparsity_samples: SPARSITY_SAMPLES,
+        hessian: study.transcription.hessian,
+        limited_memory_iterations: study.transcription.limited_memory_iterations,
         ..Default::default()
     };
     create_output_dir(output_dir)?;
@@ -908,6 +914,7 @@ fn write_outputs(
         wall_time_s: t.total_s,
         derivative_time_s: t.derivative_s,
         function_time_s: t.function_s,
+        hessian_time_s: t.hessian_s,
         solver_time_s: t.solver_s,
         time_per_iteration_s: t.total_s / solution.iterations.max(1) as f64,
         objective: solution.objective,
