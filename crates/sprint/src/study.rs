@@ -135,6 +135,17 @@ pub enum StudyError {
     },
 }
 
+impl StudyError {
+    /// `key` of the study file `path` is wrong: `reason`.
+    pub fn invalid(path: &Path, key: &str, reason: impl Into<String>) -> Self {
+        StudyError::Invalid {
+            path: path.to_path_buf(),
+            key: key.into(),
+            reason: reason.into(),
+        }
+    }
+}
+
 /// The kinds of study that `sprintsim track` runs: the `kind` key of a study file.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub enum StudyKind {
@@ -156,6 +167,20 @@ pub enum StudyKind {
 }
 
 impl StudyKind {
+    /// `Ok` when the file at `path` is of kind `wanted`; else the error on its `kind` key saying
+    /// that `reader` does not read it.
+    pub fn expect(self, wanted: StudyKind, path: &Path, reader: &str) -> Result<(), StudyError> {
+        if self == wanted {
+            Ok(())
+        } else {
+            Err(StudyError::invalid(
+                path,
+                "kind",
+                format!("= \"{self}\" is not read by {reader}"),
+            ))
+        }
+    }
+
     /// The spelling of the `kind` key.
     pub fn as_str(self) -> &'static str {
         match self {
@@ -680,25 +705,17 @@ impl Study {
     }
 
     fn invalid(&self, key: &str, reason: impl Into<String>) -> StudyError {
-        StudyError::Invalid {
-            path: self.source.clone(),
-            key: key.to_string(),
-            reason: reason.into(),
-        }
+        StudyError::invalid(&self.source, key, reason)
     }
 
     /// Checks values (not files): required keys present, numbers finite and in range, bounds
     /// ordered and containing the explicit initial contact values.
     pub fn validate(&self) -> Result<(), StudyError> {
-        if self.kind != StudyKind::TorqueDrivenStance {
-            return Err(self.invalid(
-                "kind",
-                format!(
-                    "= \"{}\" is not read by the torque-driven stance study (run the file with `sprintsim track`)",
-                    self.kind
-                ),
-            ));
-        }
+        self.kind.expect(
+            StudyKind::TorqueDrivenStance,
+            &self.source,
+            "the torque-driven stance study (run the file with `sprintsim track`)",
+        )?;
         if self.model.path.as_os_str().is_empty() {
             return Err(self.invalid("model.path", "is required"));
         }
@@ -1012,6 +1029,23 @@ mod tests {
 
     const MINIMAL: &str =
         "[model]\npath = \"m.osim\"\n[motion]\nik = \"ik.mot\"\n[grf]\nfile = \"g.mot\"\n";
+
+    /// Each study reader refuses a file of another kind on its `kind` key, naming the file.
+    #[test]
+    fn a_study_of_another_kind_is_refused_on_its_kind_key() {
+        let path = Path::new("/data/study.toml");
+        assert!(StudyKind::Moco2dWalking
+            .expect(StudyKind::Moco2dWalking, path, "the Moco study")
+            .is_ok());
+        let err = StudyKind::PredictiveFreeMoments
+            .expect(StudyKind::MuscleDrivenTracking, path, "the tracking study")
+            .unwrap_err()
+            .to_string();
+        assert_eq!(
+            err,
+            "`/data/study.toml`: `kind` = \"predictive-free-moments\" is not read by the tracking study"
+        );
+    }
 
     #[test]
     fn a_written_study_names_files_inside_its_folder_relatively_and_others_absolutely() {

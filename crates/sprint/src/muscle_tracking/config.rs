@@ -437,23 +437,15 @@ impl MuscleTrackingStudy {
     }
 
     fn invalid(&self, key: &str, reason: impl Into<String>) -> StudyError {
-        StudyError::Invalid {
-            path: self.source.clone(),
-            key: key.into(),
-            reason: reason.into(),
-        }
+        StudyError::invalid(&self.source, key, reason)
     }
 
     pub fn validate(&self) -> Result<(), StudyError> {
-        if self.kind != StudyKind::MuscleDrivenTracking {
-            return Err(self.invalid(
-                "kind",
-                format!(
-                    "= \"{}\" is not read by the muscle-driven tracking study",
-                    self.kind
-                ),
-            ));
-        }
+        self.kind.expect(
+            StudyKind::MuscleDrivenTracking,
+            &self.source,
+            "the muscle-driven tracking study",
+        )?;
         for (key, p) in [
             ("model.path", &self.model.path),
             ("grf.file", &self.grf.file),

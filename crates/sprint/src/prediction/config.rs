@@ -165,23 +165,15 @@ impl PredictionStudy {
     }
 
     fn invalid(&self, key: &str, reason: impl Into<String>) -> StudyError {
-        StudyError::Invalid {
-            path: self.source.clone(),
-            key: key.into(),
-            reason: reason.into(),
-        }
+        StudyError::invalid(&self.source, key, reason)
     }
 
     pub fn validate(&self) -> Result<(), StudyError> {
-        if self.kind != StudyKind::PredictiveFreeMoments {
-            return Err(self.invalid(
-                "kind",
-                format!(
-                    "= \"{}\" is not read by the predictive study (\"predictive-free-moments\")",
-                    self.kind
-                ),
-            ));
-        }
+        self.kind.expect(
+            StudyKind::PredictiveFreeMoments,
+            &self.source,
+            "the predictive study (\"predictive-free-moments\")",
+        )?;
         if self.tracking.as_os_str().is_empty() {
             return Err(self.invalid("tracking", "is required (the tracking study file)"));
         }
