@@ -3,13 +3,47 @@
 //! titles, tick labels and legend drawn with the 8×8 glyphs of `font8x8`). The interactive
 //! plots are those of `report.html` ([`crate::html_report`]).
 
-/// One line: experimental data solid red, simulation dashed blue (the abstract's Fig. 1).
+/// One line: experimental data solid red, simulation dashed blue (the abstract's Fig. 1), or
+/// solid in one of [`PALETTE`]'s colours when several simulations share a panel.
 #[derive(Clone, Debug)]
 pub struct Series {
     pub label: String,
     pub time: Vec<f64>,
     pub values: Vec<f64>,
     pub dashed: bool,
+    /// An index into [`PALETTE`] (taken modulo its length), overriding red and blue.
+    pub colour: Option<usize>,
+}
+
+/// Distinct line colours (matplotlib's tab10, its first eight) for [`Series::coloured`].
+pub const PALETTE: [[u8; 3]; 8] = [
+    [31, 119, 180],
+    [255, 127, 14],
+    [44, 160, 44],
+    [214, 39, 40],
+    [148, 103, 189],
+    [140, 86, 75],
+    [227, 119, 194],
+    [127, 127, 127],
+];
+
+/// The PNG palette's first entries: white, black, grey, red, blue; [`PALETTE`] follows.
+const PNG_FIXED: usize = 5;
+
+/// A line's style: SVG colour, PNG palette index, dashed.
+fn style(dashed: bool, colour: Option<usize>) -> (String, u8, bool) {
+    match colour {
+        Some(c) => {
+            let [r, g, b] = PALETTE[c % PALETTE.len()];
+            (
+                format!("#{r:02x}{g:02x}{b:02x}"),
+                (PNG_FIXED + c % PALETTE.len()) as u8,
+                dashed,
+            )
+        }
+        None if dashed => ("#1f4fd8".into(), 4, true),
+        None => ("#d62728".into(), 3, false),
+    }
 }
 
 impl Series {
@@ -19,6 +53,14 @@ impl Series {
             time: time.to_vec(),
             values,
             dashed: false,
+            colour: None,
+        }
+    }
+    /// A solid line in `PALETTE[colour]`.
+    pub fn coloured(label: &str, time: &[f64], values: Vec<f64>, colour: usize) -> Self {
+        Series {
+            colour: Some(colour),
+            ..Series::solid(label, time, values)
         }
     }
     pub fn dashed(label: &str, time: &[f64], values: Vec<f64>) -> Self {
@@ -128,12 +170,12 @@ impl Figure {
             .collect()
     }
 
-    /// Legend entries (label, dashed) in order of first appearance over the panels.
-    fn legend(&self) -> Vec<(String, bool)> {
-        let mut legend: Vec<(String, bool)> = Vec::new();
+    /// Legend entries (label, dashed, colour) in order of first appearance over the panels.
+    fn legend(&self) -> Vec<(String, bool, Option<usize>)> {
+        let mut legend: Vec<(String, bool, Option<usize>)> = Vec::new();
         for ser in self.panels.iter().flat_map(|(_, series)| series) {
-            if !legend.iter().any(|(l, _)| *l == ser.label) {
-                legend.push((ser.label.clone(), ser.dashed));
+            if !legend.iter().any(|(l, _, _)| *l == ser.label) {
+                legend.push((ser.label.clone(), ser.dashed, ser.colour));
             }
         }
         legend
@@ -187,10 +229,11 @@ impl Figure {
                     .iter()
                     .map(|(px, py)| format!("{px:.1},{py:.1}"))
                     .collect();
-                let (colour, dash) = if ser.dashed {
-                    ("#1f4fd8", " stroke-dasharray=\"5,3\"")
+                let (colour, _, dashed) = style(ser.dashed, ser.colour);
+                let dash = if dashed {
+                    " stroke-dasharray=\"5,3\""
                 } else {
-                    ("#d62728", "")
+                    ""
                 };
                 s.push_str(&format!(
                     "<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"{dash} points=\"{}\"/>\n",
@@ -199,11 +242,12 @@ impl Figure {
             }
         }
         let mut lx = width - 10.0;
-        for (label, dashed) in self.legend().iter().rev() {
-            let (colour, dash) = if *dashed {
-                ("#1f4fd8", " stroke-dasharray=\"5,3\"")
+        for (label, dashed, colour) in self.legend().iter().rev() {
+            let (colour, _, dashed) = style(*dashed, *colour);
+            let dash = if dashed {
+                " stroke-dasharray=\"5,3\""
             } else {
-                ("#d62728", "")
+                ""
             };
             lx -= 8.0 * label.len() as f64 + 40.0;
             s.push_str(&format!(
@@ -218,7 +262,8 @@ impl Figure {
         s
     }
 
-    /// The figure as a PNG file (indexed colour: white, black, grey, red, blue; deflate).
+    /// The figure as a PNG file (indexed colour: white, black, grey, red, blue, then
+    /// [`PALETTE`]; deflate).
     pub fn to_png(&self) -> Result<Vec<u8>, png::EncodingError> {
         let (width, height, _) = self.size();
         let (w, h) = (width as usize, height as usize);
@@ -255,24 +300,25 @@ impl Figure {
                 Anchor::End,
             );
             for ser in series {
-                let colour = if ser.dashed { 4 } else { 3 };
+                let (_, colour, dashed) = style(ser.dashed, ser.colour);
                 for seg in self.points(k, ser, lim).windows(2) {
-                    img.line(seg[0], seg[1], colour, ser.dashed);
+                    img.line(seg[0], seg[1], colour, dashed);
                 }
             }
         }
         let mut lx = width - 10.0;
-        for (label, dashed) in self.legend().iter().rev() {
+        for (label, dashed, colour) in self.legend().iter().rev() {
             lx -= GLYPH_ADVANCE * label.chars().count() as f64 + 40.0;
-            let colour = if *dashed { 4 } else { 3 };
+            let (_, colour, dashed) = style(*dashed, *colour);
             for dy in [-0.5, 0.5] {
-                img.line((lx, 18.0 + dy), (lx + 25.0, 18.0 + dy), colour, *dashed);
+                img.line((lx, 18.0 + dy), (lx + 25.0, 18.0 + dy), colour, dashed);
             }
             img.text(lx + 30.0, 14.0, label, 1, Anchor::Start);
         }
-        let palette = [
+        let mut palette = vec![
             255, 255, 255, 0, 0, 0, 187, 187, 187, 214, 39, 40, 31, 79, 216,
         ];
+        palette.extend(PALETTE.iter().flatten());
         encode_png_indexed(w, h, &img.pixels, &palette)
     }
 }

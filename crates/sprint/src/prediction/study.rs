@@ -9,6 +9,7 @@
 use super::{run_prediction, FreeJoint, PredictionStudy};
 use crate::muscle_tracking::{run_muscle_tracking, MuscleTrackingStudy};
 use crate::outcomes::Outcomes;
+use crate::plot::{Figure, Series};
 use crate::tracking::{SolverSummary, StudyProgress, TrackingError};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -188,12 +189,29 @@ const FIGURE_COORDINATES: [&str; 6] = [
 /// `figure8_joint_angles.csv` (degrees) and `figure10_net_moments.csv` (N·m): every
 /// simulation's ankle, knee and hip angles and net moments over time (seconds from its start
 /// and normalised), long format, from each run's `<prefix>_kinematics.mot` and
-/// `<prefix>_net_moments.sto`.
+/// `<prefix>_net_moments.sto`; and the same as figures (`.svg`, `.png`): a panel per
+/// coordinate, a line per simulation over the seconds from its start.
 pub fn write_time_series(runs: &[(String, PathBuf)], dir: &Path) -> Result<(), TrackingError> {
-    for (file, suffix, column) in [
-        ("figure8_joint_angles.csv", "_kinematics.mot", ""),
-        ("figure10_net_moments.csv", "_net_moments.sto", "_moment"),
+    for (file, suffix, column, title, unit) in [
+        (
+            "figure8_joint_angles.csv",
+            "_kinematics.mot",
+            "",
+            "Figure 8: joint angles",
+            "°",
+        ),
+        (
+            "figure10_net_moments.csv",
+            "_net_moments.sto",
+            "_moment",
+            "Figure 10: net joint moments",
+            "N·m",
+        ),
     ] {
+        let mut panels: Vec<(String, Vec<Series>)> = FIGURE_COORDINATES
+            .iter()
+            .map(|c| (format!("{c} ({unit})"), Vec::new()))
+            .collect();
         let mut w = csv::Writer::from_writer(Vec::new());
         let path = dir.join(file);
         let csv_err = |e: csv::Error| TrackingError::Output {
@@ -227,6 +245,14 @@ pub fn write_time_series(runs: &[(String, PathBuf)], dir: &Path) -> Result<(), T
                 })
                 .collect::<Result<_, _>>()?;
             let (t0, t1) = (table.time[0], table.time[table.time.len() - 1]);
+            let since_start: Vec<f64> = table.time.iter().map(|t| t - t0).collect();
+            let colour = panels[0].1.len();
+            for (panel, &i) in panels.iter_mut().zip(&idx) {
+                let values = table.data.iter().map(|row| row[i]).collect();
+                panel
+                    .1
+                    .push(Series::coloured(simulation, &since_start, values, colour));
+            }
             for (t, row) in table.time.iter().zip(&table.data) {
                 let mut record = vec![
                     simulation.clone(),
@@ -242,6 +268,13 @@ pub fn write_time_series(runs: &[(String, PathBuf)], dir: &Path) -> Result<(), T
             message: e.to_string(),
         })?;
         crate::output::write_atomic(&path, &bytes)?;
+        let figure = Figure::new(title, panels);
+        crate::output::write_atomic(&path.with_extension("svg"), figure.to_svg().as_bytes())?;
+        let png = figure.to_png().map_err(|e| TrackingError::Output {
+            path: path.with_extension("png"),
+            message: e.to_string(),
+        })?;
+        crate::output::write_atomic(&path.with_extension("png"), &png)?;
     }
     Ok(())
 }
@@ -427,6 +460,56 @@ mod tests {
             outcomes: o,
             solver: None,
         }
+    }
+
+    /// Figures 8 and 10: a CSV row per simulation and sample, and a figure with a panel per
+    /// coordinate holding one line per simulation, each in its own colour.
+    #[test]
+    fn time_series_tables_and_figures_have_every_simulation() {
+        let dir = std::env::temp_dir().join(format!("sprint_study_series_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut runs = Vec::new();
+        for (k, name) in ["T", "K-free"].iter().enumerate() {
+            let prefix = dir.join(format!("run_{k}"));
+            for (suffix, column) in [("_kinematics.mot", ""), ("_net_moments.sto", "_moment")] {
+                let table = osim::table::Table {
+                    name: "series".into(),
+                    column_labels: FIGURE_COORDINATES
+                        .iter()
+                        .map(|c| format!("{c}{column}"))
+                        .chain(["other".to_string()])
+                        .collect(),
+                    time: vec![0.3, 0.4, 0.5],
+                    data: (0..3)
+                        .map(|r| (0..7).map(|c| (10 * k + r + c) as f64).collect())
+                        .collect(),
+                    in_degrees: Some(true),
+                    metadata: vec![],
+                };
+                let path = PathBuf::from(format!("{}{suffix}", prefix.display()));
+                osim::table::write_sto(&path, &table).unwrap();
+            }
+            runs.push((name.to_string(), prefix));
+        }
+        write_time_series(&runs, &dir).unwrap();
+        let csv = std::fs::read_to_string(dir.join("figure8_joint_angles.csv")).unwrap();
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 1 + 2 * 3);
+        assert_eq!(
+            lines[5],
+            "K-free,0.100000,0.500000,11.000000,12.000000,13.000000,14.000000,15.000000,16.000000"
+        );
+        for stem in ["figure8_joint_angles", "figure10_net_moments"] {
+            let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
+            assert_eq!(svg.matches("<polyline").count(), 6 * 2, "{stem}");
+            for [r, g, b] in &crate::plot::PALETTE[..2] {
+                let hex = format!("#{r:02x}{g:02x}{b:02x}");
+                assert_eq!(svg.matches(&format!("stroke=\"{hex}\"")).count(), 6 + 1);
+            }
+            let png = std::fs::read(dir.join(format!("{stem}.png"))).unwrap();
+            assert_eq!(&png[1..4], b"PNG");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]
