@@ -76,6 +76,8 @@ impl Series {
 pub struct Figure {
     pub title: String,
     pub panels: Vec<(String, Vec<Series>)>,
+    /// Panels per row (`None`: chosen from the panel count).
+    pub columns: Option<usize>,
 }
 
 const PANEL_W: f64 = 260.0;
@@ -133,12 +135,45 @@ impl Figure {
         Figure {
             title: title.into(),
             panels,
+            columns: None,
+        }
+    }
+
+    /// The same figure with `columns` panels per row.
+    pub fn with_columns(self, columns: usize) -> Self {
+        Figure {
+            columns: Some(columns.max(1)),
+            ..self
         }
     }
 
     fn size(&self) -> (f64, f64, usize) {
-        let (cols, rows) = grid(self.panels.len());
-        (cols as f64 * PANEL_W, HEADER + rows as f64 * PANEL_H, cols)
+        let (cols, rows) = match self.columns {
+            Some(c) => (c, self.panels.len().div_ceil(c).max(1)),
+            None => grid(self.panels.len()),
+        };
+        let width = cols as f64 * PANEL_W;
+        (width, self.header(width) + rows as f64 * PANEL_H, cols)
+    }
+
+    /// Extra height of the legend row: 0 when the legend fits beside the title, else one more
+    /// line (the legend then goes under the title).
+    fn legend_drop(&self, width: f64) -> f64 {
+        let legend: f64 = self
+            .legend()
+            .iter()
+            .map(|(l, _, _)| 8.0 * l.chars().count() as f64 + 40.0)
+            .sum();
+        let title = 9.0 * self.title.chars().count() as f64 + 20.0;
+        if title + legend + 10.0 > width {
+            20.0
+        } else {
+            0.0
+        }
+    }
+
+    fn header(&self, width: f64) -> f64 {
+        HEADER + self.legend_drop(width)
     }
 
     /// Plot-area rectangle of panel `k`: (x, y, width, height) in pixels.
@@ -147,7 +182,7 @@ impl Figure {
         let (c, r) = ((k % cols) as f64, (k / cols) as f64);
         (
             c * PANEL_W + MARGIN_L,
-            HEADER + r * PANEL_H + MARGIN_T,
+            self.header(self.size().0) + r * PANEL_H + MARGIN_T,
             PANEL_W - MARGIN_L - MARGIN_R,
             PANEL_H - MARGIN_T - MARGIN_B,
         )
@@ -242,6 +277,7 @@ impl Figure {
             }
         }
         let mut lx = width - 10.0;
+        let drop = self.legend_drop(width);
         for (label, dashed, colour) in self.legend().iter().rev() {
             let (colour, _, dashed) = style(*dashed, *colour);
             let dash = if dashed {
@@ -251,10 +287,13 @@ impl Figure {
             };
             lx -= 8.0 * label.len() as f64 + 40.0;
             s.push_str(&format!(
-                "<line x1=\"{lx}\" y1=\"18\" x2=\"{}\" y2=\"18\" stroke=\"{colour}\" stroke-width=\"2\"{dash}/>\
-                 <text x=\"{}\" y=\"22\" font-size=\"12\">{}</text>\n",
+                "<line x1=\"{lx}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"{colour}\" stroke-width=\"2\"{dash}/>\
+                 <text x=\"{}\" y=\"{}\" font-size=\"12\">{}</text>\n",
+                18.0 + drop,
                 lx + 25.0,
+                18.0 + drop,
                 lx + 30.0,
+                22.0 + drop,
                 escape(label)
             ));
         }
@@ -307,13 +346,15 @@ impl Figure {
             }
         }
         let mut lx = width - 10.0;
+        let drop = self.legend_drop(width);
         for (label, dashed, colour) in self.legend().iter().rev() {
             lx -= GLYPH_ADVANCE * label.chars().count() as f64 + 40.0;
             let (_, colour, dashed) = style(*dashed, *colour);
             for dy in [-0.5, 0.5] {
-                img.line((lx, 18.0 + dy), (lx + 25.0, 18.0 + dy), colour, dashed);
+                let y = 18.0 + drop + dy;
+                img.line((lx, y), (lx + 25.0, y), colour, dashed);
             }
-            img.text(lx + 30.0, 14.0, label, 1, Anchor::Start);
+            img.text(lx + 30.0, 14.0 + drop, label, 1, Anchor::Start);
         }
         let mut palette = vec![
             255, 255, 255, 0, 0, 0, 187, 187, 187, 214, 39, 40, 31, 79, 216,

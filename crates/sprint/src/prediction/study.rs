@@ -268,7 +268,8 @@ pub fn write_time_series(runs: &[(String, PathBuf)], dir: &Path) -> Result<(), T
             message: e.to_string(),
         })?;
         crate::output::write_atomic(&path, &bytes)?;
-        let figure = Figure::new(title, panels);
+        // Right side above left, ankle to hip, as the paper's figures.
+        let figure = Figure::new(title, panels).with_columns(3);
         crate::output::write_atomic(&path.with_extension("svg"), figure.to_svg().as_bytes())?;
         let png = figure.to_png().map_err(|e| TrackingError::Output {
             path: path.with_extension("png"),
