@@ -211,7 +211,8 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
 /// The exact Hessian of the real problem's Lagrangian (multibody dynamics, 92 muscles, contact
 /// spheres, air drag, MTP springs, every goal) along random directions `d` equals central
 /// differences of the Lagrangian's gradient, `(∇L(x + h d) − ∇L(x − h d)) / 2h`, at a point
-/// near the guess with random multipliers.
+/// within 0.3 (scaled units, a bounded variable spanning [−1, 1]) of the guess, with random
+/// multipliers.
 #[test]
 fn exact_hessian_of_the_real_problem_matches_finite_differences() {
     let mut study = MuscleTrackingStudy::load(&example()).unwrap();
@@ -228,7 +229,7 @@ fn exact_hessian_of_the_real_problem_matches_finite_differences() {
     let mut nlp =
         ocp::Transcribed::new(&problem, &prepared.problem, &prepared.guess, &settings).unwrap();
     let c = nlp
-        .check_hessian_near_start(0.01, 3, 0x2545_F491_4F6C_DD1D)
+        .check_hessian_near_start(0.3, 3, 0x2545_F491_4F6C_DD1D)
         .unwrap();
     assert!(c.worst_error < 1e-6 * c.largest, "{c:?}");
 }

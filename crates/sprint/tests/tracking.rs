@@ -515,7 +515,9 @@ fn example(name: &str) -> PathBuf {
 /// The exact Hessian of the 2018 stance problem's Lagrangian (implicit torque-driven dynamics,
 /// 12 contact spheres with every contact parameter free, the pelvis residuals, every tracking
 /// goal) along random directions equals central differences of the Lagrangian's gradient, at
-/// a point near the guess with random multipliers.
+/// a point within 0.3 (in the NLP's scaled units, where a bounded variable spans [−1, 1]) of
+/// the guess, with random multipliers. (It holds at 0.9 too: spheres in and out of contact,
+/// either side of the friction cap.)
 #[test]
 fn exact_hessian_of_the_stance_problem_matches_finite_differences() {
     let mut study = Study::load(&example("haralabidis2022_stance.toml")).unwrap();
@@ -532,7 +534,7 @@ fn exact_hessian_of_the_stance_problem_matches_finite_differences() {
     };
     let mut nlp = ocp::Transcribed::new(&problem, &functions, &guess, &settings).unwrap();
     let c = nlp
-        .check_hessian_near_start(0.01, 3, 0x2545_F491_4F6C_DD1D)
+        .check_hessian_near_start(0.3, 3, 0x2545_F491_4F6C_DD1D)
         .unwrap();
     assert!(c.worst_error < 1e-6 * c.largest, "{c:?}");
 }
