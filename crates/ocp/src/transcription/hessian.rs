@@ -21,6 +21,9 @@ use spatial::tape::{self, Rev, TAPE_LANES};
 use spatial::Scalar;
 use std::cell::RefCell;
 
+// The tape's values are the transcription's duals (`D`).
+const _: () = assert!(super::LANES == TAPE_LANES);
+
 /// Flag in a Hessian target: a local off-diagonal entry lands on a global diagonal (the same
 /// variable appears twice among a point's inputs), so it counts twice.
 const TWICE: u32 = 1 << 31;
@@ -34,8 +37,6 @@ pub(super) struct KindHessian {
     /// Local lower-triangle nonzeros (row ≥ column, input indices).
     row: Vec<u32>,
     col: Vec<u32>,
-    /// Per sweep: the seeded inputs with their lanes, and the nonzeros it yields with the lane
-    /// to read them from.
     sweeps: Vec<Sweep>,
 }
 
