@@ -161,8 +161,12 @@ pub fn solve<F: OcpFunctions>(
         );
         solver.limit_iterations(None);
         let first = first?;
+        // Only the limit set here hands over: a solve that converged, failed, was stopped or
+        // ran into the solver's own iteration limit first ends there.
         let stopped = stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed));
-        if first.status != SolveStatus::MaxIterations || stopped {
+        let handed_over = first.status == SolveStatus::MaxIterations
+            && first.iterations >= settings.limited_memory_iterations;
+        if !handed_over || stopped {
             first
         } else {
             tr.offer_hessian(true);

@@ -237,6 +237,41 @@ fn lqr_matches_riccati() {
     }
 }
 
+/// The switch to the exact Hessian happens only at `limited_memory_iterations`: a first solve
+/// that reaches IPOPT's own `max_iter` before then ends the solve there.
+#[test]
+fn the_solvers_own_iteration_limit_ends_the_limited_memory_phase_without_a_switch() {
+    let mut s = settings(RADAU3, 20);
+    s.hessian = HessianMode::Exact;
+    s.limited_memory_iterations = 5;
+    let mut ipopt = IpoptSettings::default();
+    ipopt.set_int("max_iter", 2);
+    let mut progress = NoProgress;
+    let control = SolveControl {
+        progress: &mut progress,
+        stop: None,
+    };
+    let p = lqr_problem(1.0, 2.0);
+    match solve(
+        &p,
+        &STEADY_LQR,
+        &Guess::default(),
+        &s,
+        &mut IpoptSolver::new(ipopt),
+        control,
+    ) {
+        Err(OcpError::NotSolved { status, partial }) => {
+            assert_eq!(status, ocp::SolveStatus::MaxIterations);
+            assert_eq!(partial.iterations, 2);
+            assert_eq!(partial.timing.hessian_evaluations, 0);
+        }
+        other => panic!(
+            "expected MaxIterations after 2 iterations, got {:?}",
+            other.map(|s| s.iterations)
+        ),
+    }
+}
+
 // ---------------------------------------------------------------- control pair at the ends
 
 /// ẋ = u, minimise ∫ (u − t)² dt on [0, 1] with the boundary pair u(0) = u(1) (Moco's

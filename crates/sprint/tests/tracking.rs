@@ -522,16 +522,11 @@ fn example(name: &str) -> PathBuf {
 fn exact_hessian_of_the_stance_problem_matches_finite_differences() {
     let mut study = Study::load(&example("haralabidis2022_stance.toml")).unwrap();
     study.transcription.nodes = 8;
+    study.transcription.hessian = ocp::HessianMode::Exact;
     let exp = Experiment::load(&study).unwrap();
     let functions = sprint::tracking::TrackingFunctions::new(&exp, &study);
     let (problem, guess) = sprint::tracking::build_problem(&functions, &study);
-    let settings = ocp::OcpSettings {
-        transcription: ocp::Transcription::Trapezoidal,
-        intervals: study.transcription.nodes - 1,
-        sparsity_samples: 5,
-        hessian: ocp::HessianMode::Exact,
-        ..Default::default()
-    };
+    let settings = sprint::tracking::ocp_settings(&study);
     let mut nlp = ocp::Transcribed::new(&problem, &functions, &guess, &settings).unwrap();
     let c = nlp
         .check_hessian_near_start(0.3, 3, 0x2545_F491_4F6C_DD1D)

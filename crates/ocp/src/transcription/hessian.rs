@@ -28,9 +28,12 @@ const _: () = assert!(super::LANES == TAPE_LANES);
 /// variable appears twice among a point's inputs), so it counts twice.
 const TWICE: u32 = 1 << 31;
 
-/// One reverse sweep: the seeded inputs with their lanes, and the nonzeros it yields with the
-/// lane to read each from.
-type Sweep = (Vec<(u32, u8)>, Vec<(u32, u8)>);
+/// No seed lane: the input is not seeded in a sweep.
+const UNSEEDED: u8 = u8::MAX;
+
+/// One reverse sweep: per input its seed lane (or `UNSEEDED`), and the nonzeros it yields with
+/// the lane to read each from.
+type Sweep = (Vec<u8>, Vec<(u32, u8)>);
 
 /// One point kind's Hessian pattern and its sweeps.
 pub(super) struct KindHessian {
@@ -200,12 +203,11 @@ impl<F: OcpFunctions> Transcribed<'_, F> {
                 .map(|&c| c + 1)
                 .max()
                 .unwrap_or(0);
-            let mut sweeps: Vec<Sweep> = vec![(vec![], vec![]); n_colours.div_ceil(TAPE_LANES)];
+            let mut sweeps: Vec<Sweep> =
+                vec![(vec![UNSEEDED; n_in], vec![]); n_colours.div_ceil(TAPE_LANES)];
             for (c, &k) in colours.iter().enumerate() {
                 if k != usize::MAX {
-                    sweeps[k / TAPE_LANES]
-                        .0
-                        .push((c as u32, (k % TAPE_LANES) as u8));
+                    sweeps[k / TAPE_LANES].0[c] = (k % TAPE_LANES) as u8;
                 }
             }
             let (mut row, mut col) = (Vec::new(), Vec::new());
@@ -382,13 +384,9 @@ impl<F: OcpFunctions> Transcribed<'_, F> {
                                 .map(|i| this.x_phys[kind.inputs[pt * n_in + i] as usize])
                                 .collect();
                             let wp = &w[pt * n_out..(pt + 1) * n_out];
-                            for (seeds, yields) in &kh.sweeps {
-                                let mut lane_of = vec![u8::MAX; n_in];
-                                for &(c, l) in seeds {
-                                    lane_of[c as usize] = l;
-                                }
+                            for (lane_of, yields) in &kh.sweeps {
                                 let seed = |i: usize, d: &mut D| {
-                                    if lane_of[i] != u8::MAX {
+                                    if lane_of[i] != UNSEEDED {
                                         d.eps[lane_of[i] as usize] = 1.0;
                                     }
                                 };

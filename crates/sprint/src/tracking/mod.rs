@@ -208,6 +208,23 @@ pub fn run_tracking(
     track_experiment(study, &exp, output_dir, progress, stop)
 }
 
+/// The transcription of the study (`[transcription]`: scheme, nodes, Hessian).
+pub fn ocp_settings(study: &Study) -> OcpSettings {
+    OcpSettings {
+        transcription: match study.transcription.scheme {
+            Scheme::Trapezoidal => ocp::Transcription::Trapezoidal,
+            Scheme::LegendreGaussRadau => ocp::Transcription::Radau {
+                degree: study.transcription.degree,
+            },
+        },
+        intervals: study.transcription.nodes - 1,
+        sparsity_samples: SPARSITY_SAMPLES,
+        hessian: study.transcription.hessian,
+        limited_memory_iterations: study.transcription.limited_memory_iterations,
+        ..Default::default()
+    }
+}
+
 /// The IPOPT settings of the study: sprintsim's defaults, then the study's `[ipopt]` table.
 pub fn ipopt_settings(study: &Study) -> IpoptSettings {
     let mut s = IpoptSettings::default();
@@ -229,19 +246,7 @@ pub fn track_experiment(
 ) -> Result<TrackingOutcome, TrackingError> {
     let functions = TrackingFunctions::new(exp, study);
     let (problem, guess) = build_problem(&functions, study);
-    let settings = OcpSettings {
-        transcription: match study.transcription.scheme {
-            Scheme::Trapezoidal => ocp::Transcription::Trapezoidal,
-            Scheme::LegendreGaussRadau => ocp::Transcription::Radau {
-                degree: study.transcription.degree,
-            },
-        },
-        intervals: study.transcription.nodes - 1,
-        sparsity_samples: SPARSITY_SAMPLES,
-        hessian: study.transcription.hessian,
-        limited_memory_iterations: study.transcription.limited_memory_iterations,
-        ..Default::default()
-    };
+    let settings = ocp_settings(study);
     create_output_dir(output_dir)?;
     progress.status(
         "Solving",
