@@ -427,6 +427,20 @@ impl MskProblem {
         })
     }
 
+    /// Each contact sphere's force and point of application (N, m; ground frame) at state `x`,
+    /// in the order of the contact's spheres, f64.
+    pub fn sphere_forces(&self, x: &[f64]) -> Vec<([f64; 3], [f64; 3])> {
+        let l = &self.layout;
+        let n = self.model.contact.as_ref().map_or(0, |c| c.spheres.len());
+        self.with_workspace::<f64, _>(|ws| {
+            self.external_loads(ws, l.q.of(x), l.v.of(x));
+            ws.ext[..n]
+                .iter()
+                .map(|w| (w.force_in_world.to_array(), w.point_in_world.to_array()))
+                .collect()
+        })
+    }
+
     /// The path rows at (x, u), f64 (for the report of violations by group).
     pub fn path_values(&self, t: f64, x: &[f64], u: &[f64]) -> Vec<f64> {
         let mut out = vec![0.0; self.layout.n_path];

@@ -76,7 +76,8 @@ pub use problem::{
 };
 pub use solution::{write_atomic, Solution, SolveTiming, Table};
 pub use transcription::{
-    EvalTiming, HessianCheck, HessianMode, OcpSettings, Transcribed, Transcription, LANES,
+    EvalTiming, HessianCheck, HessianMode, OcpSettings, RowViolation, Transcribed, Transcription,
+    LANES,
 };
 pub use workspace::{with_thread_workspace, WorkspaceId};
 

@@ -3,7 +3,7 @@
 
 use crate::nlp::{NlpResult, SolveStatus};
 use crate::problem::{DynamicsForm, OcpFunctions};
-use crate::transcription::{EvalTiming, RowGroup, Transcribed};
+use crate::transcription::{EvalTiming, RowGroup, RowViolation, Transcribed};
 use crate::OcpError;
 use serde::Serialize;
 use std::io::Write;
@@ -101,6 +101,8 @@ pub struct Solution {
     pub timing: SolveTiming,
     /// A description of the last non-finite evaluation, if any happened during the solve.
     pub non_finite: Option<String>,
+    /// The most violated constraint rows of the returned point, largest (scaled) first.
+    pub largest_violations: Vec<RowViolation>,
 }
 
 /// Where the time went, seconds.
@@ -135,6 +137,9 @@ impl SolveTiming {
     }
 }
 
+/// How many of the most violated rows a [`Solution`] names.
+const LARGEST_VIOLATIONS: usize = 10;
+
 impl Solution {
     /// Builds the solution tables from the solver's result (the best iterate when not converged).
     pub(crate) fn from_result<F: OcpFunctions>(
@@ -149,6 +154,7 @@ impl Solution {
         };
         let timing = SolveTiming::from_eval(tr.timing(), total_s);
         let terms = tr.objective_terms(&x_scaled);
+        let largest_violations = tr.largest_violations(&x_scaled, LARGEST_VIOLATIONS);
         let x = tr.physical(&x_scaled);
         let lambda = tr.physical_multipliers(&result.lambda);
         let problem = tr.problem().clone();
@@ -294,11 +300,12 @@ impl Solution {
                 .collect(),
             timing,
             non_finite: tr.last_non_finite.clone(),
+            largest_violations,
         }
     }
 
     /// The JSON summary: status, partial flag, iterations, objective and its terms, final time,
-    /// parameters, boundary multipliers, timing.
+    /// parameters, boundary multipliers, timing, the most violated rows.
     pub fn summary_json(&self) -> String {
         #[derive(Serialize)]
         struct Summary<'a> {
@@ -312,6 +319,7 @@ impl Solution {
             boundary_multipliers: &'a [(String, f64)],
             timing: SolveTiming,
             non_finite: &'a Option<String>,
+            largest_violations: &'a [RowViolation],
         }
         let s = Summary {
             status: self.status,
@@ -324,6 +332,7 @@ impl Solution {
             boundary_multipliers: &self.boundary_multipliers,
             timing: self.timing,
             non_finite: &self.non_finite,
+            largest_violations: &self.largest_violations,
         };
         serde_json::to_string_pretty(&s).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
     }

@@ -1944,6 +1944,71 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
         &self.x0_scaled
     }
 
+    /// The `count` constraint rows most violated at scaled `x`, largest first, each named by
+    /// its state, residual, path or boundary constraint and timed by its point (IPOPT's
+    /// `inf_pr` is the largest scaled one). Empty when `x` cannot be evaluated.
+    pub fn largest_violations(&mut self, x: &[f64], count: usize) -> Vec<RowViolation> {
+        self.set_physical(x);
+        if !self.evaluate_points(false) {
+            return Vec::new();
+        }
+        self.assemble_rows();
+        let mut v: Vec<(usize, f64)> = (0..self.rows.len())
+            .map(|r| {
+                let g = self.rows_phys[r] * self.row_scale[r];
+                (r, (self.gl[r] - g).max(g - self.gu[r]).max(0.0))
+            })
+            .filter(|&(_, e)| e > 0.0)
+            .collect();
+        v.sort_by(|a, b| b.1.total_cmp(&a.1));
+        v.truncate(count);
+        let (t0, duration) = (self.dims.t0, self.duration());
+        let at = |tau: f64| t0 + tau * duration;
+        v.into_iter()
+            .map(|(r, scaled)| {
+                let (constraint, time) = match self.rows[r] {
+                    RowCat::Defect { state, at: k } => (
+                        format!("defect of `{}`", self.problem.states[state as usize].name),
+                        Some(at(self.defect_tau[k as usize])),
+                    ),
+                    RowCat::Residual { residual, point } => {
+                        let name = match &self.problem.dynamics {
+                            DynamicsForm::Implicit { residuals, .. } => {
+                                residuals[residual as usize].name.clone()
+                            }
+                            DynamicsForm::Explicit => residual.to_string(),
+                        };
+                        (
+                            format!("residual `{name}`"),
+                            Some(at(self.dyn_tau[point as usize])),
+                        )
+                    }
+                    RowCat::Path { constraint, point } => {
+                        let taus = if self.path_tau.is_empty() {
+                            &self.dyn_tau
+                        } else {
+                            &self.path_tau
+                        };
+                        (
+                            format!("path `{}`", self.problem.path[constraint as usize].name),
+                            Some(at(taus[point as usize])),
+                        )
+                    }
+                    RowCat::Boundary(b) => (
+                        format!("boundary `{}`", self.problem.boundary[b as usize].name),
+                        None,
+                    ),
+                };
+                RowViolation {
+                    constraint,
+                    time,
+                    scaled,
+                    physical: scaled / self.row_scale[r],
+                }
+            })
+            .collect()
+    }
+
     /// The best iterate seen (scaled), if any evaluation succeeded.
     pub fn best_iterate(&self) -> Option<&[f64]> {
         self.best.as_ref().map(|(_, _, x)| x.as_slice())
@@ -2026,6 +2091,20 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
             rows: &self.rows,
         }
     }
+}
+
+/// A violated constraint row, named ([`Transcribed::largest_violations`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RowViolation {
+    /// What the row is: ``defect of `q` ``, ``path `name` ``, ``residual `name` ``,
+    /// ``boundary `name` ``.
+    pub constraint: String,
+    /// The time of the row's point (s); `None` for a boundary constraint.
+    pub time: Option<f64>,
+    /// The violation in the NLP's scaled units.
+    pub scaled: f64,
+    /// The violation in the row's physical units.
+    pub physical: f64,
 }
 
 /// Where things live in the NLP (for building the solution tables).

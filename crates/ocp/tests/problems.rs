@@ -1405,3 +1405,37 @@ fn repeated_solves_in_separate_processes_are_bit_identical() {
     }
     assert_eq!(a, b);
 }
+
+/// The most violated rows are named and measured: a guess that moves x from 0 to d with v = 0
+/// violates only x's trapezoidal defects, each by d/N (x_{k+1} − x_k − h(v_k + v_{k+1})/2).
+#[test]
+fn largest_violations_name_the_rows_and_their_size() {
+    let (d, n) = (3.0, 6);
+    let p = double_integrator(d, 1.0);
+    let mut guess = Guess {
+        time: vec![0.0, 3.0],
+        final_time: Some(3.0),
+        ..Default::default()
+    };
+    guess.columns.insert("x".into(), vec![0.0, d]);
+    guess.columns.insert("v".into(), vec![0.0, 0.0]);
+    guess.columns.insert("u".into(), vec![0.0, 0.0]);
+    let mut tr = Transcribed::new(
+        &p,
+        &DoubleIntegrator,
+        &guess,
+        &settings(Transcription::Trapezoidal, n),
+    )
+    .unwrap();
+    let x0 = tr.initial_point().to_vec();
+    let worst = tr.largest_violations(&x0, 100);
+    assert_eq!(worst.len(), n, "{worst:?}");
+    for w in &worst {
+        assert_eq!(w.constraint, "defect of `x`");
+        assert!((w.physical - d / n as f64).abs() < 1e-12, "{w:?}");
+        let t = w.time.unwrap();
+        assert!((0.0..=3.0).contains(&t), "{w:?}");
+    }
+    assert!(worst.windows(2).all(|w| w[0].scaled >= w[1].scaled));
+    assert_eq!(tr.largest_violations(&x0, 2).len(), 2);
+}

@@ -83,6 +83,19 @@ pub struct Animation {
     pub frames: Vec<Vec<[f64; 3]>>,
     /// Height of the floor (m), drawn as a line.
     pub floor_y: f64,
+    /// Ground reactions drawn as arrows from their centres of pressure.
+    pub forces: Vec<ForceTrack>,
+    /// Arrow length per newton (m/N).
+    pub metres_per_newton: f64,
+}
+
+/// A ground reaction over the animation's frames, drawn as an arrow from its centre of pressure.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct ForceTrack {
+    pub label: String,
+    /// Per frame: the centre of pressure (m) and the force (N), ground frame; `None` while the
+    /// foot is unloaded.
+    pub frames: Vec<Option<([f64; 3], [f64; 3])>>,
 }
 
 impl Animation {
@@ -119,6 +132,18 @@ impl Animation {
             parents,
             frames,
             floor_y,
+            forces: Vec::new(),
+            metres_per_newton: 0.0,
+        }
+    }
+
+    /// The same animation with `forces` drawn, one body weight (`body_weight_n`) as an arrow of
+    /// 0.5 m.
+    pub fn with_forces(self, forces: Vec<ForceTrack>, body_weight_n: f64) -> Self {
+        Animation {
+            forces,
+            metres_per_newton: 0.5 / body_weight_n.max(1e-9),
+            ..self
         }
     }
 }
@@ -145,6 +170,8 @@ pub struct ReportData {
     /// Every solver iteration, in order.
     pub convergence: Vec<IterationInfo>,
     pub groups: Vec<PlotGroup>,
+    /// Stance phases, shaded in every time-series plot.
+    pub stances: Vec<crate::plot::Span>,
     /// The solved motion as a stick figure, when the model's kinematics are at hand.
     pub animation: Option<Animation>,
     pub sections: Vec<Section>,
@@ -200,6 +227,10 @@ pub fn describe_file(path: &str, name: &str) -> FileEntry {
                 "OpenSim GUI: Tools › Plot; any .sto reader",
             ),
             "grf.mot" => (
+                "ground reaction forces per foot: in a stance study the simulated force, centre of pressure and free moment (OpenSim's external-loads columns); in a 2022 study the simulated forces (`grf_r_x` …) beside the measured (`…_measured`)",
+                "OpenSim: ExternalLoads data file where a _grf_external_loads.xml names it; any .sto reader",
+            ),
+            "simulated_grf.mot" => (
                 "simulated ground reaction force, centre of pressure and free moment per foot",
                 "OpenSim: ExternalLoads data file (see the _grf_external_loads.xml); GUI: associate with a motion",
             ),
@@ -276,7 +307,7 @@ pub fn describe_file(path: &str, name: &str) -> FileEntry {
 }
 
 /// Escapes text for HTML element content and attribute values.
-fn esc(s: &str) -> String {
+pub(crate) fn esc(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for c in s.chars() {
         match c {
@@ -339,6 +370,7 @@ fn round6(v: f64) -> f64 {
 struct Payload<'a> {
     convergence: ConvergencePayload,
     groups: Vec<GroupPayload<'a>>,
+    stances: &'a [crate::plot::Span],
     animation: Option<AnimationPayload<'a>>,
 }
 
@@ -350,6 +382,15 @@ struct AnimationPayload<'a> {
     /// Frame-major, body-major x, y, z (rounded to 0.1 mm).
     xyz: Vec<f64>,
     floor_y: f64,
+    forces: Vec<ForcePayload<'a>>,
+    metres_per_newton: f64,
+}
+
+#[derive(Serialize)]
+struct ForcePayload<'a> {
+    label: &'a str,
+    /// Per frame: centre of pressure then force (rounded), or `null` while unloaded.
+    frames: Vec<Option<[f64; 6]>>,
 }
 
 #[derive(Serialize)]
@@ -420,6 +461,7 @@ fn payload_json(data: &ReportData) -> String {
                     .collect(),
             })
             .collect(),
+        stances: &data.stances,
         animation: data.animation.as_ref().map(|a| AnimationPayload {
             time: round(&a.time),
             bodies: &a.bodies,
@@ -431,6 +473,24 @@ fn payload_json(data: &ReportData) -> String {
                 .map(|v| (v * 1e4).round() / 1e4)
                 .collect(),
             floor_y: a.floor_y,
+            forces: a
+                .forces
+                .iter()
+                .map(|f| ForcePayload {
+                    label: &f.label,
+                    frames: f
+                        .frames
+                        .iter()
+                        .map(|fr| {
+                            fr.map(|(p, v)| {
+                                [p[0], p[1], p[2], v[0], v[1], v[2]]
+                                    .map(|c| (c * 1e4).round() / 1e4)
+                            })
+                        })
+                        .collect(),
+                })
+                .collect(),
+            metres_per_newton: a.metres_per_newton,
         }),
     };
     // Non-finite values serialise as `null` (a gap in the plot). `</` is escaped so that no
@@ -440,7 +500,7 @@ fn payload_json(data: &ReportData) -> String {
         .replace("</", "<\\/")
 }
 
-const STYLE: &str = r#"
+pub(crate) const STYLE: &str = r#"
 body { font: 15px/1.45 system-ui, -apple-system, "Segoe UI", Roboto, sans-serif; color: #222; margin: 0; background: #fafafa; }
 main { max-width: 1400px; margin: 0 auto; padding: 16px 24px 48px; }
 h1 { font-size: 1.6em; margin: 0.4em 0 0.1em; }
@@ -517,7 +577,8 @@ const SCRIPT: &str = r#"
   }
   function make(el, opts, cols) {
     total++;
-    opts.hooks = { draw: [onDrawn(el)] };
+    opts.hooks = opts.hooks || {};
+    opts.hooks.draw = [onDrawn(el)];
     return new uPlot(opts, cols, el);
   }
   function decades(u, vals) {
@@ -555,6 +616,30 @@ const SCRIPT: &str = r#"
     }, [c.iteration, positive(c.primal_infeasibility), positive(c.dual_infeasibility), positive(c.mu)]);
   }
 
+  var STANCE_FILLS = ['rgba(31, 119, 180, 0.14)', 'rgba(255, 127, 14, 0.16)', 'rgba(44, 160, 44, 0.14)'];
+  var stanceLabels = [];
+  (data.stances || []).forEach(function (s) { if (stanceLabels.indexOf(s.label) < 0) stanceLabels.push(s.label); });
+  function shadeStances(u) {
+    var ctx = u.ctx, top = u.bbox.top, height = u.bbox.height, shaded = 0;
+    (data.stances || []).forEach(function (s) {
+      var a = Math.max(u.valToPos(s.t0, 'x', true), u.bbox.left);
+      var b = Math.min(u.valToPos(s.t1, 'x', true), u.bbox.left + u.bbox.width);
+      if (!(b > a)) return;
+      ctx.save();
+      ctx.fillStyle = STANCE_FILLS[stanceLabels.indexOf(s.label) % STANCE_FILLS.length];
+      ctx.fillRect(a, top, b - a, height);
+      ctx.restore();
+      shaded++;
+    });
+    u.root.setAttribute('data-shaded', String(shaded));
+  }
+  Array.prototype.forEach.call(document.querySelectorAll('.stance-key'), function (el) {
+    el.innerHTML = stanceLabels.map(function (l, i) {
+      return '<span style="background:' + STANCE_FILLS[i % STANCE_FILLS.length].replace(/0\.1[46]\)/, '0.4)') + '"></span>' + l;
+    }).join(' ');
+    el.setAttribute('data-stances', String((data.stances || []).length));
+  });
+
   data.groups.forEach(function (g) {
     var grid = document.getElementById('grid-' + g.id);
     plots[g.id] = [];
@@ -569,6 +654,7 @@ const SCRIPT: &str = r#"
       });
       var u = make(box(grid), {
         title: p.title, width: 310, height: 220,
+        hooks: { drawClear: [shadeStances] },
         scales: { x: { time: false }, y: { range: spanRange(p.min_span) } },
         axes: [{ label: 'time (s)', grid: GRID, ticks: TICKS },
                { label: p.unit, grid: GRID, ticks: TICKS, size: 56 }],
@@ -620,6 +706,23 @@ const SCRIPT: &str = r#"
         var a = px(project(at(k, p), az)), c = px(project(at(k, b), az));
         ctx.beginPath(); ctx.moveTo(a[0], a[1]); ctx.lineTo(c[0], c[1]); ctx.stroke();
       }
+      var arrows = 0;
+      (anim.forces || []).forEach(function (f) {
+        var fr = f.frames[k];
+        if (!fr) return;
+        var s = anim.metres_per_newton;
+        var a = px(project([fr[0], fr[1], fr[2]], az));
+        var c = px(project([fr[0] + s * fr[3], fr[1] + s * fr[4], fr[2] + s * fr[5]], az));
+        var ang = Math.atan2(c[1] - a[1], c[0] - a[0]);
+        ctx.strokeStyle = '#2ca02c'; ctx.fillStyle = '#2ca02c'; ctx.lineWidth = 2;
+        ctx.beginPath(); ctx.moveTo(a[0], a[1]); ctx.lineTo(c[0], c[1]); ctx.stroke();
+        ctx.beginPath(); ctx.moveTo(c[0], c[1]);
+        ctx.lineTo(c[0] - 9 * Math.cos(ang - 0.4), c[1] - 9 * Math.sin(ang - 0.4));
+        ctx.lineTo(c[0] - 9 * Math.cos(ang + 0.4), c[1] - 9 * Math.sin(ang + 0.4));
+        ctx.closePath(); ctx.fill();
+        arrows++;
+      });
+      canvas.setAttribute('data-arrows', String(arrows));
       ctx.fillStyle = '#222';
       for (var b2 = 0; b2 < nb; b2++) {
         var d = px(project(at(k, b2), az));
@@ -896,11 +999,15 @@ pub fn render(data: &ReportData) -> String {
                 esc(label)
             );
         }
-        out.push_str("<span class=\"hint\">Hover for values, drag to zoom, double-click to reset; the cursor is shared by the panels of a group.</span></p>\n");
+        out.push_str("<span class=\"hint\">Hover for values, drag to zoom, double-click to reset; the cursor is shared by the panels of a group.</span>");
+        if !data.stances.is_empty() {
+            out.push_str(" <span class=\"hint key stance-key\"></span> <span class=\"hint\">(shaded: measured vertical GRF above the stance threshold)</span>");
+        }
+        out.push_str("</p>\n");
         let _ = writeln!(out, "<div class=\"grid\" id=\"grid-{}\"></div>", esc(&g.id));
     }
     if data.animation.is_some() {
-        out.push_str("<h2 id=\"motion\">Solved motion (stick figure)</h2>\n<p class=\"hint\">Body origins joined to their parents' (right side blue, left orange), from the model's forward kinematics at the solved coordinates. View angle 0° is the sagittal view from the side; 90° from the front.</p>\n<div id=\"stick-figure\" class=\"plot\"><canvas width=\"720\" height=\"480\"></canvas><p><button id=\"stick-play\" type=\"button\">play / pause</button> <label>time <input id=\"stick-time\" type=\"range\" min=\"0\" max=\"0\" value=\"0\"></label> <label>view angle <input id=\"stick-azimuth\" type=\"range\" min=\"-180\" max=\"180\" value=\"0\"></label> <span id=\"stick-label\"></span></p></div>\n");
+        out.push_str("<h2 id=\"motion\">Solved motion (stick figure)</h2>\n<p class=\"hint\">Body origins joined to their parents' (right side blue, left orange), from the model's forward kinematics at the solved coordinates. View angle 0° is the sagittal view from the side; 90° from the front. Green arrows: the simulated ground reaction of each loaded foot from its centre of pressure (one body weight = 0.5 m).</p>\n<div id=\"stick-figure\" class=\"plot\"><canvas width=\"720\" height=\"480\"></canvas><p><button id=\"stick-play\" type=\"button\">play / pause</button> <label>time <input id=\"stick-time\" type=\"range\" min=\"0\" max=\"0\" value=\"0\"></label> <label>view angle <input id=\"stick-azimuth\" type=\"range\" min=\"-180\" max=\"180\" value=\"0\"></label> <span id=\"stick-label\"></span></p></div>\n");
     }
     for s in &data.sections {
         let _ = writeln!(out, "<h2>{}</h2>\n<table>", esc(&s.title));
@@ -1023,6 +1130,7 @@ pub(crate) mod tests {
                 variables: 100,
                 nodes: 21,
                 dynamics: "implicit".into(),
+                largest_violations: Vec::new(),
             },
             convergence: (0..4)
                 .map(|k| IterationInfo {
@@ -1103,7 +1211,17 @@ pub(crate) mod tests {
                     vec![[0.1, 1.0, 0.0], [0.1, 0.9, 0.1], [0.2, 0.5, 0.1]],
                 ],
                 floor_y: 0.0,
+                forces: vec![ForceTrack {
+                    label: "r".into(),
+                    frames: vec![Some(([0.1, 0.0, 0.1], [100.0, 1500.0, 0.0])), None],
+                }],
+                metres_per_newton: 0.5 / 700.0,
             }),
+            stances: vec![crate::plot::Span {
+                label: "right stance".into(),
+                t0: 0.0,
+                t1: 0.05,
+            }],
             sections: vec![Section {
                 title: "Contact".into(),
                 rows: vec![("stiffness".into(), "1e6 N/m".into())],
@@ -1242,7 +1360,14 @@ pub(crate) mod tests {
         // uPlot draws on a canvas and writes a legend row per series.
         assert_eq!(dom.matches("<canvas").count(), data.plot_count() + 1);
         assert!(dom.contains("u-legend"));
-        // The stick figure drew its first frame.
+        // The stick figure drew its first frame, with the one loaded foot's force arrow, and
+        // the stance key names the one span.
         assert!(dom.contains("data-frames=\"2\""), "stick figure not drawn");
+        assert!(dom.contains("data-arrows=\"1\""), "no force arrow");
+        assert!(dom.contains("data-stances=\"1\""), "no stance key");
+        // Every time-series panel shaded the stance (the convergence plots have none).
+        let panels: usize = data.groups.iter().map(|g| g.panels.len()).sum();
+        assert_eq!(dom.matches("data-shaded=\"1\"").count(), panels);
+        assert!(dom.contains("right stance"));
     }
 }

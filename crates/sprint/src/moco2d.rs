@@ -1739,7 +1739,6 @@ fn write_report(
             });
         }
     }
-    let t = outcome.timing;
     let mut files: Vec<_> = [
         "moco_2d_walking_solution.sto",
         "summary.json",
@@ -1775,23 +1774,14 @@ fn write_report(
         rmse: None,
         reference: crate::report::RmseTable::ABSTRACT_2018,
         residuals: None,
-        solver: crate::tracking::SolverSummary {
-            status: outcome.status.clone(),
-            converged: outcome.converged,
-            iterations: outcome.iterations,
-            wall_time_s: outcome.wall_time_s,
-            derivative_time_s: t.derivative_s,
-            function_time_s: t.function_s,
-            hessian_time_s: t.hessian_s,
-            solver_time_s: t.solver_s,
-            time_per_iteration_s: outcome.wall_time_s / outcome.iterations.max(1) as f64,
-            objective: outcome.objective,
-            variables: st.labels.len() * st.time.len()
+        solver: crate::tracking::SolverSummary::of(
+            solution,
+            st.labels.len() * st.time.len()
                 + solution.controls.labels.len() * solution.controls.time.len()
                 + solution.parameters.len(),
-            nodes: st.time.len(),
-            dynamics: outcome.transcription.clone(),
-        },
+            st.time.len(),
+            &outcome.transcription,
+        ),
         convergence: history.to_vec(),
         groups: vec![
             PlotGroup {
@@ -1805,6 +1795,7 @@ fn write_report(
                 panels: grf,
             },
         ],
+        stances: Vec::new(),
         animation: Some(crate::html_report::Animation::from_motion(
             &problem.model,
             &st.time,

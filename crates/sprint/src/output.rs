@@ -21,6 +21,27 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), WriteError> {
     })
 }
 
+/// A figure that could not be drawn or written.
+#[derive(Debug, Error)]
+pub enum FigureError {
+    #[error(transparent)]
+    Plot(#[from] crate::plot::PlotError),
+    #[error(transparent)]
+    Write(#[from] WriteError),
+}
+
+/// Writes `figure` as `<stem>.svg` and `<stem>.png` (each atomically) and returns the two paths.
+pub fn write_figure(
+    figure: &crate::plot::Figure,
+    stem: &Path,
+) -> Result<Vec<PathBuf>, FigureError> {
+    let svg = stem.with_extension("svg");
+    write_atomic(&svg, figure.to_svg()?.as_bytes())?;
+    let png = stem.with_extension("png");
+    write_atomic(&png, &figure.to_png()?)?;
+    Ok(vec![svg, png])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,7 +1,13 @@
-//! Line plots of the results, written by hand: SVG (polylines, axes, labels) and PNG (the same
-//! panels rasterised into an indexed-colour image, deflate-compressed by the `png` crate;
-//! titles, tick labels and legend drawn with the 8×8 glyphs of `font8x8`). The interactive
-//! plots are those of `report.html` ([`crate::html_report`]).
+//! Static figures of the results (SVG and PNG) for papers and reports, drawn with `plotters`:
+//! a grid of panels with ticks, gridlines and a time axis, shaded stance phases, one legend for
+//! the figure, text in DejaVu Sans (embedded by the `dejavu` crate, so a PNG looks the same on
+//! every machine; an SVG names `sans-serif` and the viewer's font draws it). PNGs are RGB,
+//! deflate-compressed by the `png` crate. The interactive plots are those of `report.html`
+//! ([`crate::html_report`]).
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::sync::Once;
 
 /// One line: experimental data solid red, simulation dashed blue (the abstract's Fig. 1), or
 /// solid in one of [`PALETTE`]'s colours when several simulations share a panel.
@@ -27,22 +33,25 @@ pub const PALETTE: [[u8; 3]; 8] = [
     [127, 127, 127],
 ];
 
-/// The PNG palette's first entries: white, black, grey, red, blue; [`PALETTE`] follows.
-const PNG_FIXED: usize = 5;
+const EXPERIMENTAL: RGBColor = RGBColor(214, 39, 40);
+const SIMULATED: RGBColor = RGBColor(31, 79, 216);
+/// Fills of the shaded spans, by the order their labels first appear (right stance, left).
+const SPAN_FILLS: [RGBColor; 3] = [
+    RGBColor(222, 230, 242),
+    RGBColor(245, 233, 210),
+    RGBColor(226, 240, 224),
+];
+const GRID: RGBColor = RGBColor(228, 228, 228);
 
-/// A line's style: SVG colour, PNG palette index, dashed.
-fn style(dashed: bool, colour: Option<usize>) -> (String, u8, bool) {
+/// A line's colour and whether it is dashed.
+fn style(dashed: bool, colour: Option<usize>) -> (RGBColor, bool) {
     match colour {
         Some(c) => {
             let [r, g, b] = PALETTE[c % PALETTE.len()];
-            (
-                format!("#{r:02x}{g:02x}{b:02x}"),
-                (PNG_FIXED + c % PALETTE.len()) as u8,
-                dashed,
-            )
+            (RGBColor(r, g, b), dashed)
         }
-        None if dashed => ("#1f4fd8".into(), 4, true),
-        None => ("#d62728".into(), 3, false),
+        None if dashed => (SIMULATED, true),
+        None => (EXPERIMENTAL, false),
     }
 }
 
@@ -71,6 +80,37 @@ impl Series {
     }
 }
 
+/// A time span shaded under every panel's lines (a stance phase), named in the legend.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Span {
+    pub label: String,
+    pub t0: f64,
+    pub t1: f64,
+}
+
+/// The spans of `time` over which `force` exceeds `threshold` (each run of consecutive samples
+/// above it, from its first sample to its last), labelled `label`.
+pub fn spans_above(label: &str, time: &[f64], force: &[f64], threshold: f64) -> Vec<Span> {
+    let mut spans = Vec::new();
+    let mut start: Option<usize> = None;
+    for k in 0..=time.len().min(force.len()) {
+        let on = k < time.len().min(force.len()) && force[k] > threshold;
+        match (on, start) {
+            (true, None) => start = Some(k),
+            (false, Some(a)) => {
+                spans.push(Span {
+                    label: label.into(),
+                    t0: time[a],
+                    t1: time[k - 1],
+                });
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    spans
+}
+
 /// A grid of panels, each with a title and its series.
 #[derive(Clone, Debug)]
 pub struct Figure {
@@ -78,15 +118,38 @@ pub struct Figure {
     pub panels: Vec<(String, Vec<Series>)>,
     /// Panels per row (`None`: chosen from the panel count).
     pub columns: Option<usize>,
+    /// Spans shaded in every panel (stance phases).
+    pub spans: Vec<Span>,
+    /// The smallest y-axis span of each panel, in its units (0: none), so that a difference
+    /// far below what matters is not stretched over the whole panel.
+    pub min_spans: Vec<f64>,
 }
 
-const PANEL_W: f64 = 260.0;
-const PANEL_H: f64 = 170.0;
-const MARGIN_L: f64 = 56.0;
-const MARGIN_B: f64 = 28.0;
-const MARGIN_T: f64 = 22.0;
-const MARGIN_R: f64 = 12.0;
-const HEADER: f64 = 34.0;
+/// Errors of drawing or encoding a figure.
+#[derive(Debug, thiserror::Error)]
+#[error("drawing the figure `{figure}`: {reason}")]
+pub struct PlotError {
+    pub figure: String,
+    pub reason: String,
+}
+
+const PANEL_W: u32 = 300;
+const PANEL_H: u32 = 200;
+const HEADER: u32 = 34;
+/// Font sizes below are plotters' (it draws a size-s font about 0.8 s pixels high).
+const FONT: &str = "sans-serif";
+
+/// Registers DejaVu Sans as `sans-serif` for plotters' text layout and rasterisation, once per
+/// process.
+fn register_fonts() {
+    static FONTS: Once = Once::new();
+    FONTS.call_once(|| {
+        // The bytes are a valid TrueType font shipped by the `dejavu` crate; a failure would leave
+        // text undrawn, and drawing then reports it as an error.
+        let _ = plotters::style::register_font(FONT, FontStyle::Normal, dejavu::sans::regular());
+        let _ = plotters::style::register_font(FONT, FontStyle::Bold, dejavu::sans::bold());
+    });
+}
 
 /// Panel geometry: (columns, rows).
 fn grid(n: usize) -> (usize, usize) {
@@ -98,8 +161,9 @@ fn grid(n: usize) -> (usize, usize) {
     (cols, n.div_ceil(cols).max(1))
 }
 
-/// Data limits of a panel with 5 % padding (a flat series gets ±1).
-fn limits(series: &[Series]) -> (f64, f64, f64, f64) {
+/// Axis limits of a panel: the data's time span, and its value span widened to at least
+/// `min_span` about its middle, padded by 5 % (a flat series without a minimum span gets ±1).
+fn limits(series: &[Series], min_span: f64) -> (f64, f64, f64, f64) {
     let (mut t0, mut t1, mut y0, mut y1) = (
         f64::INFINITY,
         f64::NEG_INFINITY,
@@ -116,18 +180,33 @@ fn limits(series: &[Series]) -> (f64, f64, f64, f64) {
             }
         }
     }
-    if t1.is_nan() || t0.is_nan() || t1 <= t0 {
-        t1 = t0 + 1.0;
+    if !(t0.is_finite() && t1 > t0) {
+        let c = if t0.is_finite() { t0 } else { 0.0 };
+        (t0, t1) = (c, c + 1.0);
     }
-    if !t0.is_finite() {
-        (t0, t1) = (0.0, 1.0);
+    if !y0.is_finite() {
+        (y0, y1) = (0.0, 0.0);
     }
-    if y1.is_nan() || y0.is_nan() || y1 <= y0 {
-        let c = if y0.is_finite() { y0 } else { 0.0 };
-        (y0, y1) = (c - 1.0, c + 1.0);
+    let want = if min_span > 0.0 {
+        min_span
+    } else if y1 > y0 {
+        0.0
+    } else {
+        2.0
+    };
+    if y1 - y0 < want {
+        let c = 0.5 * (y0 + y1);
+        (y0, y1) = (c - 0.5 * want, c + 0.5 * want);
     }
     let pad = 0.05 * (y1 - y0);
     (t0, t1, y0 - pad, y1 + pad)
+}
+
+/// A legend entry: a line (colour, dashed) or a shaded span.
+#[derive(Clone, Debug, PartialEq)]
+enum Key {
+    Line(RGBColor, bool),
+    Fill(RGBColor),
 }
 
 impl Figure {
@@ -136,6 +215,8 @@ impl Figure {
             title: title.into(),
             panels,
             columns: None,
+            spans: Vec::new(),
+            min_spans: Vec::new(),
         }
     }
 
@@ -147,318 +228,221 @@ impl Figure {
         }
     }
 
-    fn size(&self) -> (f64, f64, usize) {
+    /// The same figure with `spans` shaded in every panel.
+    pub fn with_spans(self, spans: Vec<Span>) -> Self {
+        Figure { spans, ..self }
+    }
+
+    /// The same figure with each panel's smallest y span given by its title.
+    pub fn with_min_spans(self, span_of: impl Fn(&str) -> f64) -> Self {
+        let min_spans = self.panels.iter().map(|(t, _)| span_of(t)).collect();
+        Figure { min_spans, ..self }
+    }
+
+    /// (width, height, columns) in pixels.
+    fn size(&self) -> (u32, u32, usize) {
         let (cols, rows) = match self.columns {
             Some(c) => (c, self.panels.len().div_ceil(c).max(1)),
             None => grid(self.panels.len()),
         };
-        let width = cols as f64 * PANEL_W;
-        (width, self.header(width) + rows as f64 * PANEL_H, cols)
-    }
-
-    /// Extra height of the legend row: 0 when the legend fits beside the title, else one more
-    /// line (the legend then goes under the title).
-    fn legend_drop(&self, width: f64) -> f64 {
-        let legend: f64 = self
-            .legend()
-            .iter()
-            .map(|(l, _, _)| 8.0 * l.chars().count() as f64 + 40.0)
-            .sum();
-        let title = 9.0 * self.title.chars().count() as f64 + 20.0;
-        if title + legend + 10.0 > width {
-            20.0
-        } else {
-            0.0
-        }
-    }
-
-    fn header(&self, width: f64) -> f64 {
-        HEADER + self.legend_drop(width)
-    }
-
-    /// Plot-area rectangle of panel `k`: (x, y, width, height) in pixels.
-    fn area(&self, k: usize) -> (f64, f64, f64, f64) {
-        let (_, _, cols) = self.size();
-        let (c, r) = ((k % cols) as f64, (k / cols) as f64);
+        let width = cols as u32 * PANEL_W;
         (
-            c * PANEL_W + MARGIN_L,
-            self.header(self.size().0) + r * PANEL_H + MARGIN_T,
-            PANEL_W - MARGIN_L - MARGIN_R,
-            PANEL_H - MARGIN_T - MARGIN_B,
+            width,
+            HEADER + self.legend_drop(width) + rows as u32 * PANEL_H,
+            cols,
         )
     }
 
-    /// Pixel polyline of a series in panel `k`.
-    fn points(&self, k: usize, s: &Series, lim: (f64, f64, f64, f64)) -> Vec<(f64, f64)> {
-        let (x, y, w, h) = self.area(k);
-        let (t0, t1, y0, y1) = lim;
-        s.time
-            .iter()
-            .zip(&s.values)
-            .filter(|(t, v)| t.is_finite() && v.is_finite())
-            .map(|(&t, &v)| {
-                (
-                    x + (t - t0) / (t1 - t0) * w,
-                    y + h - (v - y0) / (y1 - y0) * h,
-                )
-            })
-            .collect()
-    }
-
-    /// Legend entries (label, dashed, colour) in order of first appearance over the panels.
-    fn legend(&self) -> Vec<(String, bool, Option<usize>)> {
-        let mut legend: Vec<(String, bool, Option<usize>)> = Vec::new();
+    /// Legend entries in order of first appearance: the spans, then the series.
+    fn legend(&self) -> Vec<(String, Key)> {
+        let mut legend: Vec<(String, Key)> = Vec::new();
+        for (label, fill) in self.span_fills() {
+            legend.push((label, Key::Fill(fill)));
+        }
         for ser in self.panels.iter().flat_map(|(_, series)| series) {
-            if !legend.iter().any(|(l, _, _)| *l == ser.label) {
-                legend.push((ser.label.clone(), ser.dashed, ser.colour));
+            if !legend.iter().any(|(l, _)| *l == ser.label) {
+                let (c, d) = style(ser.dashed, ser.colour);
+                legend.push((ser.label.clone(), Key::Line(c, d)));
             }
         }
         legend
     }
 
-    /// The figure as SVG text.
-    pub fn to_svg(&self) -> String {
-        let (width, height, _) = self.size();
-        let mut s = format!(
-            "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width}\" height=\"{height}\" \
-             viewBox=\"0 0 {width} {height}\" font-family=\"sans-serif\">\n\
-             <rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n\
-             <text x=\"10\" y=\"22\" font-size=\"16\">{}</text>\n",
-            escape(&self.title)
-        );
-        for (k, (title, series)) in self.panels.iter().enumerate() {
-            let (x, y, w, h) = self.area(k);
-            let lim = limits(series);
-            s.push_str(&format!(
-                "<rect x=\"{x}\" y=\"{y}\" width=\"{w}\" height=\"{h}\" fill=\"none\" stroke=\"black\"/>\n\
-                 <text x=\"{}\" y=\"{}\" font-size=\"11\" text-anchor=\"middle\">{}</text>\n\
-                 <text x=\"{}\" y=\"{}\" font-size=\"9\" text-anchor=\"end\">{}</text>\n\
-                 <text x=\"{}\" y=\"{}\" font-size=\"9\" text-anchor=\"end\">{}</text>\n\
-                 <text x=\"{x}\" y=\"{}\" font-size=\"9\">{}</text>\n\
-                 <text x=\"{}\" y=\"{}\" font-size=\"9\" text-anchor=\"end\">{} s</text>\n",
-                x + w / 2.0,
-                y - 6.0,
-                escape(title),
-                x - 3.0,
-                y + 8.0,
-                tick(lim.3),
-                x - 3.0,
-                y + h,
-                tick(lim.2),
-                y + h + 12.0,
-                tick(lim.0),
-                x + w,
-                y + h + 12.0,
-                tick(lim.1),
-            ));
-            if lim.2 < 0.0 && lim.3 > 0.0 {
-                let zy = y + h - (0.0 - lim.2) / (lim.3 - lim.2) * h;
-                s.push_str(&format!(
-                    "<line x1=\"{x}\" y1=\"{zy}\" x2=\"{}\" y2=\"{zy}\" stroke=\"#bbbbbb\"/>\n",
-                    x + w
-                ));
-            }
-            for ser in series {
-                let pts: Vec<String> = self
-                    .points(k, ser, lim)
-                    .iter()
-                    .map(|(px, py)| format!("{px:.1},{py:.1}"))
-                    .collect();
-                let (colour, _, dashed) = style(ser.dashed, ser.colour);
-                let dash = if dashed {
-                    " stroke-dasharray=\"5,3\""
-                } else {
-                    ""
-                };
-                s.push_str(&format!(
-                    "<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"1.5\"{dash} points=\"{}\"/>\n",
-                    pts.join(" ")
-                ));
+    /// Each distinct span label with its fill.
+    fn span_fills(&self) -> Vec<(String, RGBColor)> {
+        let mut fills: Vec<(String, RGBColor)> = Vec::new();
+        for s in &self.spans {
+            if !fills.iter().any(|(l, _)| *l == s.label) {
+                let fill = SPAN_FILLS[fills.len() % SPAN_FILLS.len()];
+                fills.push((s.label.clone(), fill));
             }
         }
-        let mut lx = width - 10.0;
+        fills
+    }
+
+    /// Estimated legend width (12-pixel DejaVu Sans averages about 7 pixels a character).
+    fn legend_width(&self) -> u32 {
+        self.legend()
+            .iter()
+            .map(|(l, _)| 7 * l.chars().count() as u32 + 40)
+            .sum()
+    }
+
+    /// Extra header height when the legend does not fit beside the title (it then goes under it).
+    fn legend_drop(&self, width: u32) -> u32 {
+        let title = 9 * self.title.chars().count() as u32 + 20;
+        if title + self.legend_width() + 10 > width {
+            20
+        } else {
+            0
+        }
+    }
+
+    /// Draws the figure on `root`.
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        let (width, _, cols) = self.size();
+        root.fill(&WHITE)?;
         let drop = self.legend_drop(width);
-        for (label, dashed, colour) in self.legend().iter().rev() {
-            let (colour, _, dashed) = style(*dashed, *colour);
-            let dash = if dashed {
-                " stroke-dasharray=\"5,3\""
-            } else {
-                ""
-            };
-            lx -= 8.0 * label.len() as f64 + 40.0;
-            s.push_str(&format!(
-                "<line x1=\"{lx}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"{colour}\" stroke-width=\"2\"{dash}/>\
-                 <text x=\"{}\" y=\"{}\" font-size=\"12\">{}</text>\n",
-                18.0 + drop,
-                lx + 25.0,
-                18.0 + drop,
-                lx + 30.0,
-                22.0 + drop,
-                escape(label)
-            ));
-        }
-        s.push_str("</svg>\n");
-        s
-    }
-
-    /// The figure as a PNG file (indexed colour: white, black, grey, red, blue, then
-    /// [`PALETTE`]; deflate).
-    pub fn to_png(&self) -> Result<Vec<u8>, png::EncodingError> {
-        let (width, height, _) = self.size();
-        let (w, h) = (width as usize, height as usize);
-        let mut img = Canvas {
-            w,
-            h,
-            pixels: vec![0u8; w * h],
-        };
-        img.text(10.0, 8.0, &self.title, 1, Anchor::Start);
-        for (k, (title, series)) in self.panels.iter().enumerate() {
-            let (x, y, pw, ph) = self.area(k);
-            let lim = limits(series);
-            if lim.2 < 0.0 && lim.3 > 0.0 {
-                let zy = y + ph - (0.0 - lim.2) / (lim.3 - lim.2) * ph;
-                img.line((x, zy), (x + pw, zy), 2, false);
-            }
-            for (a, b) in [
-                ((x, y), (x + pw, y)),
-                ((x + pw, y), (x + pw, y + ph)),
-                ((x + pw, y + ph), (x, y + ph)),
-                ((x, y + ph), (x, y)),
-            ] {
-                img.line(a, b, 1, false);
-            }
-            img.text(x + pw / 2.0, y - 12.0, title, 1, Anchor::Middle);
-            img.text(x - 3.0, y, &tick(lim.3), 1, Anchor::End);
-            img.text(x - 3.0, y + ph - 8.0, &tick(lim.2), 1, Anchor::End);
-            img.text(x, y + ph + 4.0, &tick(lim.0), 1, Anchor::Start);
-            img.text(
-                x + pw,
-                y + ph + 4.0,
-                &format!("{} s", tick(lim.1)),
-                1,
-                Anchor::End,
-            );
-            for ser in series {
-                let (_, colour, dashed) = style(ser.dashed, ser.colour);
-                for seg in self.points(k, ser, lim).windows(2) {
-                    img.line(seg[0], seg[1], colour, dashed);
-                }
-            }
-        }
-        let mut lx = width - 10.0;
-        let drop = self.legend_drop(width);
-        for (label, dashed, colour) in self.legend().iter().rev() {
-            lx -= GLYPH_ADVANCE * label.chars().count() as f64 + 40.0;
-            let (_, colour, dashed) = style(*dashed, *colour);
-            for dy in [-0.5, 0.5] {
-                let y = 18.0 + drop + dy;
-                img.line((lx, y), (lx + 25.0, y), colour, dashed);
-            }
-            img.text(lx + 30.0, 14.0 + drop, label, 1, Anchor::Start);
-        }
-        let mut palette = vec![
-            255, 255, 255, 0, 0, 0, 187, 187, 187, 214, 39, 40, 31, 79, 216,
-        ];
-        palette.extend(PALETTE.iter().flatten());
-        encode_png_indexed(w, h, &img.pixels, &palette)
-    }
-}
-
-fn tick(v: f64) -> String {
-    if v.abs() >= 1000.0 || (v != 0.0 && v.abs() < 0.01) {
-        format!("{v:.2e}")
-    } else {
-        format!("{v:.2}")
-    }
-}
-
-fn escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-}
-
-struct Canvas {
-    w: usize,
-    h: usize,
-    pixels: Vec<u8>,
-}
-
-/// Horizontal placement of a text relative to its x.
-#[derive(Clone, Copy)]
-enum Anchor {
-    Start,
-    Middle,
-    End,
-}
-
-/// Pixels from one glyph to the next (the 8×8 glyphs leave their eighth column blank).
-const GLYPH_ADVANCE: f64 = 7.0;
-
-impl Canvas {
-    fn set(&mut self, x: i64, y: i64, colour: u8) {
-        if x >= 0 && y >= 0 && (x as usize) < self.w && (y as usize) < self.h {
-            self.pixels[y as usize * self.w + x as usize] = colour;
-        }
-    }
-
-    /// `text` with its glyphs' top edge at `top`; characters without a glyph drawn as `?`.
-    fn text(&mut self, x: f64, top: f64, text: &str, colour: u8, anchor: Anchor) {
-        use font8x8::UnicodeFonts;
-        let width = GLYPH_ADVANCE * text.chars().count() as f64;
-        let left = match anchor {
-            Anchor::Start => x,
-            Anchor::Middle => x - width / 2.0,
-            Anchor::End => x - width,
-        };
-        for (i, c) in text.chars().enumerate() {
-            let glyph = font8x8::BASIC_FONTS
-                .get(c)
-                .or_else(|| font8x8::LATIN_FONTS.get(c))
-                .or_else(|| font8x8::GREEK_FONTS.get(c))
-                .or_else(|| font8x8::BASIC_FONTS.get('?'))
-                .unwrap_or([0; 8]);
-            let gx = (left + GLYPH_ADVANCE * i as f64).round() as i64;
-            for (row, bits) in glyph.iter().enumerate() {
-                for col in 0..8 {
-                    if bits & (1 << col) != 0 {
-                        self.set(gx + col, top.round() as i64 + row as i64, colour);
+        root.draw(&Text::new(
+            self.title.clone(),
+            (10, 9),
+            (FONT, 19).into_font().style(FontStyle::Bold),
+        ))?;
+        let mut lx = width as i32 - 10 - self.legend_width() as i32;
+        let ly = 17 + drop as i32;
+        for (label, key) in self.legend() {
+            match key {
+                Key::Line(colour, dashed) => {
+                    let st = colour.stroke_width(2);
+                    if dashed {
+                        root.draw(&PathElement::new(vec![(lx, ly), (lx + 9, ly)], st))?;
+                        root.draw(&PathElement::new(vec![(lx + 15, ly), (lx + 24, ly)], st))?;
+                    } else {
+                        root.draw(&PathElement::new(vec![(lx, ly), (lx + 24, ly)], st))?;
                     }
                 }
+                Key::Fill(fill) => {
+                    root.draw(&Rectangle::new(
+                        [(lx, ly - 6), (lx + 24, ly + 6)],
+                        fill.filled(),
+                    ))?;
+                }
             }
+            root.draw(&Text::new(
+                label.clone(),
+                (lx + 30, ly - 7),
+                (FONT, 15).into_font(),
+            ))?;
+            lx += 7 * label.chars().count() as i32 + 40;
+        }
+        let body = root.margin(HEADER + drop, 0, 0, 0);
+        let rows = self.panels.len().div_ceil(cols).max(1);
+        let areas = body.split_evenly((rows, cols));
+        let fills = self.span_fills();
+        for (k, (title, series)) in self.panels.iter().enumerate() {
+            let min_span = self.min_spans.get(k).copied().unwrap_or(0.0);
+            let (t0, t1, y0, y1) = limits(series, min_span);
+            let mut chart = ChartBuilder::on(&areas[k])
+                .caption(title, (FONT, 16))
+                .margin(6)
+                .margin_right(12)
+                .x_label_area_size(30)
+                .y_label_area_size(52)
+                .build_cartesian_2d(t0..t1, y0..y1)?;
+            chart
+                .configure_mesh()
+                .light_line_style(GRID.mix(0.0))
+                .bold_line_style(GRID)
+                .x_labels(5)
+                .y_labels(5)
+                .x_desc("time (s)")
+                .label_style((FONT, 12))
+                .axis_desc_style((FONT, 12))
+                .draw()?;
+            for s in &self.spans {
+                let fill = fills
+                    .iter()
+                    .find(|(l, _)| *l == s.label)
+                    .map_or(SPAN_FILLS[0], |(_, f)| *f);
+                let (a, b) = (s.t0.max(t0), s.t1.min(t1));
+                if b > a {
+                    chart.draw_series(std::iter::once(Rectangle::new(
+                        [(a, y0), (b, y1)],
+                        fill.mix(0.7).filled(),
+                    )))?;
+                }
+            }
+            if y0 < 0.0 && y1 > 0.0 {
+                chart.draw_series(LineSeries::new(
+                    [(t0, 0.0), (t1, 0.0)],
+                    RGBColor(170, 170, 170).stroke_width(1),
+                ))?;
+            }
+            for ser in series {
+                let (colour, dashed) = style(ser.dashed, ser.colour);
+                let pts: Vec<(f64, f64)> = ser
+                    .time
+                    .iter()
+                    .zip(&ser.values)
+                    .filter(|(t, v)| t.is_finite() && v.is_finite())
+                    .map(|(&t, &v)| (t, v))
+                    .collect();
+                let st = colour.stroke_width(2);
+                if dashed {
+                    chart.draw_series(DashedLineSeries::new(pts, 6, 4, st))?;
+                } else {
+                    chart.draw_series(LineSeries::new(pts, st))?;
+                }
+            }
+        }
+        root.present()
+    }
+
+    fn error(&self, reason: impl std::fmt::Display) -> PlotError {
+        PlotError {
+            figure: self.title.clone(),
+            reason: reason.to_string(),
         }
     }
 
-    /// A line by uniform sampling (half-pixel steps), dashed as 5-on 3-off pixels.
-    fn line(&mut self, a: (f64, f64), b: (f64, f64), colour: u8, dashed: bool) {
-        let len = ((b.0 - a.0).powi(2) + (b.1 - a.1).powi(2)).sqrt();
-        let steps = (2.0 * len).ceil().max(1.0) as usize;
-        for i in 0..=steps {
-            let s = i as f64 / steps as f64;
-            if dashed && ((s * len) as usize) % 8 >= 5 {
-                continue;
-            }
-            let (x, y) = (a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1));
-            self.set(x.round() as i64, y.round() as i64, colour);
+    /// The figure as SVG text.
+    pub fn to_svg(&self) -> Result<String, PlotError> {
+        register_fonts();
+        let (w, h, _) = self.size();
+        let mut svg = String::new();
+        {
+            let root = SVGBackend::with_string(&mut svg, (w, h)).into_drawing_area();
+            self.draw(&root).map_err(|e| self.error(e))?;
         }
+        Ok(svg)
+    }
+
+    /// The figure as a PNG file (8-bit RGB, deflate).
+    pub fn to_png(&self) -> Result<Vec<u8>, PlotError> {
+        register_fonts();
+        let (w, h, _) = self.size();
+        let mut rgb = vec![255u8; w as usize * h as usize * 3];
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+            self.draw(&root).map_err(|e| self.error(e))?;
+        }
+        encode_png_rgb(w, h, &rgb).map_err(|e| self.error(e))
     }
 }
 
-/// PNG (colour type 3, 8 bits per pixel), deflate-compressed by the `png` crate.
-pub fn encode_png_indexed(
-    w: usize,
-    h: usize,
-    pixels: &[u8],
-    palette: &[u8],
-) -> Result<Vec<u8>, png::EncodingError> {
+/// An 8-bit RGB image as PNG bytes (deflate, adaptive filtering).
+pub fn encode_png_rgb(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>, png::EncodingError> {
     let mut out = Vec::new();
-    let mut encoder = png::Encoder::new(&mut out, w as u32, h as u32);
-    encoder.set_color(png::ColorType::Indexed);
+    let mut encoder = png::Encoder::new(&mut out, width, height);
+    encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
-    encoder.set_palette(palette.to_vec());
     encoder.set_compression(png::Compression::High);
+    encoder.set_filter(png::Filter::Adaptive);
     let mut writer = encoder.write_header()?;
-    writer.write_image_data(pixels)?;
+    writer.write_image_data(rgb)?;
     writer.finish()?;
     Ok(out)
 }
@@ -467,50 +451,120 @@ pub fn encode_png_indexed(
 mod tests {
     use super::*;
 
-    #[test]
-    fn png_has_signature_header_and_sizes() {
-        let fig = Figure::new(
-            "t",
-            vec![(
-                "p".into(),
-                vec![Series::solid("a", &[0.0, 1.0], vec![0.0, 1.0])],
-            )],
-        );
-        let png = fig.to_png().unwrap();
-        assert_eq!(&png[..8], &[0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a]);
-        assert_eq!(&png[12..16], b"IHDR");
-        let w = u32::from_be_bytes(png[16..20].try_into().unwrap());
-        assert_eq!(w as f64, PANEL_W);
-        // Decoded, it has the figure's size and draws in the palette's red (index 3).
-        let mut reader = png::Decoder::new(std::io::Cursor::new(&png))
+    fn decode(png: &[u8]) -> (png::OutputInfo, Vec<u8>) {
+        let mut reader = png::Decoder::new(std::io::Cursor::new(png))
             .read_info()
             .unwrap();
         let mut pixels = vec![0; reader.output_buffer_size().unwrap()];
         let info = reader.next_frame(&mut pixels).unwrap();
-        assert_eq!(info.width as f64, PANEL_W);
-        assert_eq!(info.color_type, png::ColorType::Indexed);
-        assert!(pixels[..info.buffer_size()].contains(&3), "no red pixel");
-        let svg = fig.to_svg();
-        assert!(svg.contains("<polyline") && svg.ends_with("</svg>\n"));
+        pixels.truncate(info.buffer_size());
+        (info, pixels)
     }
 
-    /// Text is drawn glyph by glyph: "T" sets exactly the pixels of its 8×8 glyph (the top bar
-    /// and the stem), at the anchored position.
+    fn count(pixels: &[u8], rgb: RGBColor) -> usize {
+        pixels
+            .chunks_exact(3)
+            .filter(|p| p[0] == rgb.0 && p[1] == rgb.1 && p[2] == rgb.2)
+            .count()
+    }
+
+    fn one_panel(series: Vec<Series>) -> Figure {
+        Figure::new("t", vec![("p".into(), series)])
+    }
+
     #[test]
-    fn png_text_draws_the_glyphs_where_anchored() {
-        use font8x8::UnicodeFonts;
-        let mut c = Canvas {
-            w: 40,
-            h: 10,
-            pixels: vec![0; 400],
+    fn png_has_the_figures_size_and_draws_each_series_in_its_colour() {
+        let t = [0.0, 0.5, 1.0];
+        let fig = one_panel(vec![Series::solid("measured", &t, vec![0.0, 1.0, 0.5])]);
+        let png = fig.to_png().unwrap();
+        assert_eq!(&png[..8], &[0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a]);
+        let (info, pixels) = decode(&png);
+        assert_eq!((info.width, info.height), (PANEL_W, HEADER + PANEL_H));
+        assert_eq!(info.color_type, png::ColorType::Rgb);
+        assert!(count(&pixels, EXPERIMENTAL) > 100, "no red line");
+        assert_eq!(count(&pixels, SIMULATED), 0);
+        let both = one_panel(vec![
+            Series::solid("measured", &t, vec![0.0, 1.0, 0.5]),
+            Series::dashed("simulated", &t, vec![0.5, 0.0, 1.0]),
+        ]);
+        let (_, pixels) = decode(&both.to_png().unwrap());
+        assert!(count(&pixels, SIMULATED) > 50, "no blue line");
+    }
+
+    /// Text is rasterised from the embedded font: a figure whose title and labels are longer
+    /// has more dark pixels in its header, where nothing else is drawn.
+    #[test]
+    fn png_text_is_drawn_with_the_embedded_font() {
+        let dark_in_header = |title: &str| {
+            let fig = Figure::new(title, vec![("p".into(), vec![])]);
+            let (info, pixels) = decode(&fig.to_png().unwrap());
+            pixels[..(info.width * 30 * 3) as usize]
+                .chunks_exact(3)
+                .filter(|p| p.iter().all(|&c| c < 100))
+                .count()
         };
-        c.text(30.0, 1.0, "T", 1, Anchor::End);
-        let glyph = font8x8::BASIC_FONTS.get('T').unwrap();
-        let lit: u32 = glyph.iter().map(|b| b.count_ones()).sum();
-        assert_eq!(c.pixels.iter().filter(|&&p| p == 1).count() as u32, lit);
-        // The glyph's cell starts at 30 − 7 = 23; its top bar is on row 1.
-        let row1: Vec<usize> = (0..40).filter(|&x| c.pixels[40 + x] == 1).collect();
-        assert!(!row1.is_empty() && row1.iter().all(|&x| (23..31).contains(&x)));
-        assert!(c.pixels[..40].iter().all(|&p| p == 0));
+        let (short, long) = (dark_in_header("a"), dark_in_header("abcdefgh"));
+        assert!(short > 10, "the title draws no glyph: {short}");
+        assert!(long > 4 * short, "{long} against {short}");
+    }
+
+    #[test]
+    fn svg_has_paths_text_and_a_closing_tag() {
+        let t = [0.0, 1.0];
+        let fig = one_panel(vec![Series::dashed("simulated", &t, vec![0.0, 1.0])]);
+        let svg = fig.to_svg().unwrap();
+        assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));
+        assert!(
+            svg.contains("<polyline") || svg.contains("<path"),
+            "no line"
+        );
+        assert!(
+            svg.contains("\nsimulated\n") && svg.contains("\ntime (s)\n"),
+            "no text"
+        );
+    }
+
+    #[test]
+    fn spans_above_a_threshold_are_the_runs_of_samples_above_it() {
+        let t = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5];
+        let f = [30.0, 25.0, 5.0, 10.0, 50.0, 60.0];
+        let spans = spans_above("r", &t, &f, 20.0);
+        assert_eq!(spans.len(), 2);
+        assert_eq!((spans[0].t0, spans[0].t1), (0.0, 0.1));
+        assert_eq!((spans[1].t0, spans[1].t1), (0.4, 0.5));
+        assert!(spans_above("r", &t, &f, 100.0).is_empty());
+    }
+
+    /// A difference far below the panel's minimum span stays small on the axis, and spans are
+    /// shaded in their fill.
+    #[test]
+    fn minimum_spans_and_shaded_spans() {
+        let (_, _, y0, y1) = limits(
+            &[Series::solid("a", &[0.0, 1.0], vec![90.0, 90.0 + 1e-8])],
+            2.0,
+        );
+        assert!((y1 - y0 - 2.2).abs() < 1e-9 && (0.5 * (y0 + y1) - 90.0).abs() < 1e-6);
+        let (_, _, y0, y1) = limits(&[Series::solid("a", &[0.0, 1.0], vec![0.0, 10.0])], 2.0);
+        assert!((y0 + 0.5).abs() < 1e-12 && (y1 - 10.5).abs() < 1e-12);
+        let fig =
+            one_panel(vec![Series::solid("a", &[0.0, 1.0], vec![0.0, 1.0])]).with_spans(vec![
+                Span {
+                    label: "right stance".into(),
+                    t0: 0.2,
+                    t1: 0.6,
+                },
+            ]);
+        let (_, pixels) = decode(&fig.to_png().unwrap());
+        // Drawn at 70 % over white.
+        let RGBColor(r, g, b) = SPAN_FILLS[0];
+        let want = [r, g, b].map(|c| (f64::from(c) * 0.7 + 255.0 * 0.3).round() as i32);
+        let shaded = pixels
+            .chunks_exact(3)
+            .filter(|p| (0..3).all(|i| (i32::from(p[i]) - want[i]).abs() <= 1))
+            .count();
+        assert!(
+            shaded > 2000,
+            "the stance span is not shaded: {shaded} pixels"
+        );
     }
 }

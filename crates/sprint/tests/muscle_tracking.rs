@@ -118,6 +118,62 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
     }
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    // The OpenSim external-loads table: the same forces as `_grf.mot` at every state node, the
+    // centre of pressure on that foot's fitted floor while it is loaded.
+    let loads = osim::table::read_table(&dir.join("reduced_simulated_grf.mot")).unwrap();
+    assert_eq!(loads.time, grf.time);
+    for (fi, f) in ["r", "l"].iter().enumerate() {
+        let prefix = if fi == 0 {
+            String::new()
+        } else {
+            format!("{fi}_")
+        };
+        let floor = summary["floor"]["heights_m"][f].as_f64().unwrap();
+        let fy = column(&loads, &format!("{prefix}ground_force_vy"));
+        let py = column(&loads, &format!("{prefix}ground_force_py"));
+        for (a, axis) in ["x", "y", "z"].iter().enumerate() {
+            let v = column(&loads, &format!("{prefix}ground_force_v{axis}"));
+            let reference = column(&grf, &format!("grf_{f}_{}", ["x", "y", "z"][a]));
+            for (x, y) in v.iter().zip(&reference) {
+                assert!(
+                    (x - y).abs() < 1e-9 * (1.0 + y.abs()),
+                    "{f} {axis}: {x} vs {y}"
+                );
+            }
+        }
+        for k in 0..fy.len() {
+            if fy[k] > 20.0 {
+                assert!(
+                    (py[k] - floor).abs() < 1e-12,
+                    "{f}: CoP height {} vs floor {floor}",
+                    py[k]
+                );
+            }
+        }
+    }
+    // The Moco trajectory: its header's counts are the columns it has.
+    let moco = std::fs::read_to_string(dir.join("reduced_solution.sto")).unwrap();
+    let count = |key: &str| -> usize {
+        moco.lines()
+            .find_map(|l| l.strip_prefix(&format!("{key}=")))
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    assert_eq!(count("num_states"), 2 * nq + 2 * 92);
+    assert_eq!(count("num_controls"), 31);
+    assert_eq!(count("num_derivatives"), nq + 92);
+    let labels = moco
+        .lines()
+        .skip_while(|l| *l != "endheader")
+        .nth(1)
+        .unwrap();
+    assert_eq!(
+        labels.split('\t').count(),
+        1 + 2 * nq + 2 * 92 + 31 + nq + 92
+    );
+    assert!(labels.contains("/forceset/soleus_r/normalized_tendon_force"));
+    assert!(labels.contains("/jointset/ground_pelvis/pelvis_ty/speed"));
     for key in [
         "joint_angles_deg",
         "grf_vertical_bw_right",
@@ -189,6 +245,29 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
         "{:?}",
         pred.constraint_violation
     );
+    // Its report: every plot drawn (convergence 2, kinematics, GRF, the 29 tracked moments), no
+    // script error, the ground reactions drawn in the animation.
+    let page = pdir.join("report.html");
+    assert!(pred.files.contains(&page));
+    if Path::new(sprint::html_report::CHROMIUM).exists() {
+        let dom = sprint::html_report::headless_dom(&page, &pdir.join("chromium_profile"))
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            !dom.contains("data-errors="),
+            "script errors in {}",
+            page.display()
+        );
+        let plots = 2 + nq + 6 + 29;
+        assert!(dom.contains(&format!("data-rendered=\"{plots} plots\"")));
+        assert!(dom.contains("data-arrows=\""), "force arrows not drawn");
+        assert!(dom.contains("Boundary conditions (eq. 5–7)"));
+    } else {
+        assert_ne!(
+            std::env::var("CI").as_deref(),
+            Ok("true"),
+            "chromium is missing on CI"
+        );
+    }
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(pdir.join("summary.json")).unwrap()).unwrap();
     for key in [

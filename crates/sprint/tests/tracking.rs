@@ -394,8 +394,9 @@ fn check_in_browser(page: &Path, plots: usize) {
     // No plot without data: every one has at least one series drawn.
     assert!(!dom.contains("data-series=\"0\""));
     assert_eq!(dom.matches("data-series=").count(), plots);
-    // The stick figure drew a frame of the solved motion.
+    // The stick figure drew a frame of the solved motion, and its force arrows.
     assert!(dom.contains("data-frames=\""), "stick figure not drawn");
+    assert!(dom.contains("data-arrows=\""), "force arrows not drawn");
 }
 
 /// The committed "measured" stance is a motion the athlete could make: every coordinate of every

@@ -17,7 +17,7 @@ mod data;
 
 pub use config::MuscleTrackingStudy;
 
-use crate::plot::{Figure, Series};
+use crate::plot::{spans_above, Figure, Series, Span};
 use crate::study::{apply_ipopt_options, Foot};
 use crate::tracking::{Experiment, SolverSummary, StudyProgress, TrackingError};
 use model::contact::CalibratedContactParameters;
@@ -958,7 +958,7 @@ fn write_outputs(
         format!("{name}_tendon_forces.sto"),
         table(
             "tendon_forces",
-            muscle_names,
+            muscle_names.clone(),
             t_x,
             xs.iter()
                 .map(|x| {
@@ -1048,6 +1048,45 @@ fn write_outputs(
             false,
         ),
     )?;
+    // The simulated GRF with centres of pressure in OpenSim's external-loads layout, and the
+    // ExternalLoads file that applies it (to the body of each foot's first sphere).
+    let wrenches = foot_wrenches(p, xs);
+    let grf_file = format!("{name}_simulated_grf.mot");
+    write(
+        grf_file.clone(),
+        table(
+            "simulated_grf",
+            crate::tracking::opensim_grf_labels(feet.len()),
+            t_x,
+            wrenches
+                .iter()
+                .map(|w| crate::tracking::opensim_grf_row(w))
+                .collect(),
+            false,
+        ),
+    )?;
+    let loads: Vec<(String, String, String)> = p
+        .model
+        .contact
+        .iter()
+        .flat_map(|c| {
+            c.feet.iter().enumerate().filter_map(|(fi, foot)| {
+                let sphere = c.spheres.iter().find(|s| s.foot == fi)?;
+                let side = if foot == "l" { "left" } else { "right" };
+                Some((
+                    side.to_string(),
+                    model.bodies[sphere.body.0].name.clone(),
+                    crate::tracking::grf_prefix(fi),
+                ))
+            })
+        })
+        .collect();
+    let path = dir.join(format!("{name}_grf_external_loads.xml"));
+    crate::output::write_atomic(
+        &path,
+        crate::tracking::external_loads_xml(&grf_file, &loads).as_bytes(),
+    )?;
+    files.push(path);
 
     // RMSD against the data, at the state nodes (moments at interval starts).
     let target = |k: usize, c: usize| {
@@ -1152,6 +1191,47 @@ fn write_outputs(
         t_x.len(),
         "implicit (2022 paper, Table 1)",
     );
+    // The solution as an OpenSim Moco trajectory: the states under Moco's paths, the
+    // actuators' controls, and the accelerations and tendon-force rates as Moco's implicit
+    // derivatives. (The activation rates u_ȧ have no Moco counterpart and are left out.)
+    let joint_of = |c: usize| &model.joints[model.coordinates[c].joint.0].name;
+    let mut moco_states = vec![String::new(); p.state_names.len()];
+    for c in 0..nq {
+        let path = format!("/jointset/{}/{}", joint_of(c), coord_names[c]);
+        moco_states[l.q.at(c)] = format!("{path}/value");
+        moco_states[l.v.at(c)] = format!("{path}/speed");
+    }
+    for (m, muscle) in muscle_names.iter().enumerate() {
+        moco_states[l.tendon_force.at(m)] = format!("/forceset/{muscle}/normalized_tendon_force");
+        moco_states[l.activation.at(m)] = format!("/forceset/{muscle}/activation");
+    }
+    let moco_controls: Vec<(usize, String)> = l
+        .actuators
+        .range()
+        .map(|k| (k, format!("/forceset/{}", p.control_names[k])))
+        .collect();
+    let moco_derivatives: Vec<(usize, String)> = (0..nq)
+        .map(|c| {
+            let path = format!("/jointset/{}/{}/accel", joint_of(c), coord_names[c]);
+            (l.acceleration.at(c), path)
+        })
+        .chain(muscle_names.iter().enumerate().map(|(m, muscle)| {
+            let path = format!("/forceset/{muscle}/implicitderiv_normalized_tendon_force");
+            (l.tendon_force_rate.at(m), path)
+        }))
+        .collect();
+    let moco_path = dir.join(format!("{name}_solution.sto"));
+    crate::output::write_atomic(
+        &moco_path,
+        crate::tracking::moco_trajectory_sto(
+            &moco_states,
+            &moco_controls,
+            &moco_derivatives,
+            solution,
+        )
+        .as_bytes(),
+    )?;
+    files.push(moco_path);
     let fit = &prepared.polynomials;
     let polynomial_fit = PolynomialFitSummary {
         muscles: fit.muscles.len(),
@@ -1179,6 +1259,21 @@ fn write_outputs(
     crate::output::write_atomic(&fit_path, fit.fit_quality_table().as_bytes())?;
     files.push(fit_path);
 
+    // Each foot's stance: its measured vertical force above the threshold.
+    let stances: Vec<Span> = feet
+        .iter()
+        .enumerate()
+        .flat_map(|(f, foot)| {
+            let side = if foot == "l" { "left" } else { "right" };
+            let fy: Vec<f64> = (0..t_x.len()).map(|k| measured(k, f, 1)).collect();
+            spans_above(
+                &format!("{side} stance"),
+                t_x,
+                &fy,
+                study.window.threshold_n,
+            )
+        })
+        .collect();
     // Figures like the paper's S1 (kinematics), S2 (GRF), S3 (net moments).
     let figures = figures(
         prepared,
@@ -1189,12 +1284,10 @@ fn write_outputs(
         &t_u[..n_starts],
         measured,
         &feet,
+        &stances,
     );
-    for (file, fig) in figures {
-        let path = dir.join(file);
-        let png = fig.to_png().map_err(|e| out_err(&path, e.to_string()))?;
-        crate::output::write_atomic(&path, &png)?;
-        files.push(path);
+    for (stem, fig) in figures {
+        files.extend(crate::output::write_figure(&fig, &dir.join(stem))?);
     }
     let path = dir.join("convergence.csv");
     crate::output::write_atomic(&path, crate::tracking::convergence_csv(history).as_bytes())?;
@@ -1228,6 +1321,9 @@ fn write_outputs(
         t_x,
         &t_u[..n_starts],
         history,
+        stances,
+        &wrenches,
+        study.window.threshold_n,
     );
     for f in &files {
         if let Ok(rel) = f.strip_prefix(dir) {
@@ -1293,6 +1389,9 @@ fn report_data(
     t_x: &[f64],
     t_u: &[f64],
     history: &[ocp::IterationInfo],
+    stances: Vec<Span>,
+    wrenches: &[Vec<crate::tracking::FootWrench>],
+    threshold_n: f64,
 ) -> crate::html_report::ReportData {
     use crate::html_report::{Animation, Line, LineKind, Panel, PlotGroup, ReportData, Section};
     let p = &prepared.problem;
@@ -1502,10 +1601,38 @@ fn report_data(
         solver: outcome.solver.clone(),
         convergence: history.to_vec(),
         groups,
-        animation: Some(Animation::from_motion(model, t_x, &q, lowest_floor(p))),
+        stances,
+        animation: Some(
+            Animation::from_motion(model, t_x, &q, lowest_floor(p))
+                .with_forces(crate::tracking::force_tracks(&feet, wrenches, threshold_n), bw),
+        ),
         sections,
         files: Vec::new(),
     }
+}
+
+/// Each foot's simulated ground reaction, centre of pressure on its own floor and free moment
+/// at each of the states `xs`.
+pub(crate) fn foot_wrenches(
+    p: &msk::MskProblem,
+    xs: &[Vec<f64>],
+) -> Vec<Vec<crate::tracking::FootWrench>> {
+    let Some(contact) = &p.model.contact else {
+        return vec![Vec::new(); xs.len()];
+    };
+    let feet_of_spheres: Vec<usize> = contact.spheres.iter().map(|s| s.foot).collect();
+    let n = contact.feet.len();
+    xs.iter()
+        .map(|x| {
+            let spheres = p.sphere_forces(x);
+            (0..n)
+                .map(|f| {
+                    let floor = contact.floor_heights_m[f];
+                    crate::tracking::foot_wrench(&spheres, &feet_of_spheres, n, floor)[f]
+                })
+                .collect()
+        })
+        .collect()
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -1518,6 +1645,7 @@ fn figures(
     t_u: &[f64],
     measured: impl Fn(usize, usize, usize) -> f64,
     feet: &[String],
+    stances: &[Span],
 ) -> Vec<(String, Figure)> {
     let p = &prepared.problem;
     let model = &prepared.exp.model;
@@ -1585,18 +1713,28 @@ fn figures(
             ],
         ));
     }
+    let translation = |title: &str| title.starts_with("pelvis_t");
     vec![
         (
-            "figure_s1_kinematics.png".into(),
-            Figure::new("Kinematics (deg, m)", kin),
+            "figure_s1_kinematics".into(),
+            Figure::new("Kinematics (deg, m)", kin).with_min_spans(|t| {
+                if translation(t) {
+                    0.02
+                } else {
+                    2.0
+                }
+            }),
         ),
         (
-            "figure_s2_grf.png".into(),
-            Figure::new("Ground reaction forces", grf),
+            "figure_s2_grf".into(),
+            Figure::new("Ground reaction forces", grf).with_min_spans(|_| 50.0),
         ),
         (
-            "figure_s3_net_moments.png".into(),
-            Figure::new("Net joint moments", tau),
+            "figure_s3_net_moments".into(),
+            Figure::new("Net joint moments", tau).with_min_spans(|_| 5.0),
         ),
     ]
+    .into_iter()
+    .map(|(stem, fig)| (stem, fig.with_spans(stances.to_vec())))
+    .collect()
 }

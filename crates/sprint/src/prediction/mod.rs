@@ -504,16 +504,16 @@ pub fn run_prediction(
         solver,
         files: Vec::new(),
     };
-    outcome.files = write_prediction(
-        &p,
-        &outcome,
+    let tau_track = tau_track_at(&tau_track, &norm_times, t_x);
+    let rows = SolvedRows {
         t_x,
         xs,
-        &us,
-        &tau_track_at(&tau_track, &norm_times, t_x),
-        &history,
-        output_dir,
-    )?;
+        us: &us,
+        tau_track: &tau_track,
+        history: &history,
+        threshold_n: threshold,
+    };
+    outcome.files = write_prediction(&p, &outcome, rows, output_dir)?;
     Ok(outcome)
 }
 
@@ -538,17 +538,34 @@ fn tau_track_at(tau_track: &[Vec<f64>], norm_times: &[f64], t_x: &[f64]) -> Vec<
         .collect()
 }
 
-#[allow(clippy::too_many_arguments)]
+/// A solved prediction's rows as its writers need them.
+#[derive(Clone, Copy)]
+struct SolvedRows<'a> {
+    /// State node times, the states there and each node's interval control.
+    t_x: &'a [f64],
+    xs: &'a [Vec<f64>],
+    us: &'a [Vec<f64>],
+    /// The tracking solution's net moments at the same normalised times.
+    tau_track: &'a [Vec<f64>],
+    history: &'a [ocp::IterationInfo],
+    /// Vertical force (N) above which a foot is in stance.
+    threshold_n: f64,
+}
+
 fn write_prediction(
     p: &MskProblem,
     outcome: &PredictionOutcome,
-    t_x: &[f64],
-    xs: &[Vec<f64>],
-    us: &[Vec<f64>],
-    tau_track: &[Vec<f64>],
-    history: &[ocp::IterationInfo],
+    rows: SolvedRows<'_>,
     dir: &Path,
 ) -> Result<Vec<PathBuf>, TrackingError> {
+    let SolvedRows {
+        t_x,
+        xs,
+        us,
+        tau_track,
+        history,
+        ..
+    } = rows;
     let model = &p.model.multibody;
     let l = &p.layout;
     let nq = model.nq();
@@ -642,5 +659,214 @@ fn write_prediction(
     let json = serde_json::to_string_pretty(outcome).map_err(|e| out_err(&path, e.to_string()))?;
     crate::output::write_atomic(&path, json.as_bytes())?;
     files.push(path);
+    let path = dir.join("report.html");
+    files.push(path.clone());
+    let mut report = report_data(p, outcome, rows);
+    for f in &files {
+        if let Ok(rel) = f.strip_prefix(dir) {
+            let rel = rel.to_string_lossy().replace('\\', "/");
+            report.add_file(crate::html_report::describe_file(&rel, &name));
+        }
+    }
+    crate::output::write_atomic(&path, crate::html_report::render(&report).as_bytes())?;
     Ok(files)
+}
+
+/// The page of one prediction: its solver figures and convergence, its kinematics and GRF,
+/// its net moments against the tracking solution's (the targets of eq. 10), the stick figure
+/// with the ground reactions, the outcomes beside the tracking's and the residuals of eq. 5–7.
+fn report_data(
+    p: &MskProblem,
+    outcome: &PredictionOutcome,
+    rows: SolvedRows<'_>,
+) -> crate::html_report::ReportData {
+    let SolvedRows {
+        t_x,
+        xs,
+        us,
+        tau_track,
+        history,
+        threshold_n,
+    } = rows;
+    use crate::html_report::{Animation, Line, LineKind, Panel, PlotGroup, ReportData, Section};
+    let model = &p.model.multibody;
+    let l = &p.layout;
+    let nq = model.nq();
+    let line = |label: &str, kind: LineKind, values: Vec<f64>| Line {
+        label: label.into(),
+        kind,
+        values,
+    };
+    let kinematics = (0..nq)
+        .map(|c| {
+            let (scale, unit, min_span) = if is_rotational(model, c) {
+                (180.0 / std::f64::consts::PI, "deg", 2.0)
+            } else {
+                (1.0, "m", 0.02)
+            };
+            Panel {
+                title: model.coordinates[c].name.clone(),
+                unit: unit.into(),
+                min_span,
+                time: t_x.to_vec(),
+                lines: vec![line(
+                    "prediction",
+                    LineKind::Simulated,
+                    xs.iter().map(|x| l.q.of(x)[c] * scale).collect(),
+                )],
+            }
+        })
+        .collect();
+    let wrenches = crate::muscle_tracking::foot_wrenches(p, xs);
+    let feet = p
+        .model
+        .contact
+        .as_ref()
+        .map_or(Vec::new(), |c| c.feet.clone());
+    let bw = model.total_mass() * model.gravity.norm();
+    let mut grf = Vec::new();
+    for (f, foot) in feet.iter().enumerate() {
+        for (a, axis) in ["x", "y", "z"].iter().enumerate() {
+            grf.push(Panel {
+                title: format!("grf_{foot}_{axis}"),
+                unit: "BW".into(),
+                min_span: 0.1,
+                time: t_x.to_vec(),
+                lines: vec![line(
+                    "prediction",
+                    LineKind::Simulated,
+                    wrenches.iter().map(|w| w[f].0[a] / bw).collect(),
+                )],
+            });
+        }
+    }
+    let moments = (0..nq)
+        .filter(|&c| {
+            let key = format!("{}_moment", model.coordinates[c].name);
+            outcome.moment_tracking.contains_key(&key) && !outcome.free_moments.contains(&key)
+        })
+        .map(|c| Panel {
+            title: format!("{}_moment", model.coordinates[c].name),
+            unit: if is_rotational(model, c) { "N·m" } else { "N" }.into(),
+            min_span: 5.0,
+            time: t_x.to_vec(),
+            lines: vec![
+                line(
+                    "tracking solution",
+                    LineKind::Experimental,
+                    tau_track.iter().map(|t| t[c]).collect(),
+                ),
+                line(
+                    "prediction",
+                    LineKind::Simulated,
+                    xs.iter()
+                        .zip(us)
+                        .map(|(x, u)| p.net_moments(x, u)[c])
+                        .collect(),
+                ),
+            ],
+        })
+        .collect();
+    let stances = feet
+        .iter()
+        .enumerate()
+        .flat_map(|(f, foot)| {
+            let side = if foot == "l" { "left" } else { "right" };
+            let fy: Vec<f64> = wrenches.iter().map(|w| w[f].0[1]).collect();
+            crate::plot::spans_above(&format!("{side} stance"), t_x, &fy, threshold_n)
+        })
+        .collect();
+    let q: Vec<Vec<f64>> = xs.iter().map(|x| l.q.of(x).to_vec()).collect();
+    let floor = p
+        .model
+        .contact
+        .as_ref()
+        .and_then(|c| c.floor_heights_m.iter().copied().reduce(f64::min))
+        .unwrap_or(0.0);
+    let (o, t) = (&outcome.outcomes, &outcome.tracking_outcomes);
+    let pair = |a: f64, b: f64, unit: &str| format!("{a:.4} {unit} (tracking {b:.4} {unit})");
+    let b = &outcome.boundary;
+    ReportData {
+        title: format!("sprintsim prediction: {} ({})", outcome.label, outcome.name),
+        subtitle: format!(
+            "free net moments: {}; the other {} tracked to the tracking solution's (eq. 10); duration minimised within [{:.4}, {:.4}] s; {} state nodes",
+            if outcome.free_moments.is_empty() {
+                "none".to_string()
+            } else {
+                outcome.free_moments.join(", ")
+            },
+            outcome.moment_tracking.len() - outcome.free_moments.len(),
+            b.duration_bounds_s[0],
+            b.duration_bounds_s[1],
+            t_x.len()
+        ),
+        rmse: None,
+        reference: crate::report::RmseTable::ABSTRACT_2018,
+        residuals: None,
+        solver: outcome.solver.clone(),
+        convergence: history.to_vec(),
+        groups: vec![
+            PlotGroup {
+                id: "kinematics".into(),
+                title: "Kinematics".into(),
+                panels: kinematics,
+            },
+            PlotGroup {
+                id: "grf".into(),
+                title: "Ground reaction forces".into(),
+                panels: grf,
+            },
+            PlotGroup {
+                id: "moments".into(),
+                title: "Net joint moments: the tracking solution's (targets) against the prediction's".into(),
+                panels: moments,
+            },
+        ],
+        stances,
+        animation: Some(
+            Animation::from_motion(model, t_x, &q, floor).with_forces(
+                crate::tracking::force_tracks(&feet, &wrenches, threshold_n),
+                bw,
+            ),
+        ),
+        sections: vec![
+            Section {
+                title: "Performance (Figure 3)".into(),
+                rows: vec![
+                    ("average horizontal external power".into(), pair(o.power_w, t.power_w, "W")),
+                    (
+                        "terminal CoM velocity".into(),
+                        pair(o.terminal_com_velocity_m_s, t.terminal_com_velocity_m_s, "m/s"),
+                    ),
+                    ("duration".into(), pair(o.duration_s, t.duration_s, "s")),
+                ],
+            },
+            Section {
+                title: "Boundary conditions (eq. 5–7)".into(),
+                rows: vec![
+                    (
+                        "initial state, largest difference from the tracking's".into(),
+                        format!("{:.3e}", b.initial_state_max_error),
+                    ),
+                    (
+                        "final pelvis_tx, difference from the tracking's".into(),
+                        format!("{:.3e} m", b.final_pelvis_tx_error_m),
+                    ),
+                    (
+                        "final joint angles, largest change (bound 10°)".into(),
+                        format!("{:.2}°", b.final_joint_angle_max_deviation_deg),
+                    ),
+                ],
+            },
+            Section {
+                title: "Constraint violation at interval starts (physical units)".into(),
+                rows: outcome
+                    .constraint_violation
+                    .iter()
+                    .map(|(k, v)| (k.clone(), format!("{v:.3e}")))
+                    .collect(),
+            },
+        ],
+        files: Vec::new(),
+    }
 }

@@ -173,7 +173,64 @@ pub fn run_study(
         ));
     }
     write_time_series(&runs, output_dir)?;
+    write_study_report(&rows, output_dir)?;
     Ok(rows)
+}
+
+/// `report.html` of the whole study: one row per simulation (solver status and the Figure 3
+/// outcomes) linking to that simulation's own report, and Figures 8 and 10 inlined as SVG, so
+/// the page opens offline.
+pub fn write_study_report(rows: &[StudyRow], dir: &Path) -> Result<PathBuf, TrackingError> {
+    use crate::html_report::esc;
+    use std::fmt::Write;
+    let mut out = String::from("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>sprintsim: the 2022 study</title>\n<style>");
+    out.push_str(crate::html_report::STYLE);
+    out.push_str("</style></head><body><main>\n<h1>sprintsim: the 2022 study</h1>\n<p class=\"subtitle\">The data tracking (T) and the seven predictions with chosen net joint moments left free (Haralabidis et al. 2022, eq. 5–12). Each simulation's own report has its plots, solver history and animation.</p>\n<h2>Simulations (Figure 3)</h2>\n<table><tr><th>simulation</th><th>converged</th><th>iterations</th><th>wall time (s)</th><th>power (W)</th><th>terminal CoM velocity (m/s)</th><th>duration (s)</th></tr>\n");
+    for r in rows {
+        let folder = if r.simulation == "T" {
+            "tracking".to_string()
+        } else {
+            r.simulation.clone()
+        };
+        let (iterations, wall) = r.solver.as_ref().map_or(("–".into(), "–".into()), |s| {
+            (s.iterations.to_string(), format!("{:.1}", s.wall_time_s))
+        });
+        let verdict = if r.converged {
+            "<span class=\"pass\">yes</span>"
+        } else {
+            "<span class=\"fail\">no</span>"
+        };
+        let _ = writeln!(
+            out,
+            "<tr><td><a href=\"{}/report.html\">{}</a></td><td>{verdict}</td><td class=\"n\">{iterations}</td><td class=\"n\">{wall}</td><td class=\"n\">{:.1}</td><td class=\"n\">{:.3}</td><td class=\"n\">{:.4}</td></tr>",
+            esc(&folder),
+            esc(&r.simulation),
+            r.outcomes.power_w,
+            r.outcomes.terminal_com_velocity_m_s,
+            r.outcomes.duration_s
+        );
+    }
+    out.push_str("</table>\n<p class=\"hint\">The tracking's row is its solution's outcomes as read back by the predictions; its solver figures are in its own report. Tables of Figures 3–6 and 9: <code>figure3_performance.csv</code> … <code>figure9_peak_moments.csv</code>, <code>study_summary.json</code>.</p>\n");
+    for (stem, title) in [
+        ("figure8_joint_angles", "Joint angles (Figure 8)"),
+        ("figure10_net_moments", "Net joint moments (Figure 10)"),
+    ] {
+        let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).map_err(|e| {
+            TrackingError::Output {
+                path: dir.join(format!("{stem}.svg")),
+                message: e.to_string(),
+            }
+        })?;
+        let _ = write!(
+            out,
+            "<h2>{title}</h2>\n<div class=\"plot\" id=\"{stem}\">{}</div>\n",
+            svg.trim_start_matches(|c| c != '<')
+        );
+    }
+    out.push_str("</main></body></html>\n");
+    let path = dir.join("report.html");
+    crate::output::write_atomic(&path, out.as_bytes())?;
+    Ok(path)
 }
 
 /// The sagittal coordinates of the paper's Figures 8 and 10.
@@ -270,12 +327,7 @@ pub fn write_time_series(runs: &[(String, PathBuf)], dir: &Path) -> Result<(), T
         crate::output::write_atomic(&path, &bytes)?;
         // Right side above left, ankle to hip, as the paper's figures.
         let figure = Figure::new(title, panels).with_columns(3);
-        crate::output::write_atomic(&path.with_extension("svg"), figure.to_svg().as_bytes())?;
-        let png = figure.to_png().map_err(|e| TrackingError::Output {
-            path: path.with_extension("png"),
-            message: e.to_string(),
-        })?;
-        crate::output::write_atomic(&path.with_extension("png"), &png)?;
+        crate::output::write_figure(&figure, &path)?;
     }
     Ok(())
 }
@@ -502,14 +554,23 @@ mod tests {
         );
         for stem in ["figure8_joint_angles", "figure10_net_moments"] {
             let svg = std::fs::read_to_string(dir.join(format!("{stem}.svg"))).unwrap();
-            assert_eq!(svg.matches("<polyline").count(), 6 * 2, "{stem}");
+            // A line per panel and simulation, and one per simulation in the legend, each in
+            // that simulation's colour.
             for [r, g, b] in &crate::plot::PALETTE[..2] {
-                let hex = format!("#{r:02x}{g:02x}{b:02x}");
+                let hex = format!("#{r:02X}{g:02X}{b:02X}");
                 assert_eq!(svg.matches(&format!("stroke=\"{hex}\"")).count(), 6 + 1);
             }
             let png = std::fs::read(dir.join(format!("{stem}.png"))).unwrap();
             assert_eq!(&png[1..4], b"PNG");
         }
+        // The study's page links each simulation's report and inlines both figures.
+        let rows = vec![row("T", 1148.7), row("K-free", 1201.5)];
+        let page = std::fs::read_to_string(write_study_report(&rows, &dir).unwrap()).unwrap();
+        assert!(page.contains("href=\"tracking/report.html\">T<"));
+        assert!(page.contains("href=\"K-free/report.html\">K-free<"));
+        assert!(page.contains("1201.5"));
+        assert_eq!(page.matches("<svg").count(), 2);
+        assert!(page.contains("id=\"figure10_net_moments\""));
         let _ = std::fs::remove_dir_all(&dir);
     }
 

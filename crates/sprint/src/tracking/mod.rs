@@ -20,8 +20,8 @@ pub use experiment::{ContactSetup, Experiment, StudySphere};
 pub use problem::{build_problem, FreeContact, TrackingFunctions};
 
 use crate::html_report::{self, describe_file, Line, LineKind, Panel, PlotGroup, ReportData};
-use crate::output::{write_atomic, WriteError};
-use crate::plot::{Figure, Series};
+use crate::output::{write_atomic, write_figure, FigureError, WriteError};
+use crate::plot::{spans_above, Figure, Series};
 use crate::report::{rmse_table, RmseInput, RmseTable};
 use crate::residuals::{ResidualScale, Residuals};
 use crate::study::{DynamicsForm, Scheme, Study, StudyError};
@@ -51,6 +51,8 @@ pub enum TrackingError {
     Solve(OcpError),
     #[error(transparent)]
     Write(#[from] WriteError),
+    #[error(transparent)]
+    Figure(#[from] FigureError),
     #[error("writing `{path}`: {message}")]
     Output { path: PathBuf, message: String },
 }
@@ -103,6 +105,10 @@ pub struct SolverSummary {
     pub variables: usize,
     pub nodes: usize,
     pub dynamics: String,
+    /// The most violated constraint rows of the result, named, largest scaled first: where the
+    /// solver's `inf_pr` comes from.
+    #[serde(default)]
+    pub largest_violations: Vec<ocp::RowViolation>,
 }
 
 /// Creates a study's output folder (and its parents), naming it on failure.
@@ -131,6 +137,7 @@ impl SolverSummary {
             variables,
             nodes,
             dynamics: dynamics.into(),
+            largest_violations: solution.largest_violations.clone(),
         }
     }
 }
@@ -398,10 +405,67 @@ fn write_table(
 }
 
 /// A foot's resultant: force, centre of pressure on the floor, free moment (ground frame).
-type FootWrench = ([f64; 3], [f64; 3], [f64; 3]);
+/// A foot's ground reaction: force (N), centre of pressure on its floor (m) and free moment
+/// (N·m), ground frame.
+pub(crate) type FootWrench = ([f64; 3], [f64; 3], [f64; 3]);
+
+/// OpenSim's GRF column labels for `n_feet` feet (`ground_force_v{x,y,z}`, `ground_force_p…`,
+/// `ground_torque_…`; the second foot's prefixed `1_`, and so on), as `ExternalLoads` reads them.
+pub(crate) fn opensim_grf_labels(n_feet: usize) -> Vec<String> {
+    let mut labels = Vec::new();
+    for fi in 0..n_feet {
+        let prefix = grf_prefix(fi);
+        for kind in ["ground_force_v", "ground_force_p", "ground_torque_"] {
+            for axis in ["x", "y", "z"] {
+                labels.push(format!("{prefix}{kind}{axis}"));
+            }
+        }
+    }
+    labels
+}
+
+/// The column prefix of foot `fi` in [`opensim_grf_labels`].
+pub(crate) fn grf_prefix(fi: usize) -> String {
+    if fi == 0 {
+        String::new()
+    } else {
+        format!("{fi}_")
+    }
+}
+
+/// One row of [`opensim_grf_labels`]' table.
+pub(crate) fn opensim_grf_row(wrenches: &[FootWrench]) -> Vec<f64> {
+    wrenches
+        .iter()
+        .flat_map(|(force, cop, torque)| force.iter().chain(cop).chain(torque).copied())
+        .collect()
+}
+
+/// Each foot's arrow for the report's animation: its force from its centre of pressure while
+/// the vertical force exceeds `threshold_n`.
+pub(crate) fn force_tracks(
+    labels: &[String],
+    wrenches: &[Vec<FootWrench>],
+    threshold_n: f64,
+) -> Vec<html_report::ForceTrack> {
+    labels
+        .iter()
+        .enumerate()
+        .map(|(f, label)| html_report::ForceTrack {
+            label: label.clone(),
+            frames: wrenches
+                .iter()
+                .map(|w| {
+                    let (force, cop, _) = w[f];
+                    (force[1] > threshold_n).then_some((cop, force))
+                })
+                .collect(),
+        })
+        .collect()
+}
 
 /// Per-foot resultant (force, centre of pressure on the floor, free moment about +y).
-fn foot_wrench(
+pub(crate) fn foot_wrench(
     sphere_forces: &[([f64; 3], [f64; 3])],
     feet_of_spheres: &[usize],
     n_feet: usize,
@@ -547,27 +611,8 @@ fn write_outputs(
                 )
             })
             .collect();
-    let mut grf_labels = Vec::new();
-    for (fi, _) in exp.feet.iter().enumerate() {
-        let prefix = if fi == 0 {
-            String::new()
-        } else {
-            format!("{fi}_")
-        };
-        for kind in ["ground_force_v", "ground_force_p", "ground_torque_"] {
-            for axis in ["x", "y", "z"] {
-                grf_labels.push(format!("{prefix}{kind}{axis}"));
-            }
-        }
-    }
-    let grf_rows: Vec<Vec<f64>> = wrenches
-        .iter()
-        .map(|w| {
-            w.iter()
-                .flat_map(|(force, cop, torque)| force.iter().chain(cop).chain(torque).copied())
-                .collect()
-        })
-        .collect();
+    let grf_labels = opensim_grf_labels(exp.feet.len());
+    let grf_rows: Vec<Vec<f64>> = wrenches.iter().map(|w| opensim_grf_row(w)).collect();
     write_table(
         &dir.join(format!("{name}_grf.mot")),
         &table("grf", grf_labels, &s.time, grf_rows, false),
@@ -613,12 +658,11 @@ fn write_outputs(
         .enumerate()
         .filter_map(|(fi, foot)| {
             let body = exp.contact.spheres.iter().find(|sp| sp.foot == *foot)?;
-            let prefix = if fi == 0 {
-                String::new()
-            } else {
-                format!("{fi}_")
-            };
-            Some((foot_word(*foot).to_string(), body.body_name.clone(), prefix))
+            Some((
+                foot_word(*foot).to_string(),
+                body.body_name.clone(),
+                grf_prefix(fi),
+            ))
         })
         .collect();
     let path = dir.join(format!("{name}_grf_external_loads.xml"));
@@ -764,7 +808,10 @@ fn write_outputs(
                     )
                 })
                 .collect();
-        figures.push(("grf", Figure::new("Ground reaction forces", panels)));
+        figures.push((
+            "grf",
+            Figure::new("Ground reaction forces", panels).with_min_spans(|_| 0.1),
+        ));
     }
     let joint_panels: Vec<(String, Vec<Series>)> = (0..nq)
         .filter(|&i| !exp.is_pelvis_coordinate(i))
@@ -786,13 +833,16 @@ fn write_outputs(
             )
         })
         .collect();
-    figures.push(("joint_angles", Figure::new("Joint angles", joint_panels)));
+    figures.push((
+        "joint_angles",
+        Figure::new("Joint angles", joint_panels).with_min_spans(|_| 2.0),
+    ));
     let torque_panels: Vec<(String, Vec<Series>)> = (0..nq)
         .map(|i| {
             let unit = if is_rotational(model, i) { "N·m" } else { "N" };
             (
                 format!("{} ({unit})", tau_labels[i]),
-                vec![Series::solid(
+                vec![Series::dashed(
                     "simulated",
                     &s.tau_time,
                     s.tau.iter().map(|r| r[i]).collect(),
@@ -802,19 +852,22 @@ fn write_outputs(
         .collect();
     figures.push((
         "torques",
-        Figure::new("Joint torques and pelvis residuals", torque_panels),
+        Figure::new("Joint torques and pelvis residuals", torque_panels).with_min_spans(|t| {
+            if t.ends_with("(N)") {
+                5.0
+            } else {
+                2.0
+            }
+        }),
     ));
-    for (stem, fig) in &figures {
-        let path = dir.join(format!("{stem}.svg"));
-        write_atomic(&path, fig.to_svg().as_bytes())?;
-        files.push(path);
-        let path = dir.join(format!("{stem}.png"));
-        let png = fig.to_png().map_err(|e| TrackingError::Output {
-            path: path.clone(),
-            message: e.to_string(),
-        })?;
-        write_atomic(&path, &png)?;
-        files.push(path);
+    // The stance foot's contact, where the measured vertical force exceeds the threshold.
+    let stance_spans = stance.map_or(Vec::new(), |_| {
+        let fy: Vec<f64> = exp_grf.iter().map(|g| g[1]).collect();
+        spans_above("stance", &s.time, &fy, study.window.threshold_n)
+    });
+    for (stem, fig) in figures {
+        let fig = fig.with_spans(stance_spans.clone());
+        files.extend(write_figure(&fig, &dir.join(stem))?);
     }
 
     // The same series for the interactive plots of report.html.
@@ -911,25 +964,15 @@ fn write_outputs(
     files.push(path);
 
     // Solver figures and the summary.
-    let t = solution.timing;
-    let solver = SolverSummary {
-        status: format!("{:?}", solution.status),
-        converged: solution.status.is_converged(),
-        iterations: solution.iterations,
-        wall_time_s: t.total_s,
-        derivative_time_s: t.derivative_s,
-        function_time_s: t.function_s,
-        hessian_time_s: t.hessian_s,
-        solver_time_s: t.solver_s,
-        time_per_iteration_s: t.total_s / solution.iterations.max(1) as f64,
-        objective: solution.objective,
-        variables: n_variables,
-        nodes: exp.node_times.len(),
-        dynamics: match f.form {
-            DynamicsForm::Implicit => "implicit".into(),
-            DynamicsForm::Explicit => "explicit".into(),
+    let solver = SolverSummary::of(
+        solution,
+        n_variables,
+        exp.node_times.len(),
+        match f.form {
+            DynamicsForm::Implicit => "implicit",
+            DynamicsForm::Explicit => "explicit",
         },
-    };
+    );
     let ocp_dir = dir.join("ocp");
     files.extend(
         solution
@@ -995,12 +1038,21 @@ fn write_outputs(
         solver: solver.clone(),
         convergence: history.to_vec(),
         groups,
-        animation: Some(html_report::Animation::from_motion(
-            model,
-            &s.time,
-            &s.q,
-            exp.contact.floor_height_m,
-        )),
+        stances: stance_spans,
+        animation: Some(
+            html_report::Animation::from_motion(model, &s.time, &s.q, exp.contact.floor_height_m)
+                .with_forces(
+                    force_tracks(
+                        &exp.feet
+                            .iter()
+                            .map(|foot| format!("{foot:?} foot"))
+                            .collect::<Vec<_>>(),
+                        &wrenches,
+                        study.window.threshold_n,
+                    ),
+                    exp.body_weight_n,
+                ),
+        ),
         sections: vec![contact_section(&contact)],
         files: Vec::new(),
     };
@@ -1227,6 +1279,7 @@ mod tests {
             boundary_multipliers: Vec::new(),
             timing: ocp::SolveTiming::default(),
             non_finite: None,
+            largest_violations: Vec::new(),
         }
     }
 
