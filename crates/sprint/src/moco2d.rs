@@ -1048,6 +1048,34 @@ impl Moco2dProblem {
         }
     }
 
+    /// Each contact group's ground reaction (force, centre of pressure on the floor, free moment)
+    /// at the state `x` (coordinates then speeds), for the report's animation.
+    pub fn ground_reactions(&self, x: &[f64]) -> Vec<crate::tracking::FootWrench> {
+        let nq = self.model.nq();
+        let mut data = Data::<f64>::new(&self.model);
+        forward_kinematics(&self.model, &mut data, &x[..nq], &x[nq..2 * nq]);
+        let mut forces = vec![Vec3::zero(); self.contacts.len()];
+        let mut ext = Vec::new();
+        self.contact_forces(&data, &mut forces, Some(&mut ext));
+        let spheres: Vec<([f64; 3], [f64; 3])> = ext
+            .iter()
+            .map(|w| (w.force_in_world.to_array(), w.point_in_world.to_array()))
+            .collect();
+        let group_of: Vec<usize> = (0..self.contacts.len())
+            .map(|k| {
+                self.groups
+                    .iter()
+                    .position(|(_, idx, _)| idx.contains(&k))
+                    .unwrap_or(usize::MAX)
+            })
+            .collect();
+        let floor = self
+            .contacts
+            .first()
+            .map_or(0.0, |c| c.half_space.point_in_world[1]);
+        crate::tracking::foot_wrench(&spheres, &group_of, self.groups.len(), floor)
+    }
+
     /// Muscle-tendon length and lengthening speed of muscle `m` (after forward kinematics);
     /// fills `points` with (body, position, velocity, unit ∂position/∂q of moving components).
     fn muscle_geometry<T: Scalar>(
@@ -1796,12 +1824,29 @@ fn write_report(
             },
         ],
         stances: Vec::new(),
-        animation: Some(crate::html_report::Animation::from_motion(
-            &problem.model,
-            &st.time,
-            &st.rows.iter().map(|r| r[..nq].to_vec()).collect::<Vec<_>>(),
-            0.0,
-        )),
+        animation: Some(
+            crate::html_report::Animation::from_motion(
+                &problem.model,
+                &st.time,
+                &st.rows.iter().map(|r| r[..nq].to_vec()).collect::<Vec<_>>(),
+                0.0,
+            )
+            .with_forces(
+                crate::tracking::force_tracks(
+                    &problem
+                        .groups
+                        .iter()
+                        .map(|(name, _, _)| name.clone())
+                        .collect::<Vec<_>>(),
+                    &st.rows
+                        .iter()
+                        .map(|x| problem.ground_reactions(x))
+                        .collect::<Vec<_>>(),
+                    ARROW_THRESHOLD_N,
+                ),
+                problem.model.total_mass() * problem.model.gravity.norm(),
+            ),
+        ),
         sections: vec![
             Section {
                 title: "Tracking errors (RMS against the reference)".into(),
@@ -1837,6 +1882,10 @@ fn write_report(
     };
     write("report.html", &crate::html_report::render(&data))
 }
+
+/// Vertical force (N) above which a contact group's reaction is drawn in the animation (the
+/// 2022 study's stance threshold).
+const ARROW_THRESHOLD_N: f64 = 20.0;
 
 /// The solution as a MocoTrajectory `.sto` (header keys as `MocoTrajectory::write`), states then
 /// controls; controls sampled at the state times (held within an interval for Radau).

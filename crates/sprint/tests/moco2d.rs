@@ -419,6 +419,21 @@ fn example_ends_feasible_and_tracks_like_moco() {
         page.matches("\"kind\":\"simulated\"").count(),
         p.nq() + outcome.tracking.grf_rms_n.len()
     );
+    // The animation carries one force track per contact group, loaded in some frames.
+    let forces = page.split("\"forces\":[").nth(1).unwrap();
+    assert_eq!(
+        forces
+            .split("\"metres_per_newton\"")
+            .next()
+            .unwrap()
+            .matches("\"label\":")
+            .count(),
+        p.groups.len()
+    );
+    assert!(
+        forces.contains("\"frames\":[[") || forces.contains("null,["),
+        "no loaded frame"
+    );
     std::fs::remove_dir_all(&out_dir).ok();
 }
 

@@ -249,6 +249,19 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
     // script error, the ground reactions drawn in the animation.
     let page = pdir.join("report.html");
     assert!(pred.files.contains(&page));
+    for suffix in [
+        "_solution.sto",
+        "_simulated_grf.mot",
+        "_grf_external_loads.xml",
+    ] {
+        assert!(
+            pred.files
+                .iter()
+                .any(|f| f.to_string_lossy().ends_with(suffix) && f.is_file()),
+            "no `*{suffix}` among {:?}",
+            pred.files
+        );
+    }
     if Path::new(sprint::html_report::CHROMIUM).exists() {
         let dom = sprint::html_report::headless_dom(&page, &pdir.join("chromium_profile"))
             .unwrap_or_else(|e| panic!("{e}"));

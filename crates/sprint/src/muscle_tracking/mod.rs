@@ -1048,45 +1048,8 @@ fn write_outputs(
             false,
         ),
     )?;
-    // The simulated GRF with centres of pressure in OpenSim's external-loads layout, and the
-    // ExternalLoads file that applies it (to the body of each foot's first sphere).
-    let wrenches = foot_wrenches(p, xs);
-    let grf_file = format!("{name}_simulated_grf.mot");
-    write(
-        grf_file.clone(),
-        table(
-            "simulated_grf",
-            crate::tracking::opensim_grf_labels(feet.len()),
-            t_x,
-            wrenches
-                .iter()
-                .map(|w| crate::tracking::opensim_grf_row(w))
-                .collect(),
-            false,
-        ),
-    )?;
-    let loads: Vec<(String, String, String)> = p
-        .model
-        .contact
-        .iter()
-        .flat_map(|c| {
-            c.feet.iter().enumerate().filter_map(|(fi, foot)| {
-                let sphere = c.spheres.iter().find(|s| s.foot == fi)?;
-                let side = if foot == "l" { "left" } else { "right" };
-                Some((
-                    side.to_string(),
-                    model.bodies[sphere.body.0].name.clone(),
-                    crate::tracking::grf_prefix(fi),
-                ))
-            })
-        })
-        .collect();
-    let path = dir.join(format!("{name}_grf_external_loads.xml"));
-    crate::output::write_atomic(
-        &path,
-        crate::tracking::external_loads_xml(&grf_file, &loads).as_bytes(),
-    )?;
-    files.push(path);
+    let (opensim_files, wrenches) = write_opensim_files(p, solution, name, dir)?;
+    files.extend(opensim_files);
 
     // RMSD against the data, at the state nodes (moments at interval starts).
     let target = |k: usize, c: usize| {
@@ -1191,47 +1154,6 @@ fn write_outputs(
         t_x.len(),
         "implicit (2022 paper, Table 1)",
     );
-    // The solution as an OpenSim Moco trajectory: the states under Moco's paths, the
-    // actuators' controls, and the accelerations and tendon-force rates as Moco's implicit
-    // derivatives. (The activation rates u_ȧ have no Moco counterpart and are left out.)
-    let joint_of = |c: usize| &model.joints[model.coordinates[c].joint.0].name;
-    let mut moco_states = vec![String::new(); p.state_names.len()];
-    for c in 0..nq {
-        let path = format!("/jointset/{}/{}", joint_of(c), coord_names[c]);
-        moco_states[l.q.at(c)] = format!("{path}/value");
-        moco_states[l.v.at(c)] = format!("{path}/speed");
-    }
-    for (m, muscle) in muscle_names.iter().enumerate() {
-        moco_states[l.tendon_force.at(m)] = format!("/forceset/{muscle}/normalized_tendon_force");
-        moco_states[l.activation.at(m)] = format!("/forceset/{muscle}/activation");
-    }
-    let moco_controls: Vec<(usize, String)> = l
-        .actuators
-        .range()
-        .map(|k| (k, format!("/forceset/{}", p.control_names[k])))
-        .collect();
-    let moco_derivatives: Vec<(usize, String)> = (0..nq)
-        .map(|c| {
-            let path = format!("/jointset/{}/{}/accel", joint_of(c), coord_names[c]);
-            (l.acceleration.at(c), path)
-        })
-        .chain(muscle_names.iter().enumerate().map(|(m, muscle)| {
-            let path = format!("/forceset/{muscle}/implicitderiv_normalized_tendon_force");
-            (l.tendon_force_rate.at(m), path)
-        }))
-        .collect();
-    let moco_path = dir.join(format!("{name}_solution.sto"));
-    crate::output::write_atomic(
-        &moco_path,
-        crate::tracking::moco_trajectory_sto(
-            &moco_states,
-            &moco_controls,
-            &moco_derivatives,
-            solution,
-        )
-        .as_bytes(),
-    )?;
-    files.push(moco_path);
     let fit = &prepared.polynomials;
     let polynomial_fit = PolynomialFitSummary {
         muscles: fit.muscles.len(),
@@ -1609,6 +1531,111 @@ fn report_data(
         sections,
         files: Vec::new(),
     }
+}
+
+/// The files of a solution of the 2022 problem that OpenSim opens as they are: the solution
+/// as a Moco trajectory (`<name>_solution.sto`: the states under Moco's paths, the actuators'
+/// controls, and the accelerations and tendon-force rates as Moco's implicit derivatives; the
+/// activation rates u_ȧ have no Moco counterpart and are left out), the simulated GRF with
+/// centres of pressure in OpenSim's external-loads layout (`<name>_simulated_grf.mot`) and the
+/// ExternalLoads file that applies it to the body of each foot's first sphere. Returns the paths
+/// and each state node's foot wrenches.
+pub(crate) fn write_opensim_files(
+    p: &msk::MskProblem,
+    solution: &Solution,
+    name: &str,
+    dir: &Path,
+) -> Result<(Vec<PathBuf>, Vec<Vec<crate::tracking::FootWrench>>), TrackingError> {
+    let model = &p.model.multibody;
+    let l = &p.layout;
+    let nq = model.nq();
+    let coordinate = |c: usize| {
+        let joint = &model.joints[model.coordinates[c].joint.0].name;
+        format!("/jointset/{joint}/{}", model.coordinates[c].name)
+    };
+    let mut moco_states = vec![String::new(); p.state_names.len()];
+    for c in 0..nq {
+        moco_states[l.q.at(c)] = format!("{}/value", coordinate(c));
+        moco_states[l.v.at(c)] = format!("{}/speed", coordinate(c));
+    }
+    let muscles: Vec<&str> = p
+        .model
+        .muscles
+        .iter()
+        .map(|m| m.muscle.name.as_str())
+        .collect();
+    for (m, muscle) in muscles.iter().enumerate() {
+        moco_states[l.tendon_force.at(m)] = format!("/forceset/{muscle}/normalized_tendon_force");
+        moco_states[l.activation.at(m)] = format!("/forceset/{muscle}/activation");
+    }
+    let moco_controls: Vec<(usize, String)> = l
+        .actuators
+        .range()
+        .map(|k| (k, format!("/forceset/{}", p.control_names[k])))
+        .collect();
+    let moco_derivatives: Vec<(usize, String)> = (0..nq)
+        .map(|c| (l.acceleration.at(c), format!("{}/accel", coordinate(c))))
+        .chain(muscles.iter().enumerate().map(|(m, muscle)| {
+            let path = format!("/forceset/{muscle}/implicitderiv_normalized_tendon_force");
+            (l.tendon_force_rate.at(m), path)
+        }))
+        .collect();
+    let mut files = Vec::new();
+    let path = dir.join(format!("{name}_solution.sto"));
+    crate::output::write_atomic(
+        &path,
+        crate::tracking::moco_trajectory_sto(
+            &moco_states,
+            &moco_controls,
+            &moco_derivatives,
+            solution,
+        )
+        .as_bytes(),
+    )?;
+    files.push(path);
+    let wrenches = foot_wrenches(p, &solution.states.rows);
+    let feet = p.model.contact.as_ref().map_or(0, |c| c.feet.len());
+    let grf_file = format!("{name}_simulated_grf.mot");
+    let path = dir.join(&grf_file);
+    let table = osim::table::Table {
+        name: "simulated_grf".into(),
+        column_labels: crate::tracking::opensim_grf_labels(feet),
+        time: solution.states.time.clone(),
+        data: wrenches
+            .iter()
+            .map(|w| crate::tracking::opensim_grf_row(w))
+            .collect(),
+        in_degrees: Some(false),
+        metadata: Vec::new(),
+    };
+    osim::table::write_sto(&path, &table).map_err(|e| TrackingError::Output {
+        path: path.clone(),
+        message: e.to_string(),
+    })?;
+    files.push(path);
+    let loads: Vec<(String, String, String)> = p
+        .model
+        .contact
+        .iter()
+        .flat_map(|c| {
+            c.feet.iter().enumerate().filter_map(|(fi, foot)| {
+                let sphere = c.spheres.iter().find(|s| s.foot == fi)?;
+                let side = if foot == "l" { "left" } else { "right" };
+                Some((
+                    side.to_string(),
+                    model.bodies[sphere.body.0].name.clone(),
+                    crate::tracking::grf_prefix(fi),
+                ))
+            })
+        })
+        .collect();
+    let path = dir.join(format!("{name}_grf_external_loads.xml"));
+    crate::output::write_atomic(
+        &path,
+        crate::tracking::external_loads_xml(&grf_file, &loads).as_bytes(),
+    )?;
+    files.push(path);
+    Ok((files, wrenches))
 }
 
 /// Each foot's simulated ground reaction, centre of pressure on its own floor and free moment

@@ -512,6 +512,7 @@ pub fn run_prediction(
         tau_track: &tau_track,
         history: &history,
         threshold_n: threshold,
+        solution: &solution,
     };
     outcome.files = write_prediction(&p, &outcome, rows, output_dir)?;
     Ok(outcome)
@@ -550,6 +551,7 @@ struct SolvedRows<'a> {
     history: &'a [ocp::IterationInfo],
     /// Vertical force (N) above which a foot is in stance.
     threshold_n: f64,
+    solution: &'a ocp::Solution,
 }
 
 fn write_prediction(
@@ -659,9 +661,12 @@ fn write_prediction(
     let json = serde_json::to_string_pretty(outcome).map_err(|e| out_err(&path, e.to_string()))?;
     crate::output::write_atomic(&path, json.as_bytes())?;
     files.push(path);
+    let (opensim_files, wrenches) =
+        crate::muscle_tracking::write_opensim_files(p, rows.solution, &name, dir)?;
+    files.extend(opensim_files);
     let path = dir.join("report.html");
     files.push(path.clone());
-    let mut report = report_data(p, outcome, rows);
+    let mut report = report_data(p, outcome, rows, &wrenches);
     for f in &files {
         if let Ok(rel) = f.strip_prefix(dir) {
             let rel = rel.to_string_lossy().replace('\\', "/");
@@ -679,6 +684,7 @@ fn report_data(
     p: &MskProblem,
     outcome: &PredictionOutcome,
     rows: SolvedRows<'_>,
+    wrenches: &[Vec<crate::tracking::FootWrench>],
 ) -> crate::html_report::ReportData {
     let SolvedRows {
         t_x,
@@ -687,6 +693,7 @@ fn report_data(
         tau_track,
         history,
         threshold_n,
+        ..
     } = rows;
     use crate::html_report::{Animation, Line, LineKind, Panel, PlotGroup, ReportData, Section};
     let model = &p.model.multibody;
@@ -717,7 +724,6 @@ fn report_data(
             }
         })
         .collect();
-    let wrenches = crate::muscle_tracking::foot_wrenches(p, xs);
     let feet = p
         .model
         .contact
@@ -825,7 +831,7 @@ fn report_data(
         stances,
         animation: Some(
             Animation::from_motion(model, t_x, &q, floor).with_forces(
-                crate::tracking::force_tracks(&feet, &wrenches, threshold_n),
+                crate::tracking::force_tracks(&feet, wrenches, threshold_n),
                 bw,
             ),
         ),
