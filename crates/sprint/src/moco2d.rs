@@ -1634,6 +1634,53 @@ pub fn solve_and_write(
         path: file.clone(),
         source,
     })?;
+    // The simulated GRF of each contact group with its centre of pressure, as OpenSim's
+    // external loads, applied to the body of the group's first sphere.
+    let grf_name = "moco_2d_walking_grf.mot";
+    let wrenches: Vec<Vec<crate::tracking::FootWrench>> = solution
+        .states
+        .rows
+        .iter()
+        .map(|x| problem.ground_reactions(x))
+        .collect();
+    let table = osim::table::Table {
+        name: "grf".into(),
+        column_labels: crate::tracking::opensim_grf_labels(problem.groups.len()),
+        time: solution.states.time.clone(),
+        data: wrenches
+            .iter()
+            .map(|w| crate::tracking::opensim_grf_row(w))
+            .collect(),
+        in_degrees: Some(false),
+        metadata: Vec::new(),
+    };
+    let file = output_dir.join(grf_name);
+    osim::table::write_sto(&file, &table).map_err(|e| Moco2dError::Write {
+        path: file.clone(),
+        source: std::io::Error::other(e.to_string()),
+    })?;
+    let loads: Vec<(String, String, String)> = problem
+        .groups
+        .iter()
+        .enumerate()
+        .filter_map(|(g, (name, idx, _))| {
+            let sphere = &problem.contacts[*idx.first()?];
+            Some((
+                name.clone(),
+                problem.model.bodies[sphere.body.0].name.clone(),
+                crate::tracking::grf_prefix(g),
+            ))
+        })
+        .collect();
+    let file = output_dir.join("moco_2d_walking_grf_external_loads.xml");
+    osim::table::write_atomic(
+        &file,
+        crate::tracking::external_loads_xml(grf_name, &loads).as_bytes(),
+    )
+    .map_err(|source| Moco2dError::Write {
+        path: file.clone(),
+        source,
+    })?;
     let lumbar_index = problem.lumbar_control();
     let lumbar = solution
         .controls
@@ -1769,6 +1816,8 @@ fn write_report(
     }
     let mut files: Vec<_> = [
         "moco_2d_walking_solution.sto",
+        "moco_2d_walking_grf.mot",
+        "moco_2d_walking_grf_external_loads.xml",
         "summary.json",
         "convergence.csv",
         "report.html",

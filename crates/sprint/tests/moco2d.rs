@@ -419,6 +419,18 @@ fn example_ends_feasible_and_tracks_like_moco() {
         page.matches("\"kind\":\"simulated\"").count(),
         p.nq() + outcome.tracking.grf_rms_n.len()
     );
+    // The simulated GRF as OpenSim's external loads: a force, point and torque per group.
+    let grf = osim::table::read_table(&out_dir.join("moco_2d_walking_grf.mot")).unwrap();
+    assert_eq!(grf.column_labels.len(), 9 * p.groups.len());
+    assert!(grf.column_labels.contains(&"1_ground_force_py".to_string()));
+    let loads =
+        std::fs::read_to_string(out_dir.join("moco_2d_walking_grf_external_loads.xml")).unwrap();
+    for (name, _, _) in &p.groups {
+        assert!(
+            loads.contains(&format!("<ExternalForce name=\"{name}\">")),
+            "{loads}"
+        );
+    }
     // The animation carries one force track per contact group, loaded in some frames.
     let forces = page.split("\"forces\":[").nth(1).unwrap();
     assert_eq!(
