@@ -1643,22 +1643,6 @@ pub fn solve_and_write(
         .iter()
         .map(|x| problem.ground_reactions(x))
         .collect();
-    let table = osim::table::Table {
-        name: "grf".into(),
-        column_labels: crate::tracking::opensim_grf_labels(problem.groups.len()),
-        time: solution.states.time.clone(),
-        data: wrenches
-            .iter()
-            .map(|w| crate::tracking::opensim_grf_row(w))
-            .collect(),
-        in_degrees: Some(false),
-        metadata: Vec::new(),
-    };
-    let file = output_dir.join(grf_name);
-    osim::table::write_sto(&file, &table).map_err(|e| Moco2dError::Write {
-        path: file.clone(),
-        source: std::io::Error::other(e.to_string()),
-    })?;
     let loads: Vec<(String, String, String)> = problem
         .groups
         .iter()
@@ -1672,14 +1656,17 @@ pub fn solve_and_write(
             ))
         })
         .collect();
-    let file = output_dir.join("moco_2d_walking_grf_external_loads.xml");
-    osim::table::write_atomic(
-        &file,
-        crate::tracking::external_loads_xml(grf_name, &loads).as_bytes(),
+    crate::tracking::write_grf_external_loads(
+        output_dir,
+        grf_name,
+        "moco_2d_walking_grf_external_loads.xml",
+        &solution.states.time,
+        &wrenches,
+        &loads,
     )
-    .map_err(|source| Moco2dError::Write {
-        path: file.clone(),
-        source,
+    .map_err(|e| Moco2dError::Write {
+        path: e.path,
+        source: e.source,
     })?;
     let lumbar_index = problem.lumbar_control();
     let lumbar = solution

@@ -1594,25 +1594,6 @@ pub(crate) fn write_opensim_files(
     )?;
     files.push(path);
     let wrenches = foot_wrenches(p, &solution.states.rows);
-    let feet = p.model.contact.as_ref().map_or(0, |c| c.feet.len());
-    let grf_file = format!("{name}_simulated_grf.mot");
-    let path = dir.join(&grf_file);
-    let table = osim::table::Table {
-        name: "simulated_grf".into(),
-        column_labels: crate::tracking::opensim_grf_labels(feet),
-        time: solution.states.time.clone(),
-        data: wrenches
-            .iter()
-            .map(|w| crate::tracking::opensim_grf_row(w))
-            .collect(),
-        in_degrees: Some(false),
-        metadata: Vec::new(),
-    };
-    osim::table::write_sto(&path, &table).map_err(|e| TrackingError::Output {
-        path: path.clone(),
-        message: e.to_string(),
-    })?;
-    files.push(path);
     let loads: Vec<(String, String, String)> = p
         .model
         .contact
@@ -1629,12 +1610,14 @@ pub(crate) fn write_opensim_files(
             })
         })
         .collect();
-    let path = dir.join(format!("{name}_grf_external_loads.xml"));
-    crate::output::write_atomic(
-        &path,
-        crate::tracking::external_loads_xml(&grf_file, &loads).as_bytes(),
-    )?;
-    files.push(path);
+    files.extend(crate::tracking::write_grf_external_loads(
+        dir,
+        &format!("{name}_simulated_grf.mot"),
+        &format!("{name}_grf_external_loads.xml"),
+        &solution.states.time,
+        &wrenches,
+        &loads,
+    )?);
     Ok((files, wrenches))
 }
 

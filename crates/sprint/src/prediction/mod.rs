@@ -560,14 +560,8 @@ fn write_prediction(
     rows: SolvedRows<'_>,
     dir: &Path,
 ) -> Result<Vec<PathBuf>, TrackingError> {
-    let SolvedRows {
-        t_x,
-        xs,
-        us,
-        tau_track,
-        history,
-        ..
-    } = rows;
+    let (t_x, xs, us, tau_track, history) =
+        (rows.t_x, rows.xs, rows.us, rows.tau_track, rows.history);
     let model = &p.model.multibody;
     let l = &p.layout;
     let nq = model.nq();
@@ -686,15 +680,8 @@ fn report_data(
     rows: SolvedRows<'_>,
     wrenches: &[Vec<crate::tracking::FootWrench>],
 ) -> crate::html_report::ReportData {
-    let SolvedRows {
-        t_x,
-        xs,
-        us,
-        tau_track,
-        history,
-        threshold_n,
-        ..
-    } = rows;
+    let (t_x, xs, us, tau_track) = (rows.t_x, rows.xs, rows.us, rows.tau_track);
+    let (history, threshold_n) = (rows.history, rows.threshold_n);
     use crate::html_report::{Animation, Line, LineKind, Panel, PlotGroup, ReportData, Section};
     let model = &p.model.multibody;
     let l = &p.layout;

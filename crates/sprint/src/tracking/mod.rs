@@ -441,6 +441,36 @@ pub(crate) fn opensim_grf_row(wrenches: &[FootWrench]) -> Vec<f64> {
         .collect()
 }
 
+/// Writes the simulated GRF `wrenches` (a row per `time`) as OpenSim's external-loads table
+/// `dir/grf_file` and, beside it, the ExternalLoads file `dir/xml_file` that applies each
+/// `(name, body, column prefix)` of `loads`; returns both paths.
+pub(crate) fn write_grf_external_loads(
+    dir: &Path,
+    grf_file: &str,
+    xml_file: &str,
+    time: &[f64],
+    wrenches: &[Vec<FootWrench>],
+    loads: &[(String, String, String)],
+) -> Result<Vec<PathBuf>, WriteError> {
+    let table = osim::table::Table {
+        name: "grf".into(),
+        column_labels: opensim_grf_labels(wrenches.first().map_or(loads.len(), Vec::len)),
+        time: time.to_vec(),
+        data: wrenches.iter().map(|w| opensim_grf_row(w)).collect(),
+        in_degrees: Some(false),
+        metadata: Vec::new(),
+    };
+    let grf = dir.join(grf_file);
+    let text = osim::table::format_sto(&table).map_err(|e| WriteError {
+        path: grf.clone(),
+        source: std::io::Error::other(e.to_string()),
+    })?;
+    write_atomic(&grf, text.as_bytes())?;
+    let xml = dir.join(xml_file);
+    write_atomic(&xml, external_loads_xml(grf_file, loads).as_bytes())?;
+    Ok(vec![grf, xml])
+}
+
 /// Each foot's arrow for the report's animation: its force from its centre of pressure while
 /// the vertical force exceeds `threshold_n`.
 pub(crate) fn force_tracks(
