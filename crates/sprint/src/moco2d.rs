@@ -1815,6 +1815,9 @@ fn write_report(
     files[0].what =
         "the solution as an OpenSim Moco trajectory (states, muscle excitations, lumbar control)"
             .into();
+    files[1].what =
+        "simulated ground reaction force, centre of pressure and free moment per contact group (OpenSim's external-loads columns)"
+            .into();
     let e = &outcome.tracking;
     let mut tracking_rows = vec![
         (
