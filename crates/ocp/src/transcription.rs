@@ -1869,12 +1869,15 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
 
     /// Max scaled bound violation of the current rows.
     fn violation(&self) -> f64 {
-        let mut v: f64 = 0.0;
-        for r in 0..self.rows.len() {
-            let g = self.rows_phys[r] * self.row_scale[r];
-            v = v.max((self.gl[r] - g).max(g - self.gu[r]));
-        }
-        v
+        (0..self.rows.len())
+            .map(|r| self.row_violation(r))
+            .fold(0.0, f64::max)
+    }
+
+    /// Scaled bound violation of row `r` (negative inside its bounds).
+    fn row_violation(&self, r: usize) -> f64 {
+        let g = self.rows_phys[r] * self.row_scale[r];
+        (self.gl[r] - g).max(g - self.gu[r])
     }
 
     /// Row and objective scale factors from the Jacobian at the initial guess; a non-finite
@@ -1948,16 +1951,11 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
     /// its state, residual, path or boundary constraint and timed by its point (IPOPT's
     /// `inf_pr` is the largest scaled one). Empty when `x` cannot be evaluated.
     pub fn largest_violations(&mut self, x: &[f64], count: usize) -> Vec<RowViolation> {
-        self.set_physical(x);
-        if !self.evaluate_points(false) {
+        if !self.ensure_values(x) {
             return Vec::new();
         }
-        self.assemble_rows();
         let mut v: Vec<(usize, f64)> = (0..self.rows.len())
-            .map(|r| {
-                let g = self.rows_phys[r] * self.row_scale[r];
-                (r, (self.gl[r] - g).max(g - self.gu[r]).max(0.0))
-            })
+            .map(|r| (r, self.row_violation(r).max(0.0)))
             .filter(|&(_, e)| e > 0.0)
             .collect();
         v.sort_by(|a, b| b.1.total_cmp(&a.1));

@@ -192,6 +192,17 @@ impl ReportData {
             self.files.push(entry);
         }
     }
+
+    /// Adds each of `files` that lies inside `dir` to the index, by its `/`-separated path
+    /// relative to `dir` and described from its name ([`describe_file`], `name` the study's).
+    pub fn index_files(&mut self, files: &[std::path::PathBuf], dir: &std::path::Path, name: &str) {
+        for f in files {
+            if let Ok(rel) = f.strip_prefix(dir) {
+                let rel = rel.to_string_lossy().replace('\\', "/");
+                self.add_file(describe_file(&rel, name));
+            }
+        }
+    }
 }
 
 /// What a file of a tracking output folder is and which tool opens it, from its name;

@@ -1073,7 +1073,7 @@ impl Moco2dProblem {
             .contacts
             .first()
             .map_or(0.0, |c| c.half_space.point_in_world[1]);
-        crate::tracking::foot_wrench(&spheres, &group_of, self.groups.len(), floor)
+        crate::tracking::foot_wrench(&spheres, &group_of, &vec![floor; self.groups.len()])
     }
 
     /// Muscle-tendon length and lengthening speed of muscle `m` (after forward kinematics);

@@ -151,6 +151,28 @@ fn register_fonts() {
     });
 }
 
+fn title_font() -> FontDesc<'static> {
+    (FONT, 19).into_font().style(FontStyle::Bold)
+}
+
+fn legend_font() -> FontDesc<'static> {
+    (FONT, 15).into_font()
+}
+
+/// Width of `text` in `font` (pixels; an estimate of 0.6 em a character if the font cannot lay
+/// it out).
+fn text_width(text: &str, font: FontDesc<'_>) -> u32 {
+    register_fonts();
+    font.box_size(text)
+        .map(|(w, _)| w)
+        .unwrap_or_else(|_| (0.6 * font.get_size()) as u32 * text.chars().count() as u32)
+}
+
+/// A legend entry's width: its key, its label and the gap before the next entry.
+fn legend_entry_width(label: &str) -> u32 {
+    30 + text_width(label, legend_font()) + 14
+}
+
 /// Panel geometry: (columns, rows).
 fn grid(n: usize) -> (usize, usize) {
     let cols = if n <= 3 {
@@ -280,17 +302,17 @@ impl Figure {
         fills
     }
 
-    /// Estimated legend width (12-pixel DejaVu Sans averages about 7 pixels a character).
+    /// Legend width: each entry's key (30 pixels) and label, measured in its font, and a gap.
     fn legend_width(&self) -> u32 {
         self.legend()
             .iter()
-            .map(|(l, _)| 7 * l.chars().count() as u32 + 40)
+            .map(|(l, _)| legend_entry_width(l))
             .sum()
     }
 
     /// Extra header height when the legend does not fit beside the title (it then goes under it).
     fn legend_drop(&self, width: u32) -> u32 {
-        let title = 9 * self.title.chars().count() as u32 + 20;
+        let title = text_width(&self.title, title_font()) + 20;
         if title + self.legend_width() + 10 > width {
             20
         } else {
@@ -306,11 +328,7 @@ impl Figure {
         let (width, _, cols) = self.size();
         root.fill(&WHITE)?;
         let drop = self.legend_drop(width);
-        root.draw(&Text::new(
-            self.title.clone(),
-            (10, 9),
-            (FONT, 19).into_font().style(FontStyle::Bold),
-        ))?;
+        root.draw(&Text::new(self.title.clone(), (10, 9), title_font()))?;
         let mut lx = width as i32 - 10 - self.legend_width() as i32;
         let ly = 17 + drop as i32;
         for (label, key) in self.legend() {
@@ -331,12 +349,8 @@ impl Figure {
                     ))?;
                 }
             }
-            root.draw(&Text::new(
-                label.clone(),
-                (lx + 30, ly - 7),
-                (FONT, 15).into_font(),
-            ))?;
-            lx += 7 * label.chars().count() as i32 + 40;
+            root.draw(&Text::new(label.clone(), (lx + 30, ly - 7), legend_font()))?;
+            lx += legend_entry_width(&label) as i32;
         }
         let body = root.margin(HEADER + drop, 0, 0, 0);
         let rows = self.panels.len().div_ceil(cols).max(1);

@@ -1182,20 +1182,12 @@ fn write_outputs(
     files.push(fit_path);
 
     // Each foot's stance: its measured vertical force above the threshold.
-    let stances: Vec<Span> = feet
-        .iter()
-        .enumerate()
-        .flat_map(|(f, foot)| {
-            let side = if foot == "l" { "left" } else { "right" };
-            let fy: Vec<f64> = (0..t_x.len()).map(|k| measured(k, f, 1)).collect();
-            spans_above(
-                &format!("{side} stance"),
-                t_x,
-                &fy,
-                study.window.threshold_n,
-            )
-        })
-        .collect();
+    let stances = stance_spans(
+        &feet,
+        t_x,
+        |f, k| measured(k, f, 1),
+        study.window.threshold_n,
+    );
     // Figures like the paper's S1 (kinematics), S2 (GRF), S3 (net moments).
     let figures = figures(
         prepared,
@@ -1247,12 +1239,7 @@ fn write_outputs(
         &wrenches,
         study.window.threshold_n,
     );
-    for f in &files {
-        if let Ok(rel) = f.strip_prefix(dir) {
-            let rel = rel.to_string_lossy().replace('\\', "/");
-            report.add_file(crate::html_report::describe_file(&rel, name));
-        }
-    }
+    report.index_files(&files, dir, name);
     crate::output::write_atomic(&path, crate::html_report::render(&report).as_bytes())?;
     outcome.files = files;
     Ok(outcome)
@@ -1533,6 +1520,32 @@ fn report_data(
     }
 }
 
+/// The side a foot name (`r`, `l`) stands for, as a word.
+pub(crate) fn side(foot: &str) -> &'static str {
+    if foot == "l" {
+        "left"
+    } else {
+        "right"
+    }
+}
+
+/// Each foot's stances over `time` ("right stance", "left stance"): the runs of samples `k`
+/// whose vertical force `vertical(foot, k)` exceeds `threshold_n`.
+pub(crate) fn stance_spans(
+    feet: &[String],
+    time: &[f64],
+    vertical: impl Fn(usize, usize) -> f64,
+    threshold_n: f64,
+) -> Vec<Span> {
+    feet.iter()
+        .enumerate()
+        .flat_map(|(f, foot)| {
+            let fy: Vec<f64> = (0..time.len()).map(|k| vertical(f, k)).collect();
+            spans_above(&format!("{} stance", side(foot)), time, &fy, threshold_n)
+        })
+        .collect()
+}
+
 /// The files of a solution of the 2022 problem that OpenSim opens as they are: the solution
 /// as a Moco trajectory (`<name>_solution.sto`: the states under Moco's paths, the actuators'
 /// controls, and the accelerations and tendon-force rates as Moco's implicit derivatives; the
@@ -1601,9 +1614,8 @@ pub(crate) fn write_opensim_files(
         .flat_map(|c| {
             c.feet.iter().enumerate().filter_map(|(fi, foot)| {
                 let sphere = c.spheres.iter().find(|s| s.foot == fi)?;
-                let side = if foot == "l" { "left" } else { "right" };
                 Some((
-                    side.to_string(),
+                    side(foot).to_string(),
                     model.bodies[sphere.body.0].name.clone(),
                     crate::tracking::grf_prefix(fi),
                 ))
@@ -1631,16 +1643,13 @@ pub(crate) fn foot_wrenches(
         return vec![Vec::new(); xs.len()];
     };
     let feet_of_spheres: Vec<usize> = contact.spheres.iter().map(|s| s.foot).collect();
-    let n = contact.feet.len();
     xs.iter()
         .map(|x| {
-            let spheres = p.sphere_forces(x);
-            (0..n)
-                .map(|f| {
-                    let floor = contact.floor_heights_m[f];
-                    crate::tracking::foot_wrench(&spheres, &feet_of_spheres, n, floor)[f]
-                })
-                .collect()
+            crate::tracking::foot_wrench(
+                &p.sphere_forces(x),
+                &feet_of_spheres,
+                &contact.floor_heights_m,
+            )
         })
         .collect()
 }

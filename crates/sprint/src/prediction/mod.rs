@@ -506,13 +506,11 @@ pub fn run_prediction(
     };
     let tau_track = tau_track_at(&tau_track, &norm_times, t_x);
     let rows = SolvedRows {
-        t_x,
-        xs,
+        solution: &solution,
         us: &us,
         tau_track: &tau_track,
         history: &history,
         threshold_n: threshold,
-        solution: &solution,
     };
     outcome.files = write_prediction(&p, &outcome, rows, output_dir)?;
     Ok(outcome)
@@ -542,16 +540,15 @@ fn tau_track_at(tau_track: &[Vec<f64>], norm_times: &[f64], t_x: &[f64]) -> Vec<
 /// A solved prediction's rows as its writers need them.
 #[derive(Clone, Copy)]
 struct SolvedRows<'a> {
-    /// State node times, the states there and each node's interval control.
-    t_x: &'a [f64],
-    xs: &'a [Vec<f64>],
+    /// The solution (its state nodes' times and states are the rows' own).
+    solution: &'a ocp::Solution,
+    /// Each state node's interval control.
     us: &'a [Vec<f64>],
     /// The tracking solution's net moments at the same normalised times.
     tau_track: &'a [Vec<f64>],
     history: &'a [ocp::IterationInfo],
     /// Vertical force (N) above which a foot is in stance.
     threshold_n: f64,
-    solution: &'a ocp::Solution,
 }
 
 fn write_prediction(
@@ -560,8 +557,8 @@ fn write_prediction(
     rows: SolvedRows<'_>,
     dir: &Path,
 ) -> Result<Vec<PathBuf>, TrackingError> {
-    let (t_x, xs, us, tau_track, history) =
-        (rows.t_x, rows.xs, rows.us, rows.tau_track, rows.history);
+    let (t_x, xs) = (&rows.solution.states.time, &rows.solution.states.rows);
+    let (us, tau_track, history) = (rows.us, rows.tau_track, rows.history);
     let model = &p.model.multibody;
     let l = &p.layout;
     let nq = model.nq();
@@ -661,12 +658,7 @@ fn write_prediction(
     let path = dir.join("report.html");
     files.push(path.clone());
     let mut report = report_data(p, outcome, rows, &wrenches);
-    for f in &files {
-        if let Ok(rel) = f.strip_prefix(dir) {
-            let rel = rel.to_string_lossy().replace('\\', "/");
-            report.add_file(crate::html_report::describe_file(&rel, &name));
-        }
-    }
+    report.index_files(&files, dir, &name);
     crate::output::write_atomic(&path, crate::html_report::render(&report).as_bytes())?;
     Ok(files)
 }
@@ -680,7 +672,8 @@ fn report_data(
     rows: SolvedRows<'_>,
     wrenches: &[Vec<crate::tracking::FootWrench>],
 ) -> crate::html_report::ReportData {
-    let (t_x, xs, us, tau_track) = (rows.t_x, rows.xs, rows.us, rows.tau_track);
+    let (t_x, xs) = (&rows.solution.states.time, &rows.solution.states.rows);
+    let (us, tau_track) = (rows.us, rows.tau_track);
     let (history, threshold_n) = (rows.history, rows.threshold_n);
     use crate::html_report::{Animation, Line, LineKind, Panel, PlotGroup, ReportData, Section};
     let model = &p.model.multibody;
@@ -760,15 +753,8 @@ fn report_data(
             ],
         })
         .collect();
-    let stances = feet
-        .iter()
-        .enumerate()
-        .flat_map(|(f, foot)| {
-            let side = if foot == "l" { "left" } else { "right" };
-            let fy: Vec<f64> = wrenches.iter().map(|w| w[f].0[1]).collect();
-            crate::plot::spans_above(&format!("{side} stance"), t_x, &fy, threshold_n)
-        })
-        .collect();
+    let stances =
+        crate::muscle_tracking::stance_spans(&feet, t_x, |f, k| wrenches[k][f].0[1], threshold_n);
     let q: Vec<Vec<f64>> = xs.iter().map(|x| l.q.of(x).to_vec()).collect();
     let floor = p
         .model

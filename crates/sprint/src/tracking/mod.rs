@@ -19,7 +19,7 @@ pub mod problem;
 pub use experiment::{ContactSetup, Experiment, StudySphere};
 pub use problem::{build_problem, FreeContact, TrackingFunctions};
 
-use crate::html_report::{self, describe_file, Line, LineKind, Panel, PlotGroup, ReportData};
+use crate::html_report::{self, Line, LineKind, Panel, PlotGroup, ReportData};
 use crate::output::{write_atomic, write_figure, FigureError, WriteError};
 use crate::plot::{spans_above, Figure, Series};
 use crate::report::{rmse_table, RmseInput, RmseTable};
@@ -404,7 +404,6 @@ fn write_table(
     Ok(())
 }
 
-/// A foot's resultant: force, centre of pressure on the floor, free moment (ground frame).
 /// A foot's ground reaction: force (N), centre of pressure on its floor (m) and free moment
 /// (N·m), ground frame.
 pub(crate) type FootWrench = ([f64; 3], [f64; 3], [f64; 3]);
@@ -494,15 +493,16 @@ pub(crate) fn force_tracks(
         .collect()
 }
 
-/// Per-foot resultant (force, centre of pressure on the floor, free moment about +y).
+/// Per-foot resultant (force, centre of pressure on the floor, free moment about +y) of the
+/// spheres' (force, point) pairs, `feet_of_spheres` naming each sphere's foot, each foot on its
+/// own floor `y = floor_heights[foot]`.
 pub(crate) fn foot_wrench(
     sphere_forces: &[([f64; 3], [f64; 3])],
     feet_of_spheres: &[usize],
-    n_feet: usize,
-    floor_y: f64,
+    floor_heights: &[f64],
 ) -> Vec<FootWrench> {
     let mut out = Vec::new();
-    for f in 0..n_feet {
+    for (f, &floor_y) in floor_heights.iter().enumerate() {
         let (mut force, mut moment) = ([0.0; 3], [0.0; 3]);
         for ((fc, pt), &foot) in sphere_forces.iter().zip(feet_of_spheres) {
             if foot != f {
@@ -629,25 +629,12 @@ fn write_outputs(
         .iter()
         .map(|sp| exp.feet.iter().position(|f| *f == sp.foot).unwrap_or(0))
         .collect();
+    let floors = vec![exp.contact.floor_height_m; exp.feet.len()];
     let wrenches: Vec<Vec<FootWrench>> =
         s.q.iter()
             .zip(&s.qdot)
-            .map(|(q, qd)| {
-                foot_wrench(
-                    &f.sphere_forces(q, qd, &s.p),
-                    &feet_of_spheres,
-                    exp.feet.len(),
-                    exp.contact.floor_height_m,
-                )
-            })
+            .map(|(q, qd)| foot_wrench(&f.sphere_forces(q, qd, &s.p), &feet_of_spheres, &floors))
             .collect();
-    let grf_labels = opensim_grf_labels(exp.feet.len());
-    let grf_rows: Vec<Vec<f64>> = wrenches.iter().map(|w| opensim_grf_row(w)).collect();
-    write_table(
-        &dir.join(format!("{name}_grf.mot")),
-        &table("grf", grf_labels, &s.time, grf_rows, false),
-        &mut files,
-    )?;
     let stance = exp.feet.iter().position(|f| *f == exp.stance_foot);
     let exp_grf_all: Vec<Vec<f64>> = s
         .time
@@ -681,7 +668,6 @@ fn write_outputs(
 
     // The simulated GRF as OpenSim's external loads: one force per foot, applied to the body
     // of the foot's first contact sphere.
-    let grf_mot = format!("{name}_grf.mot");
     let loads: Vec<(String, String, String)> = exp
         .feet
         .iter()
@@ -695,9 +681,14 @@ fn write_outputs(
             ))
         })
         .collect();
-    let path = dir.join(format!("{name}_grf_external_loads.xml"));
-    write_atomic(&path, external_loads_xml(&grf_mot, &loads).as_bytes())?;
-    files.push(path);
+    files.extend(write_grf_external_loads(
+        dir,
+        &format!("{name}_grf.mot"),
+        &format!("{name}_grf_external_loads.xml"),
+        &s.time,
+        &wrenches,
+        &loads,
+    )?);
 
     // The solution as an OpenSim Moco trajectory: states under their paths, torques as
     // `/forceset/<actuator>` controls, implicit accelerations as derivatives, parameters.
@@ -1086,12 +1077,7 @@ fn write_outputs(
         sections: vec![contact_section(&contact)],
         files: Vec::new(),
     };
-    for p in &files {
-        if let Ok(rel) = p.strip_prefix(dir) {
-            let rel = rel.to_string_lossy().replace('\\', "/");
-            report.add_file(describe_file(&rel, name));
-        }
-    }
+    report.index_files(&files, dir, name);
     write_atomic(&path, html_report::render(&report).as_bytes())?;
     Ok(TrackingOutcome {
         converged: solver.converged,
