@@ -41,7 +41,8 @@
 //! Choices: Hessian by IPOPT's limited-memory quasi-Newton (the papers' choice, the default)
 //! or exact ([`HessianMode::Exact`]: reverse sweeps over a tape of dual numbers,
 //! [`spatial::tape`], per point kind with its own detected and coloured pattern; optionally
-//! after [`OcpSettings::limited_memory_iterations`] limited-memory iterations, warm-started);
+//! after [`OcpSettings::limited_memory_iterations`] limited-memory iterations, or as soon as
+//! they are nearly feasible, [`OcpSettings::hand_over_infeasibility`], warm-started);
 //! Hermite–Simpson is not provided; dynamics explicit, implicit or semi-implicit
 //! ([`DynamicsForm::Implicit`]'s `explicit` list: q̇ = v and first-order muscle dynamics need
 //! no ẋ variables, only q̈ do, as in the 2022 paper); path constraints at every node
@@ -82,6 +83,7 @@ pub use transcription::{
 pub use workspace::{with_thread_workspace, WorkspaceId};
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 /// Errors of problem binding, transcription and solving.
@@ -143,36 +145,48 @@ pub fn solve<F: OcpFunctions>(
     let mut tr = Transcribed::new(problem, functions, guess, settings)?;
     let x0 = tr.initial_point().to_vec();
     let switch = settings.hessian == HessianMode::Exact && settings.limited_memory_iterations > 0;
+    let mut exact_from = None;
     let result = if switch {
         let SolveControl { progress, stop } = control;
         tr.offer_hessian(false);
         solver.limit_iterations(Some(settings.limited_memory_iterations));
         let mut last_elapsed = 0.0;
+        let mut hand_over = HandOverWatch::new(settings.hand_over_infeasibility);
+        let first_stop = AtomicBool::new(false);
         let mut recorded = |info: &IterationInfo| {
             last_elapsed = info.elapsed_s;
             progress.iteration(info);
+            let asked = stop.is_some_and(|s| s.load(Ordering::Relaxed));
+            if asked || hand_over.observe(info) {
+                first_stop.store(true, Ordering::Relaxed);
+            }
         };
         let first = solver.solve(
             &mut tr,
             &x0,
             SolveControl {
                 progress: &mut recorded,
-                stop,
+                stop: Some(&first_stop),
             },
         );
         solver.limit_iterations(None);
         let first = first?;
-        // Only the limit set here hands over: a solve that converged, failed, was stopped or
-        // ran into the solver's own iteration limit first ends there.
-        let stopped = stop.is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed));
-        let handed_over = first.status == SolveStatus::MaxIterations
-            && first.iterations >= settings.limited_memory_iterations;
+        // Only the limit set here or the infeasibility criterion hands over: a solve that
+        // converged, failed, was stopped or ran into the solver's own iteration limit first
+        // ends there.
+        let stopped = stop.is_some_and(|s| s.load(Ordering::Relaxed));
+        let handed_over = match first.status {
+            SolveStatus::MaxIterations => first.iterations >= settings.limited_memory_iterations,
+            SolveStatus::UserRequestedStop => hand_over.met,
+            _ => false,
+        };
         if !handed_over || stopped {
             first
         } else {
             tr.offer_hessian(true);
             solver.warm_start(Some(&first));
             let offset = first.iterations;
+            exact_from = Some(offset);
             // The second solve continues the first's iteration count and clock.
             let mut shifted = |info: &IterationInfo| {
                 let mut i = *info;
@@ -196,7 +210,8 @@ pub fn solve<F: OcpFunctions>(
     } else {
         solver.solve(&mut tr, &x0, control)?
     };
-    let solution = Solution::from_result(&mut tr, &result, start.elapsed().as_secs_f64());
+    let mut solution = Solution::from_result(&mut tr, &result, start.elapsed().as_secs_f64());
+    solution.exact_hessian_from = exact_from;
     if result.status.is_converged() {
         Ok(solution)
     } else {
@@ -204,5 +219,42 @@ pub fn solve<F: OcpFunctions>(
             status: result.status,
             partial: Box::new(solution),
         })
+    }
+}
+
+/// The limited-memory phase's hand-over test ([`OcpSettings::hand_over_infeasibility`]): met
+/// once [`HAND_OVER_RUN`] consecutive iterations, outside IPOPT's restoration phase, have a
+/// primal infeasibility at or below the threshold. A run, not one iterate, because the
+/// limited-memory iterates of the contact problems swing by orders of magnitude from one
+/// iteration to the next, and a Newton phase started from a single lucky iterate inherits the
+/// swing.
+struct HandOverWatch {
+    threshold: f64,
+    run: usize,
+    met: bool,
+}
+
+/// Consecutive nearly feasible iterations that [`HandOverWatch`] asks for.
+pub const HAND_OVER_RUN: usize = 5;
+
+impl HandOverWatch {
+    fn new(threshold: f64) -> Self {
+        Self {
+            threshold,
+            run: 0,
+            met: false,
+        }
+    }
+
+    /// Records one iteration; `true` once the test is met.
+    fn observe(&mut self, info: &IterationInfo) -> bool {
+        if self.threshold > 0.0 && !info.restoration && info.primal_infeasibility <= self.threshold
+        {
+            self.run += 1;
+        } else {
+            self.run = 0;
+        }
+        self.met |= self.run >= HAND_OVER_RUN;
+        self.met
     }
 }

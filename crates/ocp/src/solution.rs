@@ -103,6 +103,9 @@ pub struct Solution {
     pub non_finite: Option<String>,
     /// The most violated constraint rows of the returned point, largest (scaled) first.
     pub largest_violations: Vec<RowViolation>,
+    /// The iteration from which the exact Hessian was used after a limited-memory phase
+    /// (`None`: one Hessian form throughout).
+    pub exact_hessian_from: Option<usize>,
 }
 
 /// Where the time went, seconds.
@@ -301,6 +304,7 @@ impl Solution {
             timing,
             non_finite: tr.last_non_finite.clone(),
             largest_violations,
+            exact_hessian_from: None,
         }
     }
 
@@ -320,6 +324,7 @@ impl Solution {
             timing: SolveTiming,
             non_finite: &'a Option<String>,
             largest_violations: &'a [RowViolation],
+            exact_hessian_from: Option<usize>,
         }
         let s = Summary {
             status: self.status,
@@ -333,6 +338,7 @@ impl Solution {
             timing: self.timing,
             non_finite: &self.non_finite,
             largest_violations: &self.largest_violations,
+            exact_hessian_from: self.exact_hessian_from,
         };
         serde_json::to_string_pretty(&s).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
     }

@@ -86,6 +86,15 @@ pub struct OcpSettings {
     /// regularisation of it shortens the steps; near it, Newton steps converge fast. The
     /// solver's own iteration limit (IPOPT's `max_iter`) applies to each of the two solves.
     pub limited_memory_iterations: usize,
+    /// With the exact Hessian and `limited_memory_iterations > 0`: hand over earlier, once
+    /// [`crate::HAND_OVER_RUN`] consecutive limited-memory iterations have a primal
+    /// infeasibility (of the scaled NLP, as IPOPT reports it) at or below this (0: only at
+    /// `limited_memory_iterations`). Newton steps converge fast from a nearly feasible point
+    /// and make things worse from a far one, where the Hessian's curvature along the contact
+    /// constraints, weighted by large multipliers, is strongly indefinite; the iteration at which
+    /// a limited-memory solve becomes nearly feasible differs from problem to problem and
+    /// from machine to machine, so a fixed count is either late or too early.
+    pub hand_over_infeasibility: f64,
 }
 
 /// Where the NLP's second derivatives come from.
@@ -113,6 +122,7 @@ impl Default for OcpSettings {
             sparsity_samples: 3,
             hessian: HessianMode::LimitedMemory,
             limited_memory_iterations: 0,
+            hand_over_infeasibility: 0.0,
         }
     }
 }
@@ -142,6 +152,12 @@ impl OcpSettings {
         }
         if self.sparsity_samples == 0 {
             return bad("sparsity_samples must be at least 1".into());
+        }
+        if !(self.hand_over_infeasibility >= 0.0 && self.hand_over_infeasibility.is_finite()) {
+            return bad(format!(
+                "hand_over_infeasibility must be a finite number at or above 0, not {}",
+                self.hand_over_infeasibility
+            ));
         }
         Ok(())
     }

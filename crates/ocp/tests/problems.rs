@@ -272,6 +272,113 @@ fn the_solvers_own_iteration_limit_ends_the_limited_memory_phase_without_a_switc
     }
 }
 
+/// The pendulum swing-up of `pendulum_swing_up` (Radau, 50 intervals).
+fn pendulum_problem() -> (OcpProblem, Guess) {
+    let pi = std::f64::consts::PI;
+    let mut p = OcpProblem::new(0.0, FinalTime::Fixed(2.0));
+    p.add_state(
+        "theta",
+        Bounds::new(-2.0 * pi, 2.0 * pi),
+        Bounds::fixed(0.0),
+        Bounds::fixed(pi),
+    );
+    p.add_state(
+        "omega",
+        Bounds::new(-20.0, 20.0),
+        Bounds::fixed(0.0),
+        Bounds::fixed(0.0),
+    );
+    p.add_control("u", Bounds::new(-30.0, 30.0));
+    p.add_integral("effort");
+    let mut guess = Guess {
+        time: vec![0.0, 2.0],
+        ..Default::default()
+    };
+    guess.columns.insert("theta".into(), vec![0.0, pi]);
+    (p, guess)
+}
+
+/// With `hand_over_infeasibility`, the exact Hessian takes over at the first iteration that
+/// ends a run of `HAND_OVER_RUN` limited-memory iterates at or below the threshold, long before
+/// `limited_memory_iterations`, and the solve reaches the limited-memory solve's optimum. A
+/// stop asked for during the limited-memory phase still ends the solve there.
+#[test]
+fn the_exact_hessian_takes_over_once_the_iterates_are_nearly_feasible() {
+    let (p, guess) = pendulum_problem();
+    let f = Pendulum { g_over_l: 9.81 };
+    let mut s = settings(RADAU3, 50);
+    let quasi = run(&p, &f, &guess, &s).unwrap();
+    s.hessian = HessianMode::Exact;
+    s.limited_memory_iterations = 1000;
+    s.hand_over_infeasibility = 1e-2;
+    let mut seen = vec![];
+    let mut sink = |info: &ocp::IterationInfo| seen.push(*info);
+    let mut ipopt = IpoptSettings::default();
+    ipopt.set_num("tol", 1e-10);
+    let sol = solve(
+        &p,
+        &f,
+        &guess,
+        &s,
+        &mut IpoptSolver::new(ipopt),
+        SolveControl {
+            progress: &mut sink,
+            stop: None,
+        },
+    )
+    .unwrap();
+    let k = sol.exact_hessian_from.expect("no hand-over");
+    let run_len = ocp::HAND_OVER_RUN;
+    let feasible = |i: &ocp::IterationInfo| i.primal_infeasibility <= 1e-2 && !i.restoration;
+    // The limited-memory solve reports iterations 0..=k and stops at k, the last of the run;
+    // the exact solve then reports its start, that same point, as iteration k again.
+    let first = &seen[..=k];
+    assert!(first.iter().enumerate().all(|(n, i)| i.iteration == n));
+    assert_eq!(seen[k + 1].iteration, k);
+    assert!(first[k + 1 - run_len..].iter().all(feasible), "{k}");
+    assert!(
+        !first[k - run_len..k].iter().all(feasible),
+        "the run was complete before iteration {k}"
+    );
+    assert!(k < 1000 && sol.iterations > k && sol.timing.hessian_evaluations > 0);
+    let close = (sol.objective - quasi.objective).abs() <= 1e-6 * quasi.objective;
+    assert!(
+        close,
+        "J {} vs limited-memory {}",
+        sol.objective, quasi.objective
+    );
+
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let stop = AtomicBool::new(false);
+    let mut stopper = |info: &ocp::IterationInfo| {
+        if info.iteration >= 2 {
+            stop.store(true, Ordering::Relaxed);
+        }
+    };
+    let err = solve(
+        &p,
+        &f,
+        &guess,
+        &s,
+        &mut IpoptSolver::default(),
+        SolveControl {
+            progress: &mut stopper,
+            stop: Some(&stop),
+        },
+    )
+    .err()
+    .unwrap();
+    match err {
+        OcpError::NotSolved { status, partial } => {
+            assert_eq!(status, ocp::SolveStatus::UserRequestedStop);
+            assert_eq!(partial.iterations, 2);
+            assert_eq!(partial.timing.hessian_evaluations, 0);
+            assert_eq!(partial.exact_hessian_from, None);
+        }
+        other => panic!("expected a stop, got {other}"),
+    }
+}
+
 // ---------------------------------------------------------------- control pair at the ends
 
 /// ẋ = u, minimise ∫ (u − t)² dt on [0, 1] with the boundary pair u(0) = u(1) (Moco's

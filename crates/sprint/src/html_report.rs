@@ -1142,6 +1142,7 @@ pub(crate) mod tests {
                 nodes: 21,
                 dynamics: "implicit".into(),
                 largest_violations: Vec::new(),
+                exact_hessian_from: None,
             },
             convergence: (0..4)
                 .map(|k| IterationInfo {

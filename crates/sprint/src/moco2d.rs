@@ -177,6 +177,11 @@ pub struct SolverConfig {
     /// (`ocp::OcpSettings::limited_memory_iterations`; 0: exact from the start).
     #[serde(default)]
     pub limited_memory_iterations: usize,
+    /// With `hessian = "exact"`: hand over earlier, once five consecutive limited-memory
+    /// iterations have a primal infeasibility at or below this
+    /// (`ocp::OcpSettings::hand_over_infeasibility`; 0: only at `limited_memory_iterations`).
+    #[serde(default)]
+    pub hand_over_infeasibility: f64,
     /// Further IPOPT options by name (`[solver.ipopt]`), set last.
     #[serde(default)]
     pub ipopt: BTreeMap<String, crate::study::IpoptValue>,
@@ -1579,6 +1584,7 @@ pub fn solve_and_write(
         sparsity_samples: SPARSITY_SAMPLES,
         hessian: cfg.solver.hessian,
         limited_memory_iterations: cfg.solver.limited_memory_iterations,
+        hand_over_infeasibility: cfg.solver.hand_over_infeasibility,
         ..OcpSettings::default()
     };
     let mut ipopt = IpoptSolver::default();

@@ -41,6 +41,7 @@
 //! dynamics = "explicit"            # "explicit" (q̈ = M⁻¹(τ − c), the 2018 abstract) or "implicit"
 //! hessian = "limited-memory"       # or "exact" (the exact Hessian of the Lagrangian)
 //! limited_memory_iterations = 0    # with "exact": this many limited-memory iterations first
+//! hand_over_infeasibility = 0.0    # with "exact": or fewer, once 5 in a row are this feasible
 //!
 //! [filter]                         # zero-lag Butterworth low-pass (forward and backward)
 //! cutoff_hz = 20.0                 # 2022 paper: 20 Hz
@@ -414,6 +415,10 @@ pub struct TranscriptionSection {
     /// With `hessian = "exact"`: first this many iterations with the limited-memory Hessian
     /// (`ocp::OcpSettings::limited_memory_iterations`; 0: exact from the start).
     pub limited_memory_iterations: usize,
+    /// With `hessian = "exact"`: hand over earlier, once five consecutive limited-memory
+    /// iterations have a primal infeasibility at or below this
+    /// (`ocp::OcpSettings::hand_over_infeasibility`; 0: only at `limited_memory_iterations`).
+    pub hand_over_infeasibility: f64,
 }
 
 impl Default for TranscriptionSection {
@@ -425,6 +430,7 @@ impl Default for TranscriptionSection {
             dynamics: DynamicsForm::Explicit,
             hessian: ocp::HessianMode::LimitedMemory,
             limited_memory_iterations: 0,
+            hand_over_infeasibility: 0.0,
         }
     }
 }

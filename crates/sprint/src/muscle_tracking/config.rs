@@ -12,7 +12,8 @@
 //! [grf]         file = "grf.mot", right_prefixes = ["4_"], left_prefixes = ["2_"]
 //! [window]      time = [0.328, 0.764]        # or "auto" (one stance of `foot`)
 //! [transcription] intervals = 150, degree = 3  # flipped Legendre–Gauss–Radau
-//!               hessian = "limited-memory"   # or "exact"; limited_memory_iterations = 0
+//!               hessian = "limited-memory"   # or "exact"; limited_memory_iterations = 0,
+//!               hand_over_infeasibility = 0.0
 //! [filter]      cutoff_hz = 20.0, order = 4
 //! [muscles]     max_isometric_force_scale = 2.0, max_contraction_velocity = 12.0, ...
 //!               polynomials = "fit.json"     # absent: fitted over the motion's range
@@ -76,6 +77,10 @@ pub struct Transcription2022 {
     /// With `hessian = "exact"`: first this many iterations with the limited-memory Hessian
     /// (`ocp::OcpSettings::limited_memory_iterations`; 0: exact from the start).
     pub limited_memory_iterations: usize,
+    /// With `hessian = "exact"`: hand over earlier, once five consecutive limited-memory
+    /// iterations have a primal infeasibility at or below this
+    /// (`ocp::OcpSettings::hand_over_infeasibility`; 0: only at `limited_memory_iterations`).
+    pub hand_over_infeasibility: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -232,6 +237,7 @@ impl Default for Transcription2022 {
             degree: 3,
             hessian: ocp::HessianMode::LimitedMemory,
             limited_memory_iterations: 0,
+            hand_over_infeasibility: 0.0,
         }
     }
 }

@@ -788,6 +788,7 @@ pub fn ocp_settings(study: &MuscleTrackingStudy) -> OcpSettings {
         sparsity_samples: 5,
         hessian: study.transcription.hessian,
         limited_memory_iterations: study.transcription.limited_memory_iterations,
+        hand_over_infeasibility: study.transcription.hand_over_infeasibility,
         ..Default::default()
     }
 }

@@ -109,6 +109,10 @@ pub struct SolverSummary {
     /// solver's `inf_pr` comes from.
     #[serde(default)]
     pub largest_violations: Vec<ocp::RowViolation>,
+    /// The iteration from which the exact Hessian took over from the limited-memory one
+    /// (`null`: one Hessian form throughout).
+    #[serde(default)]
+    pub exact_hessian_from: Option<usize>,
 }
 
 /// Creates a study's output folder (and its parents), naming it on failure.
@@ -138,6 +142,7 @@ impl SolverSummary {
             nodes,
             dynamics: dynamics.into(),
             largest_violations: solution.largest_violations.clone(),
+            exact_hessian_from: solution.exact_hessian_from,
         }
     }
 }
@@ -228,6 +233,7 @@ pub fn ocp_settings(study: &Study) -> OcpSettings {
         sparsity_samples: SPARSITY_SAMPLES,
         hessian: study.transcription.hessian,
         limited_memory_iterations: study.transcription.limited_memory_iterations,
+        hand_over_infeasibility: study.transcription.hand_over_infeasibility,
         ..Default::default()
     }
 }
@@ -1296,6 +1302,7 @@ mod tests {
             timing: ocp::SolveTiming::default(),
             non_finite: None,
             largest_violations: Vec::new(),
+            exact_hessian_from: None,
         }
     }
 
