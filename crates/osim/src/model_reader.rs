@@ -1050,15 +1050,19 @@ impl<'a, 'i> Reader<'a, 'i> {
                 .ok_or_else(|| self.invalid(node, "no function"))?;
             let function = self.function_in_or_self(fnode)?;
             let has_coordinate = coordinate.is_some();
+            // OpenSim's rule (`CustomJoint::constructCoordinates`, see `MotionType`): a linear
+            // function of slope ±1 makes the axis's kind, overriding earlier axes; any other
+            // function makes the coordinate Coupled unless an axis already gave it a kind.
             if let Some((_, local)) = coordinate {
-                if types[local].is_none() {
-                    types[local] = Some(if !function.is_identity() {
-                        MotionType::Coupled
-                    } else if k < 3 {
+                let pure = matches!(function, Function::Linear { slope, .. } if slope.abs() == 1.0);
+                if pure {
+                    types[local] = Some(if k < 3 {
                         MotionType::Rotational
                     } else {
                         MotionType::Translational
                     });
+                } else if types[local].is_none() {
+                    types[local] = Some(MotionType::Coupled);
                 }
             }
             let n = axis.norm();

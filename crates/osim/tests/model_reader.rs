@@ -2,10 +2,11 @@
 //! (reference produced by `tests/reference/opensim_reference.py`), plus error paths.
 
 use model::multibody::{
-    center_of_mass, forward_kinematics_position, rnea, ContactShape, Data, ForceElement, Model,
-    MotionType,
+    center_of_mass, forward_kinematics_position, rnea, BodyId, ContactShape, Data, ExternalWrench,
+    ForceElement, JointKind, Model, MotionType,
 };
 use osim::model_reader::{format_model_info, parse_model, read_model, ModelError};
+use spatial::{Mat3, Vec3};
 use std::path::{Path, PathBuf};
 
 fn data_dir() -> PathBuf {
@@ -125,6 +126,288 @@ fn models_match_opensim() {
             );
         }
     }
+}
+
+fn models_reference() -> serde_json::Value {
+    let p =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/reference/opensim_models_reference.json");
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+fn motion_type_name(t: MotionType) -> &'static str {
+    match t {
+        MotionType::Rotational => "Rotational",
+        MotionType::Translational => "Translational",
+        MotionType::Coupled => "Coupled",
+    }
+}
+
+/// The five models distributed with OpenSim (`../shared/data/opensim_models`, reference by
+/// `tests/reference/opensim_models_reference.py`): mass, motion types, the default pose
+/// OpenSim assembles at initSystem, body transforms and COM at seeded states, and inverse
+/// dynamics at three seeded (q, u, u̇) per model with |u| up to 5 and |u̇| up to 20, so that
+/// the velocity-product terms are large.
+///
+/// Tolerances (the issue's): transforms and COM 1e-9 m (both sides evaluate the same
+/// formulas; we measure ~1e-14); inverse dynamics 1e-6·(1 + |τ|). The default pose: OpenSim's
+/// assembler satisfies the couplers to its accuracy (1e-9) and nudges independent
+/// coordinates by up to that much, where `default_q` holds them exactly, so default values and
+/// COM agree to 1e-8.
+///
+/// Inverse dynamics of a CustomJoint whose coordinate drives more than one moving rotation
+/// axis (the Rajagopal walker knee) is compared after the term by which Simbody's
+/// `FunctionBased` mobilizer departs from the exact velocity-product term is added to ours
+/// (see [`simbody_function_based_loads`]); the uncorrected difference is asserted to be larger
+/// than the tolerance, so the correction is what makes the models agree.
+#[test]
+fn distributed_models_match_opensim() {
+    let reference = models_reference();
+    for (key, r) in reference.as_object().unwrap() {
+        let path = data_dir().join(r["file"].as_str().unwrap());
+        let model = read_model(&path).unwrap_or_else(|e| panic!("{key}: {e}"));
+        let mass = r["total_mass"].as_f64().unwrap();
+        assert!(
+            (model.total_mass() - mass).abs() <= 1e-12 * mass,
+            "{key}: mass {} vs {mass}",
+            model.total_mass()
+        );
+        for c in &model.coordinates {
+            assert_eq!(
+                motion_type_name(c.motion_type),
+                r["motion_types"][&c.name].as_str().unwrap(),
+                "{key}: motion type of {}",
+                c.name
+            );
+        }
+        assert_eq!(
+            model.coordinates.len(),
+            r["motion_types"].as_object().unwrap().len()
+        );
+
+        let mut data = Data::<f64>::new(&model);
+        let q_default = model.default_q();
+        let q_assembled = by_name(&model, &r["default_state"]["q"]);
+        let mut worst_default = 0.0f64;
+        for (i, c) in model.coordinates.iter().enumerate() {
+            worst_default = worst_default.max((q_default[i] - q_assembled[i]).abs());
+            assert!(
+                (q_default[i] - q_assembled[i]).abs() < 1e-8,
+                "{key}: default {} {} vs OpenSim's assembled {}",
+                c.name,
+                q_default[i],
+                q_assembled[i]
+            );
+        }
+        if mass > 0.0 {
+            let c_ref = vec3(&r["default_state"]["com"]);
+            forward_kinematics_position(&model, &mut data, &q_default);
+            let c = center_of_mass(&model, &data);
+            forward_kinematics_position(&model, &mut data, &q_assembled);
+            let c_at_assembled = center_of_mass(&model, &data);
+            for k in 0..3 {
+                worst_default = worst_default.max((c[k] - c_ref[k]).abs());
+                assert!(
+                    (c[k] - c_ref[k]).abs() < 1e-8,
+                    "{key}: default COM {c:?} vs {c_ref:?}"
+                );
+                assert!(
+                    (c_at_assembled[k] - c_ref[k]).abs() < 1e-9,
+                    "{key}: COM at OpenSim's default q {c_at_assembled:?} vs {c_ref:?}"
+                );
+            }
+        }
+
+        let mut worst_x = 0.0f64;
+        let mut worst_tau = 0.0f64;
+        let mut worst_raw = 0.0f64;
+        for (si, st) in r["states"].as_array().unwrap().iter().enumerate() {
+            let q = by_name(&model, &st["q"]);
+            let u = by_name(&model, &st["u"]);
+            let udot = by_name(&model, &st["udot"]);
+            forward_kinematics_position(&model, &mut data, &q);
+            if let Some(bodies) = st["body_transforms"].as_object() {
+                for (body, x) in bodies {
+                    let b = model
+                        .body_id(body)
+                        .unwrap_or_else(|| panic!("{key}: no body {body}"));
+                    let pose = data.world_from_body[b.0];
+                    let p = vec3(&x["translation"]);
+                    for k in 0..3 {
+                        worst_x = worst_x.max((pose.translation[k] - p[k]).abs());
+                        let row = vec3(&x["rotation"][k]);
+                        for (got, want) in pose.rotation.m[k].iter().zip(row) {
+                            worst_x = worst_x.max((got - want).abs());
+                        }
+                    }
+                }
+            }
+            if mass > 0.0 {
+                let c = center_of_mass(&model, &data);
+                let c_ref = vec3(&st["com"]);
+                for k in 0..3 {
+                    worst_x = worst_x.max((c[k] - c_ref[k]).abs());
+                }
+            }
+            let tau_ref = by_name(&model, &st["tau"]);
+            let raw = rnea(&model, &mut data, &q, &u, &udot, &[]).to_vec();
+            let loads = simbody_function_based_loads(&model, &mut data, &q, &u);
+            let tau = rnea(&model, &mut data, &q, &u, &udot, &loads).to_vec();
+            for (i, c) in model.coordinates.iter().enumerate() {
+                let scale = 1.0 + tau_ref[i].abs();
+                worst_raw = worst_raw.max((raw[i] - tau_ref[i]).abs() / scale);
+                let e = (tau[i] - tau_ref[i]).abs() / scale;
+                worst_tau = worst_tau.max(e);
+                assert!(
+                    e < 1e-6,
+                    "{key} state {si}: {} tau {} (uncorrected {}) vs OpenSim {}",
+                    c.name,
+                    tau[i],
+                    raw[i],
+                    tau_ref[i]
+                );
+            }
+        }
+        assert!(worst_x < 1e-9, "{key}: transforms/COM off by {worst_x:e} m");
+        eprintln!(
+            "{key}: default q and COM {worst_default:.1e}, transforms/COM {worst_x:.1e} m, \
+             tau {worst_tau:.1e} relative (without Simbody's FunctionBased term {worst_raw:.1e})"
+        );
+        if key == "rajagopal_lai_uhlrich_2023" {
+            assert!(
+                worst_raw > 1e-5,
+                "{key}: the walker knee should show Simbody's term ({worst_raw:e})"
+            );
+            let labels: Vec<String> = model
+                .coordinates_in_tree_order()
+                .iter()
+                .map(|c| model.coordinates[c.0].generalized_force_label())
+                .collect();
+            let want: Vec<&str> = r["id_tool_labels"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|l| l.as_str().unwrap())
+                .collect();
+            assert_eq!(labels, want, "{key}: the ID tool's columns");
+        } else {
+            assert!(
+                worst_raw == worst_tau,
+                "{key}: no joint of this model should need the FunctionBased term"
+            );
+        }
+    }
+}
+
+/// The loads that make our exact inverse dynamics reproduce Simbody's for CustomJoints
+/// (`MobilizedBody::FunctionBased`, `Simbody/src/MobilizedBodyImpl.h`, `buildHdot`).
+///
+/// There the rotation part of the velocity-product term is Ẇ·θ̇ + W·Ḟ_q·u with
+/// W = [a₁, R₁a₂, R₁R₂a₃] and Ẇ = [0, V₁ × W₂, V₂ × W₃], where V₁ is the angular velocity
+/// of the joint's first mobility alone (u with all but u₀ zeroed) and V₂ that of all
+/// mobilities but the third (u₂ zeroed). That is exact when mobility k drives rotation k, as
+/// in most joints; the exact rates are V₁ = a₁θ̇₁ and V₂ = a₁θ̇₁ + W₂θ̇₂. When one
+/// coordinate drives every rotation (the walker knee), V₁ = V₂ = ω and Simbody's M-frame
+/// angular acceleration carries the extra δα = θ̇₂θ̇₃ W₃ × W₂, a pure angular acceleration
+/// about M's origin (the translation part is exact). OpenSim's τ is then ours plus the
+/// generalized forces of the inertial loads of that extra acceleration field on the child's
+/// subtree, which `rnea` adds when they are given as external loads of opposite sign.
+/// Our kinematics is the exact time derivative (`model`'s
+/// `velocities_and_accelerations_are_time_derivatives`, whose foot joint has this coupling);
+/// the reference script shows OpenSim's tibia acceleration departing from the derivative of
+/// OpenSim's own tibia velocity by that δα.
+fn simbody_function_based_loads(
+    model: &Model,
+    data: &mut Data<f64>,
+    q: &[f64],
+    u: &[f64],
+) -> Vec<ExternalWrench<f64>> {
+    forward_kinematics_position(model, data, q);
+    let mut loads = Vec::new();
+    for joint in &model.joints {
+        let JointKind::Spatial(st) = &joint.kind else {
+            continue;
+        };
+        if joint.type_name != "CustomJoint" {
+            continue;
+        }
+        // Angles, rates and axes in F; the mobility index of each rotation's coordinate.
+        let mut theta_dot = [0.0; 3];
+        let mut w_cols = [Vec3::zero(); 3];
+        let mut rot = Mat3::identity();
+        let mut dtheta_du: [Vec<f64>; 3] = Default::default();
+        for (k, ax) in st.rotations.iter().enumerate() {
+            let e = rot.mul_vec(&ax.axis);
+            w_cols[k] = e;
+            let mut per_mobility = vec![0.0; joint.coordinates.len()];
+            let angle = match ax.coordinate {
+                Some(c) => {
+                    let (th, d1, _) = ax.function.eval(q[c.0]);
+                    theta_dot[k] = d1 * u[c.0];
+                    let m = joint.coordinates.iter().position(|x| *x == c).unwrap();
+                    per_mobility[m] = d1;
+                    th
+                }
+                None => ax.function.eval(0.0).0,
+            };
+            dtheta_du[k] = per_mobility;
+            rot = rot.mul_mat(&Mat3::from_axis_angle(&ax.axis, angle));
+        }
+        // ω in F of the mobilities `keep` selects (Simbody's V₁, V₂).
+        let omega_of = |keep: &dyn Fn(usize) -> bool| {
+            let mut w = Vec3::zero();
+            for (m, c) in joint.coordinates.iter().enumerate() {
+                if keep(m) {
+                    for k in 0..3 {
+                        w += w_cols[k].scale(dtheta_du[k][m] * u[c.0]);
+                    }
+                }
+            }
+            w
+        };
+        let v1 = omega_of(&|m| m == 0);
+        let v2 = omega_of(&|m| m != 2);
+        let exact1 = w_cols[0].scale(theta_dot[0]);
+        let exact2 = exact1 + w_cols[1].scale(theta_dot[1]);
+        let d_alpha_f = (v1 - exact1).cross(&w_cols[1]).scale(theta_dot[1])
+            + (v2 - exact2).cross(&w_cols[2]).scale(theta_dot[2]);
+        if d_alpha_f.norm() == 0.0 {
+            continue;
+        }
+        let world_from_f = data.world_from_body[joint.parent.0].compose(&joint.parent_from_joint);
+        let d_alpha = world_from_f.rotation.mul_vec(&d_alpha_f);
+        let world_from_m = data.world_from_body[joint.child.0].compose(&joint.child_from_joint);
+        let p_m = world_from_m.translation;
+        for b in subtree(model, joint.child) {
+            let body = &model.bodies[b.0];
+            let x = data.world_from_body[b.0];
+            let com = x.apply_point(&body.mass_center);
+            let r = x.rotation;
+            let i_world = r.mul_mat(&body.inertia).mul_mat(&r.transpose());
+            loads.push(ExternalWrench {
+                body: b,
+                force_in_world: d_alpha.cross(&(com - p_m)).scale(-body.mass),
+                point_in_world: com,
+                torque_in_world: -i_world.mul_vec(&d_alpha),
+            });
+        }
+    }
+    loads
+}
+
+/// A body and every body below it.
+fn subtree(model: &Model, root: BodyId) -> Vec<BodyId> {
+    let mut out = vec![root];
+    let mut i = 0;
+    while i < out.len() {
+        let parent = out[i];
+        for j in &model.joints {
+            if j.parent == parent {
+                out.push(j.child);
+            }
+        }
+        i += 1;
+    }
+    out
 }
 
 /// The paper's 3.x sprinter: 37 coordinates, 20 bodies + ground, 92 muscles, the contact

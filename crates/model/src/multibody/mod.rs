@@ -75,13 +75,46 @@ pub struct Body {
     pub joint: Option<JointId>,
 }
 
-/// How a coordinate displaces its joint.
+/// How a coordinate displaces its joint, as OpenSim's `Coordinate::getMotionType()` reports it.
+///
+/// Fixed by the joint type for Pin, Slider, Universal, Planar, Ball and Free joints. For a
+/// `CustomJoint` OpenSim derives it from the transform axes that name the coordinate
+/// (`CustomJoint::constructCoordinates`, OpenSim 4.6): the axes are visited in order (three
+/// rotations, then three translations); an axis whose function is a `LinearFunction` of slope
+/// ±1 (any intercept) makes the coordinate Rotational (a rotation axis) or Translational (a
+/// translation axis), overriding what an earlier axis said; any other function makes it
+/// Coupled unless an earlier axis already made it Rotational or Translational. So the walker
+/// knee's `knee_angle_r` (rotation1 linear, the others polynomials) is Rotational, while the
+/// patellofemoral `knee_angle_r_beta` (every axis a spline or polynomial) is Coupled.
+/// 3.x files are read the same way: OpenSim 4.6 derives the type and ignores `motion_type`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MotionType {
     Rotational,
     Translational,
-    /// A coordinate driving an axis through a non-identity function (e.g. a knee translation).
+    /// Driven through functions only (e.g. the patellofemoral coordinates), never as a pure
+    /// rotation or translation of an axis.
     Coupled,
+}
+
+impl MotionType {
+    /// Whether values of the coordinate are angles that tables state in degrees when they say
+    /// `inDegrees=yes`. OpenSim converts Rotational coordinates only
+    /// (`SimbodyEngine::scaleRotationalDofColumns`): a Coupled coordinate's column is read
+    /// and written as it stands, as a Translational one's.
+    pub fn is_rotational(self) -> bool {
+        self == MotionType::Rotational
+    }
+
+    /// The suffix of the coordinate's generalized force in OpenSim's inverse-dynamics output:
+    /// `_moment` for a Rotational coordinate, `_force` for Translational and Coupled ones
+    /// (`InverseDynamicsTool::run`).
+    pub fn generalized_force_suffix(self) -> &'static str {
+        if self.is_rotational() {
+            "_moment"
+        } else {
+            "_force"
+        }
+    }
 }
 
 /// A generalized coordinate (OpenSim `Coordinate`). Values in SI (rad or m).
@@ -95,6 +128,18 @@ pub struct Coordinate {
     pub clamped: bool,
     pub locked: bool,
     pub joint: JointId,
+}
+
+impl Coordinate {
+    /// The coordinate's column in OpenSim's inverse-dynamics output (`knee_angle_r_moment`,
+    /// `pelvis_tx_force`, `knee_angle_r_beta_force`).
+    pub fn generalized_force_label(&self) -> String {
+        format!(
+            "{}{}",
+            self.name,
+            self.motion_type.generalized_force_suffix()
+        )
+    }
 }
 
 /// One axis of a [`SpatialTransform`]: a unit `axis` and a function of at most one coordinate.
@@ -252,8 +297,37 @@ impl Model {
     pub fn total_mass(&self) -> f64 {
         self.bodies.iter().map(|b| b.mass).sum()
     }
-    /// Default coordinate values (`default_value` of each coordinate).
+    /// The default pose as OpenSim's `initSystem` makes it: each coordinate's `default_value`,
+    /// then every enabled `CoordinateCouplerConstraint` satisfied by setting its dependent
+    /// coordinate to the function of its independent one. OpenSim's assembler does the same
+    /// at `initSystem` (e.g. leg39's `tib_ty_r`, default 0, becomes f(`knee_angle_r`) = −0.46 m),
+    /// so a model with couplers is never in its file's default values there. The assembler
+    /// solves all constraints together by least squares, moving independent coordinates too,
+    /// by no more than its accuracy (`assembly_accuracy`, 1e-9); here they are held exactly.
+    /// The couplers are applied in order, as many passes as there are couplers, so that a
+    /// chain (a dependent coordinate that is another coupler's independent one) settles.
     pub fn default_q(&self) -> Vec<f64> {
+        let mut q: Vec<f64> = self.coordinates.iter().map(|c| c.default_value).collect();
+        for _ in 0..self.constraints.len() {
+            for constraint in &self.constraints {
+                let Constraint::CoordinateCoupler {
+                    independent,
+                    dependent,
+                    function,
+                    enabled,
+                    ..
+                } = constraint;
+                if let ([x], true) = (independent.as_slice(), *enabled) {
+                    q[dependent.0] = function.eval(q[x.0]).0;
+                }
+            }
+        }
+        q
+    }
+
+    /// Each coordinate's `default_value` as the file states it (see [`Model::default_q`] for
+    /// the pose OpenSim starts from).
+    pub fn default_values(&self) -> Vec<f64> {
         self.coordinates.iter().map(|c| c.default_value).collect()
     }
     /// Depth of a body below ground (ground 0).

@@ -1,6 +1,7 @@
 """OpenSim 4.6 reference answers for the .osim reader and the multibody algorithms.
 
-For each shared model: total mass, whole-body centre of mass at the default pose, and at a
+For each shared model: total mass, each coordinate's motion type as
+`Coordinate.getMotionType()` reports it, whole-body centre of mass at the default pose, and at a
 seeded pose within the coordinate ranges the ground transform of every body, the centre of
 mass, and inverse dynamics (InverseDynamicsSolver, all forces disabled so only gravity and
 inertia remain) at seeded speeds and accelerations.
@@ -41,6 +42,12 @@ def reference(path, seed):
             force.set_appliesForce(False)
     state = model.initSystem()
     out = {"total_mass": model.getTotalMass(state)}
+    kinds = {1: "Rotational", 2: "Translational", 3: "Coupled"}
+    cs = model.getCoordinateSet()
+    out["motion_types"] = {
+        cs.get(i).getName(): kinds.get(int(cs.get(i).getMotionType()), "Undefined")
+        for i in range(cs.getSize())
+    }
     model.realizePosition(state)
     out["com_default"] = vec(model.calcMassCenterPosition(state))
 
