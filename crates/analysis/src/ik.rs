@@ -20,7 +20,7 @@
 
 use model::multibody::{
     forward_kinematics_position, station_position, BodyId, Constraint, CoordId, Data, Function,
-    JointKind, Model, MotionType,
+    JointKind, Model,
 };
 use osim::setup::{
     read_tool_setup, CoordinateTarget, IkTask, IkTaskKind, InverseKinematicsSetup, ToolSetup,
@@ -877,7 +877,7 @@ impl<'m> IkProblem<'m> {
                 .model
                 .coordinates
                 .iter()
-                .map(|c| c.motion_type == MotionType::Rotational)
+                .map(|c| c.motion_type.is_rotational())
                 .collect(),
             time: Vec::with_capacity(frames.len()),
             q: Vec::with_capacity(frames.len()),
@@ -1132,7 +1132,7 @@ fn to_si(model: &Model, t: &mut Table) {
         for c in 0..t.n_columns() {
             let rotational = model
                 .coordinate_id(&t.column_labels[c])
-                .is_some_and(|id| model.coordinates[id.0].motion_type == MotionType::Rotational);
+                .is_some_and(|id| model.coordinates[id.0].motion_type.is_rotational());
             if rotational {
                 t.scale_column(c, std::f64::consts::PI / 180.0);
             }
@@ -1417,7 +1417,7 @@ mod tests {
         let add = |m: &mut Model,
                    name: &str,
                    parent: usize,
-                   coords: &[(&str, MotionType, [f64; 2], bool, bool)],
+                   coords: &[(&str, model::multibody::MotionType, [f64; 2], bool, bool)],
                    offset: Vec3<f64>,
                    kind: &dyn Fn(&[usize]) -> JointKind| {
             let b = m.bodies.len();
@@ -1461,7 +1461,7 @@ mod tests {
             });
             b
         };
-        use MotionType::{Rotational as R, Translational as T};
+        use model::multibody::MotionType::{Rotational as R, Translational as T};
         let big = [-10.0, 10.0];
         let pelvis = add(
             &mut m,

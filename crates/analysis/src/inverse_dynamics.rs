@@ -16,11 +16,12 @@
 //! every coordinate gets a column, coupled ones included.
 //!
 //! Output columns are in OpenSim's order (multibody tree order) and names:
-//! `<coordinate>_force` for translational coordinates, `<coordinate>_moment` otherwise.
+//! `<coordinate>_moment` for coordinates whose motion type is Rotational, `<coordinate>_force`
+//! for Translational and Coupled ones (OpenSim's `InverseDynamicsTool`; see
+//! [`model::multibody::MotionType`]).
 
 use model::multibody::{
     forward_kinematics_position, rnea, BodyId, Data, ExternalWrench, ForceElement, Model,
-    MotionType,
 };
 use osim::external_loads::{read_external_loads, ExternalLoads, ExternalLoadsError};
 use osim::model_reader::{read_model, ModelError};
@@ -213,7 +214,7 @@ impl Kinematics {
         let scale: Vec<f64> = ids
             .iter()
             .map(|id| {
-                if in_degrees && model.coordinates[id.0].motion_type == MotionType::Rotational {
+                if in_degrees && model.coordinates[id.0].motion_type.is_rotational() {
                     std::f64::consts::PI / 180.0
                 } else {
                     1.0
@@ -399,13 +400,7 @@ pub fn inverse_dynamics(
     let order = model.coordinates_in_tree_order();
     let labels = order
         .iter()
-        .map(|c| {
-            let coord = &model.coordinates[c.0];
-            match coord.motion_type {
-                MotionType::Translational => format!("{}_force", coord.name),
-                _ => format!("{}_moment", coord.name),
-            }
-        })
+        .map(|c| model.coordinates[c.0].generalized_force_label())
         .collect();
     let mut data = Data::<f64>::new(model);
     let mut ext: Vec<ExternalWrench<f64>> = Vec::with_capacity(bound.len());

@@ -3,7 +3,7 @@
 //! in the model, as OpenSim's `processAndConvertToRadians`), with speeds from an interpolating
 //! cubic spline (not-a-knot, MATLAB's `spline`).
 
-use model::multibody::{Model, MotionType};
+use model::multibody::Model;
 use osim::table::Table;
 use signal::BSpline;
 use thiserror::Error;
@@ -75,12 +75,11 @@ impl CoordinateTrajectory {
         let to_rad = std::f64::consts::PI / 180.0;
         let mut q = vec![vec![0.0; model.nq()]; n];
         for (i, coord) in model.coordinates.iter().enumerate() {
-            let scale =
-                if table.in_degrees == Some(true) && coord.motion_type == MotionType::Rotational {
-                    to_rad
-                } else {
-                    1.0
-                };
+            let scale = if table.in_degrees == Some(true) && coord.motion_type.is_rotational() {
+                to_rad
+            } else {
+                1.0
+            };
             for (r, row) in table.data.iter().enumerate() {
                 q[r][i] = match column_of[i] {
                     Some(k) => {

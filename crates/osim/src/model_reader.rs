@@ -373,12 +373,9 @@ impl<'a, 'i> Reader<'a, 'i> {
                     Some(r) => self.fixed::<2>(r)?,
                     None => [-std::f64::consts::PI, std::f64::consts::PI],
                 };
-                let motion_type = match text_of(*cn, "motion_type") {
-                    Some("rotational") | None => MotionType::Rotational,
-                    Some("translational") => MotionType::Translational,
-                    Some("coupled") => MotionType::Coupled,
-                    Some(other) => return self.err(*cn, format!("unknown motion_type `{other}`")),
-                };
+                // Set from the joint below: OpenSim 4.6 derives every coordinate's motion type
+                // from its joint and ignores a 3.x file's `motion_type` element.
+                let motion_type = MotionType::Rotational;
                 let id = CoordId(coordinates.len());
                 if coord_index.insert(name.clone(), id).is_some() {
                     return self.err(*cn, format!("duplicate coordinate name `{name}`"));
@@ -405,12 +402,8 @@ impl<'a, 'i> Reader<'a, 'i> {
                 .map(|c| coord_index[&Self::name_of(*c)])
                 .collect();
             let (kind, types) = self.joint_kind(rj, &coords, &coord_index)?;
-            if version >= 40000
-                || child(rj.coords.first().copied().unwrap_or(rj.node), "motion_type").is_none()
-            {
-                for (c, t) in coords.iter().zip(types) {
-                    coordinates[c.0].motion_type = t;
-                }
+            for (c, t) in coords.iter().zip(types) {
+                coordinates[c.0].motion_type = t;
             }
             let child_b = body_index[&rj.child_body];
             bodies[child_b].joint = Some(JointId(ji));
@@ -1203,7 +1196,8 @@ pub fn format_model_info(model: &Model) -> String {
         let (scale, unit, kind) = match c.motion_type {
             MotionType::Rotational => (deg, "deg", "rotational"),
             MotionType::Translational => (1.0, "m", "translational"),
-            MotionType::Coupled => (deg, "deg", "coupled"),
+            // Not an angle: OpenSim reads and writes its values as they stand.
+            MotionType::Coupled => (1.0, "", "coupled"),
         };
         let mut flags = String::new();
         if c.locked {

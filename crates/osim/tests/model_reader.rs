@@ -2,8 +2,8 @@
 //! (reference produced by `tests/reference/opensim_reference.py`), plus error paths.
 
 use model::multibody::{
-    center_of_mass, forward_kinematics_position, rnea, BodyId, ContactShape, Data, ExternalWrench,
-    ForceElement, JointKind, Model, MotionType,
+    center_of_mass, forward_kinematics_acceleration, forward_kinematics_position, rnea, BodyId,
+    ContactShape, Data, ExternalWrench, ForceElement, JointKind, Model, MotionType,
 };
 use osim::model_reader::{format_model_info, parse_model, read_model, ModelError};
 use spatial::{Mat3, Vec3};
@@ -38,7 +38,7 @@ fn by_name(model: &Model, map: &serde_json::Value) -> Vec<f64> {
         .collect()
 }
 
-/// Every shared model: total mass (1e-12 relative), whole-body COM at the default pose and at a
+/// Every shared model: total mass (1e-12 relative), each coordinate's motion type, whole-body COM at the default pose and at a
 /// seeded pose, every body's ground transform at that pose, and inverse dynamics with gravity
 /// and inertia only.
 ///
@@ -73,6 +73,14 @@ fn models_match_opensim() {
             "{key}: mass {}",
             model.total_mass()
         );
+        for c in &model.coordinates {
+            assert_eq!(
+                motion_type_name(c.motion_type),
+                r["motion_types"][&c.name].as_str().unwrap(),
+                "{key}: motion type of {}",
+                c.name
+            );
+        }
 
         let mut data = Data::<f64>::new(&model);
         forward_kinematics_position(&model, &mut data, &model.default_q());
@@ -313,17 +321,47 @@ fn distributed_models_match_opensim() {
 /// subtree, which `rnea` adds when they are given as external loads of opposite sign.
 /// Our kinematics is the exact time derivative (`model`'s
 /// `velocities_and_accelerations_are_time_derivatives`, whose foot joint has this coupling);
-/// the reference script shows OpenSim's tibia acceleration departing from the derivative of
-/// OpenSim's own tibia velocity by that δα.
+/// OpenSim's tibia acceleration departs from the derivative of OpenSim's own tibia velocity
+/// by that δα (`simbody_function_based_acceleration_departs_from_the_derivative`).
 fn simbody_function_based_loads(
     model: &Model,
     data: &mut Data<f64>,
     q: &[f64],
     u: &[f64],
 ) -> Vec<ExternalWrench<f64>> {
-    forward_kinematics_position(model, data, q);
     let mut loads = Vec::new();
-    for joint in &model.joints {
+    for (ji, d_alpha) in simbody_function_based_extra_acceleration(model, data, q, u) {
+        let joint = &model.joints[ji];
+        let world_from_m = data.world_from_body[joint.child.0].compose(&joint.child_from_joint);
+        let p_m = world_from_m.translation;
+        for b in subtree(model, joint.child) {
+            let body = &model.bodies[b.0];
+            let x = data.world_from_body[b.0];
+            let com = x.apply_point(&body.mass_center);
+            let r = x.rotation;
+            let i_world = r.mul_mat(&body.inertia).mul_mat(&r.transpose());
+            loads.push(ExternalWrench {
+                body: b,
+                force_in_world: d_alpha.cross(&(com - p_m)).scale(-body.mass),
+                point_in_world: com,
+                torque_in_world: -i_world.mul_vec(&d_alpha),
+            });
+        }
+    }
+    loads
+}
+
+/// δα in ground of every CustomJoint where Simbody's rule departs from the exact term (see
+/// [`simbody_function_based_loads`]), by joint index; leaves `data` at `q`'s poses.
+fn simbody_function_based_extra_acceleration(
+    model: &Model,
+    data: &mut Data<f64>,
+    q: &[f64],
+    u: &[f64],
+) -> Vec<(usize, Vec3<f64>)> {
+    forward_kinematics_position(model, data, q);
+    let mut out = Vec::new();
+    for (ji, joint) in model.joints.iter().enumerate() {
         let JointKind::Spatial(st) = &joint.kind else {
             continue;
         };
@@ -374,24 +412,60 @@ fn simbody_function_based_loads(
             continue;
         }
         let world_from_f = data.world_from_body[joint.parent.0].compose(&joint.parent_from_joint);
-        let d_alpha = world_from_f.rotation.mul_vec(&d_alpha_f);
-        let world_from_m = data.world_from_body[joint.child.0].compose(&joint.child_from_joint);
-        let p_m = world_from_m.translation;
-        for b in subtree(model, joint.child) {
-            let body = &model.bodies[b.0];
-            let x = data.world_from_body[b.0];
-            let com = x.apply_point(&body.mass_center);
-            let r = x.rotation;
-            let i_world = r.mul_mat(&body.inertia).mul_mat(&r.transpose());
-            loads.push(ExternalWrench {
-                body: b,
-                force_in_world: d_alpha.cross(&(com - p_m)).scale(-body.mass),
-                point_in_world: com,
-                torque_in_world: -i_world.mul_vec(&d_alpha),
-            });
-        }
+        out.push((ji, world_from_f.rotation.mul_vec(&d_alpha_f)));
     }
-    loads
+    out
+}
+
+/// The evidence that the Rajagopal gap is Simbody's and not ours: OpenSim's angular
+/// acceleration of `tibia_r` departs from the central difference of OpenSim's own angular
+/// velocity along the state's trajectory (both recorded by the reference script), ours agrees
+/// with that derivative, and the departure is the walker knee's δα of
+/// [`simbody_function_based_loads`]. Tolerance 1e-9 rad/s²: the derivative is a Richardson
+/// extrapolation of central differences (error O(h⁴) at h = 1e-4 s) stored to 12 digits
+/// (|α| ~50 rad/s²); the departure is ~1e-3 rad/s².
+#[test]
+fn simbody_function_based_acceleration_departs_from_the_derivative() {
+    let r = &models_reference()["rajagopal_lai_uhlrich_2023"];
+    let model = read_model(&data_dir().join(r["file"].as_str().unwrap())).unwrap();
+    let evidence = &r["acceleration_evidence"];
+    let st = &r["states"][evidence["state"].as_u64().unwrap() as usize];
+    let (q, u, udot) = (
+        by_name(&model, &st["q"]),
+        by_name(&model, &st["u"]),
+        by_name(&model, &st["udot"]),
+    );
+    let body = model.body_id(evidence["body"].as_str().unwrap()).unwrap();
+    let mut data = Data::<f64>::new(&model);
+    forward_kinematics_acceleration(&model, &mut data, &q, &u, &udot);
+    let ours = data.angular_acceleration[body.0];
+    let [x, y, z] = vec3(&evidence["derivative_of_angular_velocity"]);
+    let derivative = Vec3::new(x, y, z);
+    let [x, y, z] = vec3(&evidence["simbody_angular_acceleration"]);
+    let simbody = Vec3::new(x, y, z);
+    let knee = model.bodies[body.0].joint.unwrap();
+    let d_alpha = simbody_function_based_extra_acceleration(&model, &mut data, &q, &u)
+        .into_iter()
+        .find(|(j, _)| *j == knee.0)
+        .map(|(_, a)| a)
+        .unwrap();
+    for k in 0..3 {
+        assert!(
+            (ours[k] - derivative[k]).abs() < 1e-6,
+            "ours {ours:?} vs {derivative:?}"
+        );
+        assert!(
+            (simbody[k] - ours[k] - d_alpha[k]).abs() < 1e-9,
+            "Simbody {simbody:?} − ours {ours:?} vs δα {d_alpha:?}"
+        );
+    }
+    assert!(d_alpha.norm() > 1e-3, "δα {d_alpha:?} should be visible");
+    eprintln!(
+        "tibia_r: |ours − derivative| {:.1e}, |Simbody − ours| {:.1e}, |Simbody − ours − δα| {:.1e} rad/s²",
+        (ours - derivative).norm(),
+        (simbody - ours).norm(),
+        (simbody - ours - d_alpha).norm()
+    );
 }
 
 /// A body and every body below it.
@@ -412,7 +486,7 @@ fn subtree(model: &Model, root: BodyId) -> Vec<BodyId> {
 
 /// The paper's 3.x sprinter: 37 coordinates, 20 bodies + ground, 92 muscles, the contact
 /// geometry the file holds (13 spheres and the ground half-space), 13 HuntCrossleyForces,
-/// and motion types from the 3.x `motion_type` elements.
+/// and motion types as OpenSim 4.6 derives them from the joints.
 #[test]
 fn sprint_model_3x_contents() {
     let path = data_dir().join("haralabidis2022_sprint/sprinter_hamner37dof_contact.osim");

@@ -660,12 +660,10 @@ pub fn synthesise_demo_data(
         ik.data.push(
             (0..nq)
                 .map(|i| {
-                    if model.coordinates[i].motion_type
-                        == model::multibody::MotionType::Translational
-                    {
-                        row[i]
-                    } else {
+                    if model.coordinates[i].motion_type.is_rotational() {
                         row[i].to_degrees()
+                    } else {
+                        row[i]
                     }
                 })
                 .collect(),

@@ -852,7 +852,7 @@ impl Moco2dProblem {
             let coord = &self.model.coordinates[c];
             let b = match cfg.coordinate_bounds.get(&coord.name) {
                 Some([lo, hi]) => {
-                    let f = if coord.motion_type == model::multibody::MotionType::Rotational {
+                    let f = if coord.motion_type.is_rotational() {
                         std::f64::consts::PI / 180.0
                     } else {
                         1.0

@@ -15,7 +15,6 @@
 //! contact forces at the solution vs the filtered plate data), in body weights (m·|g|):
 //! anterior–posterior = ground x, vertical = y, medio-lateral = z.
 
-use model::multibody::MotionType;
 use model::Model;
 use serde::Serialize;
 
@@ -121,7 +120,8 @@ pub enum CoordinateGroup {
     PelvisOrientation,
     PelvisTranslation,
     JointAngle,
-    /// Translational coordinates of non-root joints (none in the sprint models): not in Table 1.
+    /// Translational and Coupled coordinates of non-root joints (none in the sprint models):
+    /// not angles in degrees, so not in Table 1.
     Other,
 }
 
@@ -132,7 +132,7 @@ pub fn coordinate_groups(model: &Model) -> Vec<CoordinateGroup> {
         .iter()
         .map(|c| {
             let root = model.joints[c.joint.0].parent.0 == 0;
-            let rotational = c.motion_type != MotionType::Translational;
+            let rotational = c.motion_type.is_rotational();
             match (root, rotational) {
                 (true, true) => CoordinateGroup::PelvisOrientation,
                 (true, false) => CoordinateGroup::PelvisTranslation,

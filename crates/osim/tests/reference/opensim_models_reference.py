@@ -8,7 +8,9 @@ accelerations large enough to make the velocity-product terms matter (|u| <= 5, 
 the ground transform of every body (first two states), the centre of mass, and inverse dynamics
 (InverseDynamicsSolver, all forces disabled so only gravity and inertia remain; constraints are
 ignored, as the ID tool ignores them). For the Rajagopal model, which has Coupled coordinates,
-OpenSim's InverseDynamicsTool is run once on a still motion of eight rows (its GCV splines
+the tibia's angular acceleration is
+recorded beside the derivative of its angular velocity (they differ: Simbody's FunctionBased
+mobilizer, see model_reader.rs), and OpenSim's InverseDynamicsTool is run once on a still motion of eight rows (its GCV splines
 need at least six) to record its column labels.
 
 Run from this directory:  python3 opensim_models_reference.py
@@ -135,6 +137,50 @@ def reference(path, seed):
     return out
 
 
+def acceleration_evidence(path, st, body_name, step=1e-4):
+    """Simbody's angular acceleration of a body at the state `st`, and the time derivative of
+    Simbody's own angular velocity of that body (central differences at steps `step` and
+    `step`/2 combined by Richardson extrapolation, error O(step^4)) along
+    q(t) = q + u t + u_dot t^2 / 2, u(t) = u + u_dot t (q_dot = u for CustomJoints). The two
+    agree unless Simbody's velocity-product term is not the derivative of its velocity."""
+    model = without_forces(path)
+    state = model.initSystem()
+    coords = model.getCoordinateSet()
+    n = coords.getSize()
+    order = mobility_order(state, coords)
+    body = model.getBodySet().get(body_name)
+
+    def at(t):
+        for i in range(n):
+            c = coords.get(i)
+            name = c.getName()
+            c.setLocked(state, False)
+            c.setValue(state, st["q"][name] + st["u"][name] * t + 0.5 * st["udot"][name] * t * t,
+                       False)
+            c.setSpeedValue(state, st["u"][name] + st["udot"][name] * t)
+        model.realizeVelocity(state)
+        w = body.getAngularVelocityInGround(state)
+        return np.array([w.get(i) for i in range(3)])  # unrounded: it is differenced
+
+    def central(h):
+        return (at(h) - at(-h)) / (2 * h)
+
+    derivative = (4 * central(step / 2) - central(step)) / 3
+    at(0.0)
+    a = osim.Vector(state.getNU(), 0.0)
+    for k, name in enumerate(order):
+        a.set(k, st["udot"][name])
+    accelerations = osim.VectorOfSpatialVec()
+    model.getMatterSubsystem().calcBodyAccelerationFromUDot(state, a, accelerations)
+    alpha = accelerations.get(int(body.getMobilizedBodyIndex())).get(0)
+    return {
+        "body": body_name,
+        "state": 0,
+        "simbody_angular_acceleration": vec(alpha),
+        "derivative_of_angular_velocity": [g(x) for x in derivative],
+    }
+
+
 def id_tool_labels(path):
     """The column labels of OpenSim's InverseDynamicsTool output for `path`."""
     model = osim.Model(path)
@@ -172,8 +218,11 @@ def main():
     result = {}
     for seed, (key, rel) in enumerate(MODELS.items(), start=100):
         result[key] = {"file": rel, **reference(os.path.join(DATA, rel), seed)}
-    result["rajagopal_lai_uhlrich_2023"]["id_tool_labels"] = id_tool_labels(
-        os.path.join(DATA, MODELS["rajagopal_lai_uhlrich_2023"]))
+    rajagopal = result["rajagopal_lai_uhlrich_2023"]
+    path = os.path.join(DATA, MODELS["rajagopal_lai_uhlrich_2023"])
+    rajagopal["id_tool_labels"] = id_tool_labels(path)
+    rajagopal["acceleration_evidence"] = acceleration_evidence(path, rajagopal["states"][0],
+                                                               "tibia_r")
     with open(os.path.join(HERE, "opensim_models_reference.json"), "w") as f:
         json.dump(result, f, separators=(",", ":"))
 

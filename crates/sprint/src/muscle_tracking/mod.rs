@@ -24,7 +24,6 @@ use model::contact::CalibratedContactParameters;
 use model::elements::{
     air_density, samozino_frontal_area, ActuatorRole, AirDrag, CoordinateActuator, RotationalSpring,
 };
-use model::multibody::MotionType;
 use model::muscle::degroote_muscles;
 use model::path::polynomial::{
     fit_polynomials, ranges_covering_motion, PolynomialFitSettings, PolynomialSet,
@@ -188,7 +187,7 @@ impl Rmsd {
 }
 
 fn is_rotational(model: &model::Model, c: usize) -> bool {
-    model.coordinates[c].motion_type != MotionType::Translational
+    model.coordinates[c].motion_type.is_rotational()
 }
 
 /// The model of a 2022 study and its data, shared by the tracking and the predictions: the

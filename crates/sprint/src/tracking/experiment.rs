@@ -5,7 +5,7 @@
 use super::TrackingError;
 use crate::study::{Foot, Scheme, Study, TimeWindow};
 use model::contact::SmoothContactParameters;
-use model::multibody::{ContactShape, ForceElement, JointKind, MotionType};
+use model::multibody::{ContactShape, ForceElement, JointKind};
 use model::{BodyId, Model};
 use signal::{BSpline, Butterworth};
 use std::path::{Path, PathBuf};
@@ -665,7 +665,8 @@ fn contact_setup(study: &Study, model: &Model) -> Result<ContactSetup, TrackingE
     })
 }
 
-/// Whether a coordinate is rotational (degrees at the I/O edges) or translational (metres).
+/// Whether a coordinate is rotational (degrees at the I/O edges) or not (metres, or a
+/// Coupled coordinate's own units, written as they stand, as OpenSim does).
 pub fn is_rotational(model: &Model, i: usize) -> bool {
-    model.coordinates[i].motion_type != MotionType::Translational
+    model.coordinates[i].motion_type.is_rotational()
 }
