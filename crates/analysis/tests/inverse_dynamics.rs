@@ -307,3 +307,50 @@ fn coordinates_file_lacking_a_model_coordinate_is_an_error() {
     assert!(!out.exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// OpenSim's motion types on a model with Coupled coordinates (the Rajagopal model's
+/// patellofemoral `knee_angle_r_beta`): the output columns are the ones OpenSim 4.6's
+/// InverseDynamicsTool writes for this model (recorded by
+/// `osim/tests/reference/opensim_models_reference.py`: `knee_angle_r_moment` but
+/// `knee_angle_r_beta_force`), and a table in degrees converts the Rotational column only,
+/// as OpenSim's `SimbodyEngine::scaleRotationalDofColumns` does.
+#[test]
+fn coupled_coordinates_follow_opensim() {
+    let model = read_model(&data("opensim_models/RajagopalLaiUhlrich2023.osim")).unwrap();
+    let n = model.nq();
+    let kin = Kinematics {
+        time: vec![0.0],
+        q: vec![model.default_q()],
+        u: vec![vec![0.0; n]],
+        udot: vec![vec![0.0; n]],
+    };
+    let r = inverse_dynamics(&model, &kin, None, &InverseDynamicsSettings::default()).unwrap();
+    for label in [
+        "knee_angle_r_moment",
+        "knee_angle_r_beta_force",
+        "knee_angle_l_beta_force",
+        "pelvis_tx_force",
+        "pelvis_tilt_moment",
+    ] {
+        assert!(
+            r.labels.iter().any(|l| l == label),
+            "{label} in {:?}",
+            r.labels
+        );
+    }
+    assert!(!r.labels.iter().any(|l| l == "knee_angle_r_beta_moment"));
+
+    let table = Table {
+        name: "degrees".into(),
+        column_labels: vec!["knee_angle_r".into(), "knee_angle_r_beta".into()],
+        time: vec![0.0, 0.1, 0.2],
+        data: vec![vec![30.0, 0.5]; 3],
+        in_degrees: Some(true),
+        metadata: vec![],
+    };
+    let traj = analysis::motion::CoordinateTrajectory::from_table(&model, &table).unwrap();
+    let knee = model.coordinate_id("knee_angle_r").unwrap().0;
+    let beta = model.coordinate_id("knee_angle_r_beta").unwrap().0;
+    assert!((traj.q[0][knee] - 30f64.to_radians()).abs() < 1e-15);
+    assert_eq!(traj.q[0][beta], 0.5);
+}

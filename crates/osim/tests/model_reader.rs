@@ -157,7 +157,7 @@ fn motion_type_name(t: MotionType) -> &'static str {
 /// the velocity-product terms are large.
 ///
 /// Tolerances (the issue's): transforms and COM 1e-9 m (both sides evaluate the same
-/// formulas; we measure ~1e-14); inverse dynamics 1e-6·(1 + |τ|). The default pose: OpenSim's
+/// formulas; the reference holds 12 digits); inverse dynamics 1e-6·(1 + |τ|). The default pose: OpenSim's
 /// assembler satisfies the couplers to its accuracy (1e-9) and nudges independent
 /// coordinates by up to that much, where `default_q` holds them exactly, so default values and
 /// COM agree to 1e-8.
@@ -423,7 +423,7 @@ fn simbody_function_based_extra_acceleration(
 /// with that derivative, and the departure is the walker knee's δα of
 /// [`simbody_function_based_loads`]. Tolerance 1e-9 rad/s²: the derivative is a Richardson
 /// extrapolation of central differences (error O(h⁴) at h = 1e-4 s) stored to 12 digits
-/// (|α| ~50 rad/s²); the departure is ~1e-3 rad/s².
+/// (|α| below 100 rad/s²); the departure must exceed 1e-3 rad/s² to count as shown.
 #[test]
 fn simbody_function_based_acceleration_departs_from_the_derivative() {
     let r = &models_reference()["rajagopal_lai_uhlrich_2023"];

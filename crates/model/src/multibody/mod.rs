@@ -22,7 +22,22 @@
 //!
 //! Constraints: `CoordinateCouplerConstraint`s are read and reported ([`Model::constraints`])
 //! but not enforced by these algorithms, exactly as OpenSim's InverseDynamicsTool ignores them.
-//! `locked` and `clamped` are kept as data; the algorithms take q as given.
+//! `locked` and `clamped` are kept as data; the algorithms take q as given. The one place the
+//! couplers act is [`Model::default_q`], which, like OpenSim's `initSystem`, starts from the
+//! pose that satisfies them.
+//!
+//! The velocity-product terms are the exact time derivatives of the velocities. OpenSim 4.6
+//! departs from them for a `CustomJoint` in which one mobility moves more than the rotation
+//! axis of its own index (a coordinate driving two or three rotations, as the walker knee's
+//! `knee_angle_r` drives all three): Simbody's `MobilizedBody::FunctionBased` builds the
+//! rate of the second and third rotation axes from the angular velocity of the first
+//! mobility and of all but the third (`buildHdot` in `Simbody/src/MobilizedBodyImpl.h`), not
+//! from the rates of the preceding rotations, which adds θ̇₂θ̇₃ (e₃ × e₂) to the child's angular
+//! acceleration. OpenSim's inverse dynamics of such models therefore differs from ours by the
+//! generalized forces of that acceleration; `osim`'s `distributed_models_match_opensim`
+//! reproduces OpenSim's figures once the term is added, and
+//! `simbody_function_based_acceleration_departs_from_the_derivative` shows OpenSim's tibia
+//! acceleration departing by it from the derivative of OpenSim's own tibia velocity.
 //!
 //! Not supported (the reader says so): other joint types (Gimbal, Ellipsoid,
 //! ScapulothoracicJoint, …), reversed joints, a transform axis that is a function of several
@@ -300,8 +315,9 @@ impl Model {
     /// The default pose as OpenSim's `initSystem` makes it: each coordinate's `default_value`,
     /// then every enabled `CoordinateCouplerConstraint` satisfied by setting its dependent
     /// coordinate to the function of its independent one. OpenSim's assembler does the same
-    /// at `initSystem` (e.g. leg39's `tib_ty_r`, default 0, becomes f(`knee_angle_r`) = −0.46 m),
-    /// so a model with couplers is never in its file's default values there. The assembler
+    /// at `initSystem` (e.g. leg39's `tib_ty_r`, default 0 in the file, becomes its coupler's
+    /// function of `knee_angle_r`), so a model with couplers is not in its file's default
+    /// values there. The assembler
     /// solves all constraints together by least squares, moving independent coordinates too,
     /// by no more than its accuracy (`assembly_accuracy`, 1e-9); here they are held exactly.
     /// The couplers are applied in order, as many passes as there are couplers, so that a
