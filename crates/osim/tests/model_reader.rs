@@ -151,7 +151,8 @@ fn motion_type_name(t: MotionType) -> &'static str {
 }
 
 /// The five models distributed with OpenSim (`../shared/data/opensim_models`, reference by
-/// `tests/reference/opensim_models_reference.py`): mass, motion types, the default pose
+/// `tests/reference/opensim_models_reference.py`): mass, motion types, the coordinates'
+/// multibody-tree order (the ID tool's column order), the default pose
 /// OpenSim assembles at initSystem, body transforms and COM at seeded states, and inverse
 /// dynamics at three seeded (q, u, u̇) per model with |u| up to 5 and |u̇| up to 20, so that
 /// the velocity-product terms are large.
@@ -191,6 +192,18 @@ fn distributed_models_match_opensim() {
             model.coordinates.len(),
             r["motion_types"].as_object().unwrap().len()
         );
+        let tree_order: Vec<&str> = model
+            .coordinates_in_tree_order()
+            .iter()
+            .map(|c| model.coordinates[c.0].name.as_str())
+            .collect();
+        let mobility_order: Vec<&str> = r["mobility_order"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| c.as_str().unwrap())
+            .collect();
+        assert_eq!(tree_order, mobility_order, "{key}: multibody-tree order");
 
         let mut data = Data::<f64>::new(&model);
         let q_default = model.default_q();

@@ -3,7 +3,8 @@
 For each model of ../shared/data/opensim_models: total mass; the default state OpenSim makes
 at initSystem (coordinate values after its assembler has satisfied the constraints, and the
 whole-body centre of mass there); each coordinate's motion type as `Coordinate.getMotionType()`
-reports it; and at three seeded states within the coordinate ranges, with speeds and
+reports it; the coordinates in Simbody's mobility order (the ID tool's column order); and at
+three seeded states within the coordinate ranges, with speeds and
 accelerations large enough to make the velocity-product terms matter (|u| <= 5, |u_dot| <= 20),
 the ground transform of every body (first two states), the centre of mass, and inverse dynamics
 (InverseDynamicsSolver, all forces disabled so only gravity and inertia remain; constraints are
@@ -91,6 +92,8 @@ def reference(path, seed):
         },
     }
     order = mobility_order(state, coords)
+    # Simbody's mobility order: the ID tool's column order.
+    out["mobility_order"] = order
     rng = np.random.default_rng(seed)
     states = []
     for index in range(STATES):
