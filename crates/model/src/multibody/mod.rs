@@ -317,9 +317,10 @@ impl Model {
     /// coordinate to the function of its independent one. OpenSim's assembler does the same
     /// at `initSystem` (e.g. leg39's `tib_ty_r`, default 0 in the file, becomes its coupler's
     /// function of `knee_angle_r`), so a model with couplers is not in its file's default
-    /// values there. The assembler
-    /// solves all constraints together by least squares, moving independent coordinates too,
-    /// by no more than its accuracy (`assembly_accuracy`, 1e-9); here they are held exactly.
+    /// values there. The assembler solves all constraints together by least squares, moving
+    /// independent coordinates too, by no more than its accuracy (`assembly_accuracy`, 1e-9 by
+    /// default); here they are held exactly. Couplers of several independent coordinates are
+    /// not applied.
     /// The couplers are applied in order, as many passes as there are couplers, so that a
     /// chain (a dependent coordinate that is another coupler's independent one) settles.
     pub fn default_q(&self) -> Vec<f64> {
