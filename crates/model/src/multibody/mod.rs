@@ -22,7 +22,22 @@
 //!
 //! Constraints: `CoordinateCouplerConstraint`s are read and reported ([`Model::constraints`])
 //! but not enforced by these algorithms, exactly as OpenSim's InverseDynamicsTool ignores them.
-//! `locked` and `clamped` are kept as data; the algorithms take q as given.
+//! `locked` and `clamped` are kept as data; the algorithms take q as given. The one place the
+//! couplers act is [`Model::default_q`], which, like OpenSim's `initSystem`, starts from the
+//! pose that satisfies them.
+//!
+//! The velocity-product terms are the exact time derivatives of the velocities. OpenSim 4.6
+//! departs from them for a `CustomJoint` in which one mobility moves more than the rotation
+//! axis of its own index (a coordinate driving two or three rotations, as the walker knee's
+//! `knee_angle_r` drives all three): Simbody's `MobilizedBody::FunctionBased` builds the
+//! rate of the second and third rotation axes from the angular velocity of the first
+//! mobility and of all but the third (`buildHdot` in `Simbody/src/MobilizedBodyImpl.h`), not
+//! from the rates of the preceding rotations, which adds θ̇₂θ̇₃ (e₃ × e₂) to the child's angular
+//! acceleration. OpenSim's inverse dynamics of such models therefore differs from ours by the
+//! generalized forces of that acceleration; `osim`'s `distributed_models_match_opensim`
+//! reproduces OpenSim's figures once the term is added, and
+//! `simbody_function_based_acceleration_departs_from_the_derivative` shows OpenSim's tibia
+//! acceleration departing by it from the derivative of OpenSim's own tibia velocity.
 //!
 //! Not supported (the reader says so): other joint types (Gimbal, Ellipsoid,
 //! ScapulothoracicJoint, …), reversed joints, a transform axis that is a function of several
@@ -75,13 +90,46 @@ pub struct Body {
     pub joint: Option<JointId>,
 }
 
-/// How a coordinate displaces its joint.
+/// How a coordinate displaces its joint, as OpenSim's `Coordinate::getMotionType()` reports it.
+///
+/// Fixed by the joint type for Pin, Slider, Universal, Planar, Ball and Free joints. For a
+/// `CustomJoint` OpenSim derives it from the transform axes that name the coordinate
+/// (`CustomJoint::constructCoordinates`, OpenSim 4.6): the axes are visited in order (three
+/// rotations, then three translations); an axis whose function is a `LinearFunction` of slope
+/// ±1 (any intercept) makes the coordinate Rotational (a rotation axis) or Translational (a
+/// translation axis), overriding what an earlier axis said; any other function makes it
+/// Coupled unless an earlier axis already made it Rotational or Translational. So the walker
+/// knee's `knee_angle_r` (rotation1 linear, the others polynomials) is Rotational, while the
+/// patellofemoral `knee_angle_r_beta` (every axis a spline or polynomial) is Coupled.
+/// 3.x files are read the same way: OpenSim 4.6 derives the type and ignores `motion_type`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MotionType {
     Rotational,
     Translational,
-    /// A coordinate driving an axis through a non-identity function (e.g. a knee translation).
+    /// Driven through functions only (e.g. the patellofemoral coordinates), never as a pure
+    /// rotation or translation of an axis.
     Coupled,
+}
+
+impl MotionType {
+    /// Whether values of the coordinate are angles that tables state in degrees when they say
+    /// `inDegrees=yes`. OpenSim converts Rotational coordinates only
+    /// (`SimbodyEngine::scaleRotationalDofColumns`): a Coupled coordinate's column is read
+    /// and written as it stands, as a Translational one's.
+    pub fn is_rotational(self) -> bool {
+        self == MotionType::Rotational
+    }
+
+    /// The suffix of the coordinate's generalized force in OpenSim's inverse-dynamics output:
+    /// `_moment` for a Rotational coordinate, `_force` for Translational and Coupled ones
+    /// (`InverseDynamicsTool::run`).
+    pub fn generalized_force_suffix(self) -> &'static str {
+        if self.is_rotational() {
+            "_moment"
+        } else {
+            "_force"
+        }
+    }
 }
 
 /// A generalized coordinate (OpenSim `Coordinate`). Values in SI (rad or m).
@@ -95,6 +143,18 @@ pub struct Coordinate {
     pub clamped: bool,
     pub locked: bool,
     pub joint: JointId,
+}
+
+impl Coordinate {
+    /// The coordinate's column in OpenSim's inverse-dynamics output (`knee_angle_r_moment`,
+    /// `pelvis_tx_force`, `knee_angle_r_beta_force`).
+    pub fn generalized_force_label(&self) -> String {
+        format!(
+            "{}{}",
+            self.name,
+            self.motion_type.generalized_force_suffix()
+        )
+    }
 }
 
 /// One axis of a [`SpatialTransform`]: a unit `axis` and a function of at most one coordinate.
@@ -252,8 +312,39 @@ impl Model {
     pub fn total_mass(&self) -> f64 {
         self.bodies.iter().map(|b| b.mass).sum()
     }
-    /// Default coordinate values (`default_value` of each coordinate).
+    /// The default pose as OpenSim's `initSystem` makes it: each coordinate's `default_value`,
+    /// then every enabled `CoordinateCouplerConstraint` satisfied by setting its dependent
+    /// coordinate to the function of its independent one. OpenSim's assembler does the same
+    /// at `initSystem` (e.g. leg39's `tib_ty_r`, default 0 in the file, becomes its coupler's
+    /// function of `knee_angle_r`), so a model with couplers is not in its file's default
+    /// values there. The assembler solves all constraints together by least squares, moving
+    /// independent coordinates too, by no more than its accuracy (`assembly_accuracy`, 1e-9 by
+    /// default); here they are held exactly. Couplers of several independent coordinates are
+    /// not applied.
+    /// The couplers are applied in order, as many passes as there are couplers, so that a
+    /// chain (a dependent coordinate that is another coupler's independent one) settles.
     pub fn default_q(&self) -> Vec<f64> {
+        let mut q: Vec<f64> = self.coordinates.iter().map(|c| c.default_value).collect();
+        for _ in 0..self.constraints.len() {
+            for constraint in &self.constraints {
+                let Constraint::CoordinateCoupler {
+                    independent,
+                    dependent,
+                    function,
+                    enabled,
+                    ..
+                } = constraint;
+                if let ([x], true) = (independent.as_slice(), *enabled) {
+                    q[dependent.0] = function.eval(q[x.0]).0;
+                }
+            }
+        }
+        q
+    }
+
+    /// Each coordinate's `default_value` as the file states it (see [`Model::default_q`] for
+    /// the pose OpenSim starts from).
+    pub fn default_values(&self) -> Vec<f64> {
         self.coordinates.iter().map(|c| c.default_value).collect()
     }
     /// Depth of a body below ground (ground 0).
