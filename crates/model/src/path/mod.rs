@@ -18,10 +18,12 @@
 //! Moment arms are −∂l/∂q of this length by dual numbers, exact on each smooth piece of the
 //! wrapped path. They equal OpenSim's `computeMomentArm` (tension-1 generalized forces with the
 //! tangent points frozen on the wrap body) when the wrapped path is a geodesic (sphere, planar
-//! cylinder wraps) and no constraint couples coordinates; for OpenSim's approximate ellipsoid
-//! and helical-cylinder paths they are the derivative of OpenSim's own length instead (see
-//! `tests/wrap.rs` for the measured differences). Speeds assume u = q̇.
+//! cylinder wraps) and no constraint couples coordinates (with `CoordinateCouplerConstraint`s,
+//! [`coupling::coupled_moment_arm`] turns them into OpenSim's); for OpenSim's approximate
+//! ellipsoid and helical-cylinder paths they are the derivative of OpenSim's own length instead
+//! (see `tests/wrap.rs` for the measured differences). Speeds assume u = q̇.
 
+pub mod coupling;
 pub mod polynomial;
 pub mod wrap;
 
@@ -65,6 +67,8 @@ pub enum PathError {
     TooFewPoints { muscle: String, points: usize },
     #[error("no muscle named `{0}` in the model")]
     UnknownMuscle(String),
+    #[error("constraint `{constraint}`: {what}")]
+    Coupler { constraint: String, what: String },
 }
 
 /// Options of [`MusclePaths::new`].

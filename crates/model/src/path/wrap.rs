@@ -448,8 +448,14 @@ fn cylinder<T: Scalar>(
     (action, Some(WrapContact { r1, r2, length }))
 }
 
-/// `WrapCylinder::_make_spiral_path`: the helix from r1 to r2 (length by Pythagoras on the
-/// unrolled cylinder), sliding r1/r2 axially for tangency within 0.1° when asked.
+/// `WrapCylinder::_make_spiral_path` as in OpenSim 4.6: the helix from r1 to r2, r1 turned
+/// about the axis by the signed angle θ = atan2((u × v)·z, u·v) between the radial vectors (the
+/// far-side wrap goes 2π − θ the other way) while rising the signed axial distance; its length
+/// by Pythagoras on the unrolled cylinder. With several wraps on the path, r1/r2 slide axially
+/// for tangency within 0.1°. OpenSim 4.6 samples the helix through a closure that reads r1 as
+/// it is when called, so the point near r2 is taken after r1 has been slid in the same
+/// iteration; earlier releases took both from the helix before sliding, which converges to
+/// other tangent points (0.1 mm apart on `RajagopalLaiUhlrich2023`'s gastrocnemii).
 fn cylinder_spiral<T: Scalar>(
     p1: Vec3<T>,
     p2: Vec3<T>,
@@ -460,19 +466,20 @@ fn cylinder_spiral<T: Scalar>(
     adjust_tangents: bool,
 ) -> T {
     let sense = if long_wrap { -1.0 } else { 1.0 };
+    let dn = vconst::<T>(0.0, 0.0, 1.0);
     let mut iterations = 0;
     loop {
-        let r1a = Vec3::new(T::zero(), T::zero(), r1.z);
-        let r2a = Vec3::new(T::zero(), T::zero(), r2.z);
-        let axial = r2a - r1a;
-        let uu = (*r1 - r1a) * (T::one() / radius);
-        let vv = (*r2 - r2a) * (T::one() / radius);
-        let mut theta = acos_clamped(uu.dot(&vv) / (uu.norm() * vv.norm()));
+        let axial = r2.z - r1.z;
+        let (uu, vv) = (
+            Vec3::new(r1.x, r1.y, T::zero()),
+            Vec3::new(r2.x, r2.y, T::zero()),
+        );
+        let mut theta = uu.cross(&vv).z.atan2(uu.dot(&vv));
         if long_wrap {
             theta = T::from_f64(2.0 * PI) - theta;
         }
         let x = theta * radius;
-        let length = (x * x + axial.norm_squared()).sqrt();
+        let length = (x * x + axial * axial).sqrt();
         if !adjust_tangents {
             return length;
         }
@@ -480,15 +487,13 @@ fn cylinder_spiral<T: Scalar>(
         if segments < 2 || iterations >= CYLINDER_MAX_ITERATIONS {
             return length;
         }
-        let ax = unit(uu.cross(&vv));
-        let spiral_point = |t: f64| {
-            let rot = Mat3::from_axis_angle(&ax, theta * (sense * t));
-            r1a + rot.mul_vec(&uu).scale_f64(radius) + axial.scale_f64(t)
+        let spiral_point = |from: &Vec3<T>, t: f64| {
+            Mat3::rot_z(theta * (sense * t)).mul_vec(from) + dn * (axial * t)
         };
         let t = 1.0 / segments as f64;
-        let w1 = spiral_point(t);
-        let w2 = spiral_point(1.0 - t);
+        let w1 = spiral_point(r1, t);
         let adjusted1 = adjust_tangent_point(p1, r1, w1);
+        let w2 = spiral_point(r1, 1.0 - t);
         let adjusted2 = adjust_tangent_point(p2, r2, w2);
         if !(adjusted1 || adjusted2) {
             return length;
