@@ -107,6 +107,33 @@ fn last_component(p: &str) -> &str {
         .unwrap_or("")
 }
 
+/// What an element the reader does not model acts on, from the properties OpenSim's force and
+/// constraint elements name it by: its coordinate (with `CoordinateLimitForce`'s limits, in the
+/// file's units), or its two frames or bodies. Empty when it names none of these.
+fn element_detail(node: Node) -> String {
+    let text = |name: &str| text_of(node, name).map(|t| last_component(t).to_string());
+    if let Some(c) = text("coordinate").or_else(|| text("socket_coordinate")) {
+        return match (text("lower_limit"), text("upper_limit")) {
+            (Some(lo), Some(hi)) => format!("on `{c}` outside [{lo}, {hi}]"),
+            _ => format!("on `{c}`"),
+        };
+    }
+    let pair = [
+        ("socket_frame1", "socket_frame2"),
+        ("frame1", "frame2"),
+        ("socket_body1", "socket_body2"),
+        ("body1", "body2"),
+        ("socket_body_1", "socket_body_2"),
+        ("body_1", "body_2"),
+    ]
+    .iter()
+    .find_map(|(a, b)| Some((text(a)?, text(b)?)));
+    match pair {
+        Some((a, b)) => format!("between `{a}` and `{b}`"),
+        None => String::new(),
+    }
+}
+
 const JOINT_TYPES: [&str; 8] = [
     "CustomJoint",
     "PinJoint",
@@ -472,6 +499,7 @@ impl<'a, 'i> Reader<'a, 'i> {
                         name: Self::name_of(gn),
                         type_name: other.into(),
                         set: "ContactGeometrySet".into(),
+                        detail: element_detail(gn),
                     });
                     continue;
                 }
@@ -512,6 +540,7 @@ impl<'a, 'i> Reader<'a, 'i> {
                         name: Self::name_of(wn),
                         type_name: other.into(),
                         set: format!("WrapObjectSet of `{bname}`"),
+                        detail: element_detail(wn),
                     });
                     continue;
                 }
@@ -699,11 +728,22 @@ impl<'a, 'i> Reader<'a, 'i> {
                         transition_velocity: self.f64_or(fnode, "transition_velocity", 0.01)?,
                     }));
                 }
-                _ => unsupported.push(UnsupportedElement {
-                    name,
-                    type_name,
-                    set: set.into(),
-                }),
+                _ => {
+                    let mut detail = element_detail(fnode);
+                    // CoordinateLimitForce's limits are in degrees for a rotational coordinate.
+                    let rotational = text_of(fnode, "coordinate")
+                        .and_then(|c| coordinates.iter().find(|k: &&Coordinate| k.name == c))
+                        .is_some_and(|k| k.motion_type != MotionType::Translational);
+                    if type_name == "CoordinateLimitForce" && rotational {
+                        detail.push_str(" deg");
+                    }
+                    unsupported.push(UnsupportedElement {
+                        name,
+                        type_name,
+                        set: set.into(),
+                        detail,
+                    })
+                }
             }
         }
 
@@ -714,6 +754,7 @@ impl<'a, 'i> Reader<'a, 'i> {
                     name: Self::name_of(cn),
                     type_name: cn.tag_name().name().into(),
                     set: "ConstraintSet".into(),
+                    detail: element_detail(cn),
                 });
                 continue;
             }
@@ -740,6 +781,7 @@ impl<'a, 'i> Reader<'a, 'i> {
                     name: Self::name_of(n),
                     type_name: n.tag_name().name().into(),
                     set: other.into(),
+                    detail: element_detail(n),
                 });
             }
         }
@@ -1316,15 +1358,108 @@ pub fn format_model_info(model: &Model) -> String {
             );
         }
     }
-    if !model.unsupported.is_empty() {
+    let consequences = not_simulated(model);
+    if !consequences.is_empty() {
         let _ = writeln!(
             s,
-            "\nunsupported elements, ignored ({}):",
-            model.unsupported.len()
+            "\nread but not simulated, and what follows ({}):",
+            consequences.len()
         );
-        for u in &model.unsupported {
-            let _ = writeln!(s, "  {:<24} {:<26} in {}", u.name, u.type_name, u.set);
+        for line in consequences {
+            let _ = writeln!(s, "  {line}");
         }
     }
     s
+}
+
+/// One line per element kind the reader reads but sprintsim does not simulate, saying what
+/// follows for inverse dynamics and the studies: each muscle type other than De Groote's (one
+/// line per type), each `HuntCrossleyForce`, and each element listed in
+/// [`Model::unsupported`] (by its set and type). OpenSim's inverse dynamics tool applies every
+/// force `forces_to_exclude` does not name (its default names only `Muscles`), so a passive
+/// force sprintsim leaves out changes the net moments wherever that force is non-zero.
+pub fn not_simulated(model: &Model) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut types: Vec<(&str, usize)> = Vec::new();
+    for f in &model.forces {
+        if let ForceElement::Muscle(m) = f {
+            match types.iter_mut().find(|(t, _)| *t == m.type_name) {
+                Some((_, n)) => *n += 1,
+                None => types.push((&m.type_name, 1)),
+            }
+        }
+    }
+    for (t, n) in types {
+        if t == "DeGrooteFregly2016Muscle" {
+            continue;
+        }
+        out.push(format!(
+            "{t} ({n} muscles): paths and max_isometric_force, optimal_fiber_length, \
+             tendon_slack_length, pennation_angle_at_optimal, max_contraction_velocity are used; \
+             muscle-driven studies simulate them as De Groote 2016 muscles (their curves, the \
+             study's tendon stiffness and activation time constants), not with {t}'s own; \
+             inverse dynamics never applies muscles"
+        ));
+    }
+    for f in &model.forces {
+        if let ForceElement::HuntCrossley(c) = f {
+            out.push(format!(
+                "HuntCrossleyForce `{}` on [{}]: not simulated; contact in sprintsim is the \
+                 papers' smooth sphere-plane force (SmoothSphereHalfSpaceForce), inverse dynamics \
+                 leaves it out (OpenSim's ID tool applies it unless `forces_to_exclude` names it \
+                 or `All`), and the Moco 2D example refuses it",
+                c.name,
+                c.geometry.join(" ")
+            ));
+        }
+    }
+    for u in &model.unsupported {
+        let what = if u.detail.is_empty() {
+            format!("{} `{}`", u.type_name, u.name)
+        } else {
+            format!("{} `{}` {}", u.type_name, u.name, u.detail)
+        };
+        let consequence = if u.set.starts_with("WrapObjectSet") {
+            "not modelled; a muscle path that wraps over it is an error, or is left out with \
+             `--skip-unsupported`"
+                .to_string()
+        } else if u.set == "ContactGeometrySet" {
+            "not modelled; no contact force can use it".to_string()
+        } else if u.set == "ConstraintSet" {
+            "not enforced; inverse kinematics and simulations move the coordinates it would \
+             constrain freely (inverse dynamics ignores constraints, as OpenSim's tool does)"
+                .to_string()
+        } else if u.set == "ProbeSet" {
+            "not evaluated; probes only report, no result changes".to_string()
+        } else if u.set == "ControllerSet" {
+            "not run; its controls are not applied (studies solve for their own)".to_string()
+        } else if u.type_name.ends_with("Actuator") {
+            "not available; studies cannot control it (inverse dynamics never applies \
+             actuators, as OpenSim's tool with `Actuators` excluded)"
+                .to_string()
+        } else {
+            let effect = match u.type_name.as_str() {
+                "CoordinateLimitForce" => {
+                    "its limit torque (stiffness and damping past the limits)"
+                }
+                "ExpressionBasedCoordinateForce" | "SpringGeneralizedForce" => {
+                    "its generalized force"
+                }
+                "Ligament" | "Blankevoort1991Ligament" | "PathSpring" => {
+                    "its passive tension along its path"
+                }
+                "BushingForce" | "ExpressionBasedBushingForce" | "FunctionBasedBushingForce" => {
+                    "its force and torque between the two frames"
+                }
+                _ => "its force",
+            };
+            format!(
+                "not applied; {effect} is missing from inverse dynamics and simulations, while \
+                 OpenSim's ID tool applies it unless `forces_to_exclude` names it or `All`, so \
+                 net moments differ wherever it acts"
+            )
+        };
+        out.push(format!("{what}: {consequence}"));
+    }
+    out
 }

@@ -313,3 +313,153 @@ fn paths_match_opensim() {
         assert!(c.iter().all(|&k| k > 0), "{stem}: {c:?}");
     }
 }
+
+/// `model info` states, one line each, what follows from every element read but not
+/// simulated: the five models' muscle types, HuntCrossleyForces and CoordinateLimitForces.
+#[test]
+fn model_info_states_what_is_not_simulated() {
+    let info = |stem: &str| {
+        let model = osim::model_reader::read_model(&data_dir().join(format!("{stem}.osim")))
+            .unwrap_or_else(|e| panic!("{stem}: {e}"));
+        let text = osim::model_reader::format_model_info(&model);
+        let lines = osim::model_reader::not_simulated(&model);
+        assert!(
+            text.contains(&format!(
+                "read but not simulated, and what follows ({}):",
+                lines.len()
+            )),
+            "{text}"
+        );
+        for l in &lines {
+            assert!(text.contains(l.as_str()), "{stem}: {l}");
+        }
+        lines
+    };
+    let has = |lines: &[String], start: &str, rest: &str| {
+        assert!(
+            lines
+                .iter()
+                .any(|l| l.starts_with(start) && l.contains(rest)),
+            "no `{start}…{rest}` in {lines:#?}"
+        );
+    };
+    let muscles = "are used; muscle-driven studies simulate them as De Groote 2016 muscles";
+    let raj = info("RajagopalLaiUhlrich2023");
+    has(&raj, "Millard2012EquilibriumMuscle (80 muscles)", muscles);
+    assert_eq!(raj.len(), 1, "{raj:#?}");
+    has(
+        &info("wrist"),
+        "Schutte1993Muscle_Deprecated (25 muscles)",
+        muscles,
+    );
+    has(&info("leg39"), "Thelen2003Muscle (9 muscles)", muscles);
+    let limit = "not applied; its limit torque (stiffness and damping past the limits) is \
+                 missing from inverse dynamics and simulations, while OpenSim's ID tool applies it";
+    let contact = "not simulated; contact in sprintsim is the papers' smooth sphere-plane force";
+    let soccer = info("SoccerKickingModel");
+    has(&soccer, "Thelen2003Muscle (9 muscles)", muscles);
+    has(
+        &soccer,
+        "CoordinateLimitForce `knee_stop_r` on `knee_angle_r` outside [-120, 0] deg:",
+        limit,
+    );
+    has(
+        &soccer,
+        "CoordinateLimitForce `ankle_stop_r` on `ankle_angle_r` outside [-45, 38] deg:",
+        limit,
+    );
+    for c in [
+        "foot_ground",
+        "foot_ball",
+        "ball_ground",
+        "ball_net",
+        "goalie_ball",
+    ] {
+        has(&soccer, &format!("HuntCrossleyForce `{c}` on ["), contact);
+    }
+    assert_eq!(soccer.len(), 8, "{soccer:#?}");
+    let jumper = info("DynamicJumperModel");
+    has(&jumper, "Thelen2003Muscle (54 muscles)", muscles);
+    for (name, c) in [
+        ("LumbarExtensionLimit", "lumbar_extension"),
+        ("KneeLimit_r", "knee_angle_r"),
+        ("KneeLimit_l", "knee_angle_l"),
+    ] {
+        has(
+            &jumper,
+            &format!("CoordinateLimitForce `{name}` on `{c}` outside"),
+            limit,
+        );
+    }
+    has(&jumper, "HuntCrossleyForce `foot_r` on [platform", contact);
+    has(&jumper, "HuntCrossleyForce `foot_l` on [platform", contact);
+    assert_eq!(jumper.len(), 6, "{jumper:#?}");
+}
+
+/// The other kinds an OpenSim user's model may hold, edited into a shipped model: a bushing
+/// (its frames named), an expression-based coordinate force, a path actuator, a weld
+/// constraint, a probe and a controller each get their own consequence.
+#[test]
+fn model_info_states_consequences_of_other_kinds() {
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data");
+    let text =
+        std::fs::read_to_string(data.join("gait10dof18musc_walking/subject01.osim")).unwrap();
+    let forces = r#"<ForceSet name="forceset">
+			<objects>
+				<BushingForce name="knee_bushing">
+					<socket_frame1>/bodyset/femur_r</socket_frame1>
+					<socket_frame2>/bodyset/tibia_r</socket_frame2>
+				</BushingForce>
+				<ExpressionBasedCoordinateForce name="hip_spring">
+					<coordinate>hip_flexion_r</coordinate>
+					<expression>-10*q</expression>
+				</ExpressionBasedCoordinateForce>
+				<PathActuator name="pull"><optimal_force>1</optimal_force></PathActuator>"#;
+    let constraints = r#"<ConstraintSet name="constraintset">
+			<objects>
+				<WeldConstraint name="weld" />
+			</objects>"#;
+    let controllers = r#"<ControllerSet name="controllerset">
+			<objects>
+				<PrescribedController name="ctrl" />
+			</objects>"#;
+    let edited = text
+        .replacen("<ForceSet name=\"forceset\">\n\t\t\t<objects>", forces, 1)
+        .replacen(
+            "<ConstraintSet name=\"constraintset\">\n\t\t\t<objects />",
+            constraints,
+            1,
+        )
+        .replacen(
+            "<ControllerSet name=\"controllerset\">\n\t\t\t<objects />",
+            controllers,
+            1,
+        );
+    let model = osim::model_reader::parse_model(&edited, Path::new("edited.osim")).unwrap();
+    let lines = osim::model_reader::not_simulated(&model);
+    let has = |start: &str, rest: &str| {
+        assert!(
+            lines
+                .iter()
+                .any(|l| l.starts_with(start) && l.contains(rest)),
+            "no `{start}…{rest}` in {lines:#?}"
+        );
+    };
+    has(
+        "BushingForce `knee_bushing` between `femur_r` and `tibia_r`:",
+        "its force and torque between the two frames is missing from inverse dynamics",
+    );
+    has(
+        "ExpressionBasedCoordinateForce `hip_spring` on `hip_flexion_r`:",
+        "its generalized force is missing from inverse dynamics",
+    );
+    has(
+        "PathActuator `pull`:",
+        "not available; studies cannot control it",
+    );
+    has("WeldConstraint `weld`:", "not enforced; inverse kinematics");
+    has(
+        "PrescribedController `ctrl`:",
+        "not run; its controls are not applied",
+    );
+}

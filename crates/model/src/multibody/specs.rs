@@ -213,4 +213,7 @@ pub struct UnsupportedElement {
     pub type_name: String,
     /// Where it sat (`ForceSet`, `ConstraintSet`, …).
     pub set: String,
+    /// What it acts on, as the file names it (`on `knee_angle_r` outside [-120, 0]`,
+    /// `between `femur_r` and `tibia_r``), for reports; empty when the file names nothing.
+    pub detail: String,
 }

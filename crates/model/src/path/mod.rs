@@ -1050,6 +1050,7 @@ mod tests {
                 name: "KnThighCyl".into(),
                 type_name: "WrapDoubleCylinderObst".into(),
                 set: "WrapObjectSet of `femur`".into(),
+                detail: String::new(),
             });
         let e = MusclePaths::new(&model, None, &PathOptions::default()).unwrap_err();
         assert!(
