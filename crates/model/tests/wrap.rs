@@ -222,6 +222,17 @@ fn cylinder_matches_opensim() {
     check("wrap_cylinder", &tol, &["cyl_short_m"], &[]);
 }
 
+/// A `+x` cylinder with its axis reversed, swept to elbow flexions near π: the path goes round
+/// the far side with a negative signed angle from r1 to r2, where OpenSim 4.6 winds 2π + |θ|
+/// (releases before 4.6, and this code before, 2π − |θ|: 0.18 m shorter at 7 of 400 random
+/// poses of the same model). The wound path is no shortest path, so at 6 pose × coordinate
+/// pairs OpenSim's `computeMomentArm` (tangent points frozen) departs from −∂l/∂q of its own
+/// length; we match the latter there (measured 3.9e-11 m), elsewhere both to round-off.
+#[test]
+fn reversed_cylinder_far_side_matches_opensim() {
+    check("wrap_cylinder_reversed", &EXACT, &[], &[("cyl_rev_m", 6)]);
+}
+
 #[test]
 fn sphere_matches_opensim() {
     check("wrap_sphere", &EXACT, &[], &[]);

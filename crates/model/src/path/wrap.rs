@@ -450,8 +450,9 @@ fn cylinder<T: Scalar>(
 
 /// `WrapCylinder::_make_spiral_path` as in OpenSim 4.6: the helix from r1 to r2, r1 turned
 /// about the axis by the signed angle θ = atan2((u × v)·z, u·v) between the radial vectors (the
-/// far-side wrap goes 2π − θ the other way) while rising the signed axial distance; its length
-/// by Pythagoras on the unrolled cylinder. With several wraps on the path, r1/r2 slide axially
+/// far-side wrap turns 2π − θ the other way, so with θ < 0 it winds 2π + |θ|, a full turn more
+/// than the 2π − |θ| of releases before 4.6: `tests/wrap.rs`, reversed cylinder) while rising
+/// the signed axial distance; its length by Pythagoras on the unrolled cylinder. With several wraps on the path, r1/r2 slide axially
 /// for tangency within 0.1°. OpenSim 4.6 samples the helix through a closure that reads r1 as
 /// it is when called, so the point near r2 is taken after r1 has been slid in the same
 /// iteration; earlier releases took both from the helix before sliding, which converges to

@@ -14,7 +14,9 @@ getLengtheningSpeed), `<muscle>_moment_arm_<coord>` (m, computeMomentArm) and
 `<muscle>_fd_moment_arm_<coord>` (m, −(l(q + h) − l(q − h))/2h of getLength, h = 1e-6 rad):
 computeMomentArm freezes the tangent points on the wrap body, which equals −∂l/∂q only where
 OpenSim's wrapped path is a shortest path, so both are kept.
-The elbow sweep covers poses where the path misses the object and where it wraps.
+The elbow sweep covers poses where the path misses the object and where it wraps; for
+`wrap_cylinder_reversed` (a reversed `+x` cylinder) it runs from 2 to 3.1 rad, where the far-side
+wraps are.
 Run `python3 opensim_wrap.py`.
 """
 import csv
@@ -103,6 +105,20 @@ def cylinder_model():
     return model
 
 
+def cylinder_reversed_model():
+    """`cyl_px` with its axis reversed (turned π about x). At elbow flexions near π the path goes
+    round the far side with a negative signed angle from r1 to r2, where OpenSim 4.6's
+    `WrapCylinder` winds 2π + |θ| (releases before it: 2π − |θ|)."""
+    model, upper, lower = base_model("wrap_cylinder_reversed")
+    o = wrap_object("WrapCylinder", "cyl_rev", (0, -0.3, 0), (np.pi, 0.0, 0.0), quadrant="+x",
+                    radius=0.03, length=0.2)
+    upper.addWrapObject(o)
+    V = osim.Vec3
+    add_muscle(model, "cyl_rev_m", [(upper, V(0.04, -0.12, 0)), (lower, V(0.03, -0.15, 0))],
+               [(o, "hybrid", None)])
+    return model
+
+
 def sphere_model():
     model, upper, lower = base_model("wrap_sphere")
     objs = [
@@ -172,7 +188,7 @@ def multi_model():
     return model
 
 
-def sweep(model, stem):
+def sweep(model, stem, elbows=np.linspace(-1.2, 1.2, 25)):
     model.finalizeConnections()
     path = os.path.join(HERE, stem + ".osim")
     model.printToXML(path)
@@ -195,7 +211,7 @@ def sweep(model, stem):
 
     rows = []
     for shoulder in (0.0, 0.35):
-        for elbow in np.linspace(-1.2, 1.2, 25):
+        for elbow in elbows:
             q = [shoulder, elbow]
             qdot = [0.7, -1.3]
             fd = {}
@@ -230,6 +246,7 @@ def main():
     sweep(ellipsoid_model(), "wrap_ellipsoid")
     sweep(torus_model(), "wrap_torus")
     sweep(multi_model(), "wrap_multi")
+    sweep(cylinder_reversed_model(), "wrap_cylinder_reversed", np.linspace(2.0, 3.1, 25))
 
 
 if __name__ == "__main__":
