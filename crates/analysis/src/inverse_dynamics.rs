@@ -9,8 +9,9 @@
 //! `forces_to_exclude` semantics: the model's own force elements (muscles, actuators, contact)
 //! never enter this computation, so the default `Muscles` and `All` both leave only gravity and
 //! the external loads. Elements that OpenSim would have kept because the list does not name them
-//! (e.g. `HuntCrossleyForce` contact, which OpenSim 4.6 does not exclude with `Muscles`) are
-//! returned in [`InverseDynamicsResult::not_applied`] so the caller can report them.
+//! (e.g. `HuntCrossleyForce` contact, which OpenSim 4.6 does not exclude with `Muscles`, and the
+//! force elements the reader lists as unsupported, e.g. `CoordinateLimitForce`) are returned in
+//! [`InverseDynamicsResult::not_applied`] so the caller can report them.
 //!
 //! Constraints: `CoordinateCouplerConstraint`s are ignored, as OpenSim's tool ignores them;
 //! every coordinate gets a column, coupled ones included.
@@ -352,6 +353,16 @@ pub fn inverse_dynamics(
             !excluded(f.name(), group)
         })
         .map(|f| (f.name().to_string(), f.type_name().to_string()))
+        // Force elements the reader lists but does not model (`CoordinateLimitForce`, bushings,
+        // ligaments, …): OpenSim's tool applies them too unless excluded by name or `All`.
+        .chain(
+            model
+                .unsupported
+                .iter()
+                .filter(|u| u.set == "ForceSet" || u.set == "components")
+                .filter(|u| !excluded(&u.name, ""))
+                .map(|u| (u.name.clone(), u.type_name.clone())),
+        )
         .collect();
 
     if let Some(l) = loads {

@@ -307,3 +307,39 @@ fn coordinates_file_lacking_a_model_coordinate_is_an_error() {
     assert!(!out.exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Force elements the reader does not model are reported as not applied too: the dynamic
+/// jumper's three `CoordinateLimitForce`s (OpenSim's tool applies them under the default
+/// `Muscles`) beside its two `HuntCrossleyForce`s; one named in `forces_to_exclude` is not.
+#[test]
+fn unmodelled_force_elements_are_reported_as_not_applied() {
+    let model = read_model(&data("opensim_models/DynamicJumperModel.osim")).unwrap();
+    let n = model.nq();
+    let kin = Kinematics {
+        time: vec![0.0],
+        q: vec![model.default_q()],
+        u: vec![vec![0.0; n]],
+        udot: vec![vec![0.0; n]],
+    };
+    let r = inverse_dynamics(&model, &kin, None, &InverseDynamicsSettings::default()).unwrap();
+    let limits: Vec<&str> = r
+        .not_applied
+        .iter()
+        .filter(|(_, t)| t == "CoordinateLimitForce")
+        .map(|(n, _)| n.as_str())
+        .collect();
+    assert_eq!(
+        limits,
+        ["LumbarExtensionLimit", "KneeLimit_r", "KneeLimit_l"],
+        "{:?}",
+        r.not_applied
+    );
+    assert_eq!(r.not_applied.len(), 5, "{:?}", r.not_applied);
+    let some = InverseDynamicsSettings {
+        forces_to_exclude: vec!["Muscles".into(), "KneeLimit_r".into()],
+        ..Default::default()
+    };
+    let r = inverse_dynamics(&model, &kin, None, &some).unwrap();
+    assert!(r.not_applied.iter().all(|(n, _)| n != "KneeLimit_r"));
+    assert_eq!(r.not_applied.len(), 4, "{:?}", r.not_applied);
+}

@@ -103,14 +103,15 @@ fn solve_in_place<T: Scalar>(a: &mut [Vec<T>], b: &mut [T]) {
         if a[k][k].re().abs() < 1e-14 {
             continue;
         }
-        for i in k + 1..m {
-            let f = a[i][k] / a[k][k];
-            for j in k..m {
-                let akj = a[k][j];
-                a[i][j] -= f * akj;
+        let (top, below) = a.split_at_mut(k + 1);
+        let pivot = &top[k];
+        for (i, row) in below.iter_mut().enumerate() {
+            let f = row[k] / pivot[k];
+            for (x, &y) in row[k..].iter_mut().zip(&pivot[k..]) {
+                *x -= f * y;
             }
             let bk = b[k];
-            b[i] -= f * bk;
+            b[k + 1 + i] -= f * bk;
         }
     }
     for k in (0..m).rev() {
