@@ -49,6 +49,13 @@ fn model_info_reports_mass_and_coordinates() {
     assert!(text.contains("coordinates (37)"), "{text}");
     assert!(text.contains("knee_angle_r"));
     assert!(text.contains("total mass"));
+    // What follows from each element read but not simulated (the sprinter's contact elements).
+    assert!(
+        text.contains("read but not simulated, and what follows")
+            && text.contains("HuntCrossleyForce `")
+            && text.contains("inverse dynamics leaves it out"),
+        "{text}"
+    );
 }
 
 #[test]
