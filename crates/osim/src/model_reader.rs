@@ -1404,10 +1404,11 @@ pub fn not_simulated(model: &Model) -> Vec<String> {
     for f in &model.forces {
         if let ForceElement::HuntCrossley(c) = f {
             out.push(format!(
-                "HuntCrossleyForce `{}` on [{}]: not simulated; contact in sprintsim is the \
-                 papers' smooth sphere-plane force (SmoothSphereHalfSpaceForce), inverse dynamics \
-                 leaves it out (OpenSim's ID tool applies it unless `forces_to_exclude` names it \
-                 or `All`), and the Moco 2D example refuses it",
+                "HuntCrossleyForce `{}` on [{}]: not simulated; studies put the papers' smooth \
+                 sphere-plane contact (SmoothSphereHalfSpaceForce, their own parameters) on the \
+                 ContactSpheres they list, never this force's stiffness and dissipation; inverse \
+                 dynamics leaves it out (OpenSim's ID tool applies it unless `forces_to_exclude` \
+                 names it or `All`); the Moco 2D example refuses it",
                 c.name,
                 c.geometry.join(" ")
             ));

@@ -355,7 +355,7 @@ fn model_info_states_what_is_not_simulated() {
     has(&info("leg39"), "Thelen2003Muscle (9 muscles)", muscles);
     let limit = "not applied; its limit torque (stiffness and damping past the limits) is \
                  missing from inverse dynamics and simulations, while OpenSim's ID tool applies it";
-    let contact = "not simulated; contact in sprintsim is the papers' smooth sphere-plane force";
+    let contact = "not simulated; studies put the papers' smooth sphere-plane contact";
     let soccer = info("SoccerKickingModel");
     has(&soccer, "Thelen2003Muscle (9 muscles)", muscles);
     has(
