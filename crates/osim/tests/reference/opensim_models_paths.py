@@ -26,9 +26,14 @@ muscle crosses, `<m>_moment_arm_<c>` (Muscle::computeMomentArm: tension 1 with t
 frozen, and through MomentArmSolver's coupling vector, i.e. along the coupler constraints) and
 `<m>_fd_moment_arm_<c>` (−∂l/∂q_c by central differences of getLength with only q_c moved,
 h = 1e-6, all other coordinates, dependents included, held). A muscle crosses c when either
-exceeds 1e-9 at some pose. Writes `opensim_models_paths/<model>.csv` beside this script, one row
-per pose: `pose`, `kind` (0 random, 1 conditional point active by the widening, 2 just
-inactive), `q:<coordinate>` for every coordinate, then the muscles' columns.
+exceeds 1e-9 at some pose. For a path with several PathWraps, `<m>_opensim_stale` (m) is the
+largest distance, over that pose and its differenced neighbours, between a PathWrapPoint's cached
+ground position (`getLocationInGround`) and its frame's transform of its local location: OpenSim
+4.6's `PathWrapPoint::setLocation` does not invalidate `Point`'s ground cache, so where this is
+non-zero the second wrap pass used stale tangent points and `getLength` is not the length of the
+path it reports (the Rust test leaves those pairs out). Writes `opensim_models_paths/<model>.csv`
+beside this script, one row per pose: `pose`, `kind` (0 random, 1 conditional point active by
+the widening, 2 just inactive), `q:<coordinate>` for every coordinate, then the muscles' columns.
 
 Run from anywhere:  python3 opensim_models_paths.py
 """
