@@ -1456,6 +1456,7 @@ mod tests {
                     Mat3::from_body_fixed_xyz(-0.05, 0.1, 0.05),
                     v(0.01, 0.02, -0.01),
                 ),
+                reversed: false,
                 kind: kind(&ids),
                 coordinates: ids.iter().map(|&c| CoordId(c)).collect(),
             });

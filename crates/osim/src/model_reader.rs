@@ -6,8 +6,10 @@
 //!   `socket_child_frame`, usually `PhysicalOffsetFrame`s in the joint's `<frames>`.
 //!
 //! Joints: CustomJoint, PinJoint, WeldJoint, UniversalJoint, BallJoint, FreeJoint, PlanarJoint,
-//! SliderJoint (semantics in [`model::multibody`]). Any other joint type, a `reverse` joint, or
-//! a transform axis driven by more than one coordinate is an error. Force elements other than
+//! SliderJoint, GimbalJoint, EllipsoidJoint (semantics in [`model::multibody`]), forward or
+//! reversed (a joint whose child frame is on the body nearer ground, or a `<reverse>` joint of
+//! older files). Any other joint type, or a transform axis driven by more than one coordinate,
+//! is an error naming the file, line and joint. Force elements other than
 //! muscles, `CoordinateActuator`, `SmoothSphereHalfSpaceForce` and `HuntCrossleyForce`, and
 //! constraints other than `CoordinateCouplerConstraint`, are listed in
 //! [`Model::unsupported`], not fatal.
@@ -107,7 +109,7 @@ fn last_component(p: &str) -> &str {
         .unwrap_or("")
 }
 
-const JOINT_TYPES: [&str; 8] = [
+const JOINT_TYPES: [&str; 10] = [
     "CustomJoint",
     "PinJoint",
     "WeldJoint",
@@ -116,6 +118,8 @@ const JOINT_TYPES: [&str; 8] = [
     "FreeJoint",
     "PlanarJoint",
     "SliderJoint",
+    "GimbalJoint",
+    "EllipsoidJoint",
 ];
 const FUNCTION_TYPES: [&str; 7] = [
     "Constant",
@@ -311,10 +315,13 @@ impl<'a, 'i> Reader<'a, 'i> {
             return self.err(m, "no joints found (no <JointSet>)");
         }
 
-        // Topological order: a joint is placed once its parent body is placed.
+        // Topological order: a joint is placed once one of its bodies is placed, and moves the
+        // other. When that is its parent's body the joint is reversed, as OpenSim's multibody
+        // graph builds it (a tree admits only one such orientation of every joint).
         let mut placed = vec![false; bodies.len()];
         placed[0] = true;
         let mut order = Vec::with_capacity(raw_joints.len());
+        let mut reversed = vec![false; raw_joints.len()];
         let mut used = vec![false; raw_joints.len()];
         for rj in &raw_joints {
             for (n, role) in [(&rj.parent_body, "parent"), (&rj.child_body, "child")] {
@@ -329,13 +336,15 @@ impl<'a, 'i> Reader<'a, 'i> {
         loop {
             let mut progressed = false;
             for (k, rj) in raw_joints.iter().enumerate() {
-                if used[k] || !placed[body_index[&rj.parent_body]] {
+                let (p, c) = (body_index[&rj.parent_body], body_index[&rj.child_body]);
+                if used[k] || !(placed[p] || placed[c]) {
                     continue;
                 }
-                let c = body_index[&rj.child_body];
-                if placed[c] {
-                    return self.err(rj.node, format!("joint `{}`: body `{}` already has a joint (closed loops are not supported)", rj.name, rj.child_body));
+                if placed[p] && placed[c] {
+                    return self.err(rj.node, format!("joint `{}`: bodies `{}` and `{}` are already connected (closed loops are not supported)", rj.name, rj.parent_body, rj.child_body));
                 }
+                reversed[k] = placed[c];
+                placed[p] = true;
                 placed[c] = true;
                 used[k] = true;
                 order.push(k);
@@ -350,8 +359,8 @@ impl<'a, 'i> Reader<'a, 'i> {
             return self.err(
                 rj.node,
                 format!(
-                    "joint `{}`: not connected to ground through its parent `{}`",
-                    rj.name, rj.parent_body
+                    "joint `{}`: neither `{}` nor `{}` is connected to ground",
+                    rj.name, rj.parent_body, rj.child_body
                 ),
             );
         }
@@ -412,18 +421,34 @@ impl<'a, 'i> Reader<'a, 'i> {
                     coordinates[c.0].motion_type = t;
                 }
             }
-            let child_b = body_index[&rj.child_body];
-            bodies[child_b].joint = Some(JointId(ji));
-            joints.push(Joint {
-                name: rj.name.clone(),
-                type_name: rj.type_name.clone(),
-                parent: BodyId(body_index[&rj.parent_body]),
-                child: BodyId(child_b),
-                parent_from_joint: rj.parent_from_joint,
-                child_from_joint: rj.child_from_joint,
-                kind,
-                coordinates: coords,
-            });
+            let (parent_b, child_b) = (body_index[&rj.parent_body], body_index[&rj.child_body]);
+            let joint = if reversed[k] {
+                Joint {
+                    name: rj.name.clone(),
+                    type_name: rj.type_name.clone(),
+                    parent: BodyId(child_b),
+                    child: BodyId(parent_b),
+                    parent_from_joint: rj.child_from_joint,
+                    child_from_joint: rj.parent_from_joint,
+                    reversed: true,
+                    kind,
+                    coordinates: coords,
+                }
+            } else {
+                Joint {
+                    name: rj.name.clone(),
+                    type_name: rj.type_name.clone(),
+                    parent: BodyId(parent_b),
+                    child: BodyId(child_b),
+                    parent_from_joint: rj.parent_from_joint,
+                    child_from_joint: rj.child_from_joint,
+                    reversed: false,
+                    kind,
+                    coordinates: coords,
+                }
+            };
+            bodies[joint.child.0].joint = Some(JointId(ji));
+            joints.push(joint);
         }
 
         let body_ref = |node: Node, name: &str| -> Result<BodyId, ModelError> {
@@ -770,19 +795,23 @@ impl<'a, 'i> Reader<'a, 'i> {
             return self.err(
                 jn,
                 format!(
-                    "unknown joint type `{t}` (supported: {})",
+                    "joint `{}`: unknown joint type `{t}` (supported: {})",
+                    Self::name_of(jn),
                     JOINT_TYPES.join(", ")
                 ),
             );
         }
-        if self.bool_or(jn, "reverse", false)? {
-            return self.err(
-                jn,
-                format!(
-                    "joint `{}`: reversed joints are not supported",
-                    Self::name_of(jn)
-                ),
-            );
+        Ok(())
+    }
+
+    /// `<reverse>true</reverse>` (3.x, and 4.x files before version 30514): the joint's
+    /// transform runs from the named child frame to the parent frame. OpenSim 4.x reads it by
+    /// swapping the two frames (`Joint::updateFromXMLNode`), then builds the mobilizer
+    /// reversed if the new child is the body nearer ground; so do we.
+    fn swap_if_reversed(&self, rj: &mut RawJoint) -> Result<(), ModelError> {
+        if self.bool_or(rj.node, "reverse", false)? {
+            std::mem::swap(&mut rj.parent_body, &mut rj.child_body);
+            std::mem::swap(&mut rj.parent_from_joint, &mut rj.child_from_joint);
         }
         Ok(())
     }
@@ -798,7 +827,7 @@ impl<'a, 'i> Reader<'a, 'i> {
         self.check_joint_type(jn)?;
         let parent =
             text_of(jn, "parent_body").ok_or_else(|| self.invalid(jn, "missing <parent_body>"))?;
-        Ok(RawJoint {
+        let mut rj = RawJoint {
             node: jn,
             name: Self::name_of(jn),
             type_name: jn.tag_name().name().into(),
@@ -807,7 +836,9 @@ impl<'a, 'i> Reader<'a, 'i> {
             parent_from_joint: self.transform(jn, "location_in_parent", "orientation_in_parent")?,
             child_from_joint: self.transform(jn, "location", "orientation")?,
             coords: set_objects(child(jn, "CoordinateSet")),
-        })
+        };
+        self.swap_if_reversed(&mut rj)?;
+        Ok(rj)
     }
 
     /// A 4.x joint of the JointSet; its sockets name offset frames in `<frames>` or bodies.
@@ -858,7 +889,7 @@ impl<'a, 'i> Reader<'a, 'i> {
         };
         let (parent_body, parent_from_joint) = resolve("socket_parent_frame")?;
         let (child_body, child_from_joint) = resolve("socket_child_frame")?;
-        Ok(RawJoint {
+        let mut rj = RawJoint {
             node: jn,
             name: name.clone(),
             type_name: jn.tag_name().name().into(),
@@ -873,7 +904,9 @@ impl<'a, 'i> Reader<'a, 'i> {
                         .collect()
                 })
                 .unwrap_or_default(),
-        })
+        };
+        self.swap_if_reversed(&mut rj)?;
+        Ok(rj)
     }
 
     /// The mobilizer of a joint and the motion type of each of its coordinates.
@@ -943,6 +976,27 @@ impl<'a, 'i> Reader<'a, 'i> {
             "FreeJoint" => {
                 need(6)?;
                 (JointKind::Free, vec![R, R, R, T, T, T])
+            }
+            "GimbalJoint" => {
+                need(3)?;
+                (
+                    st([lin(0), lin(1), lin(2)], [fixed(), fixed(), fixed()]),
+                    vec![R, R, R],
+                )
+            }
+            "EllipsoidJoint" => {
+                need(3)?;
+                let radii = self.vec3_or(rj.node, "radii_x_y_z", [f64::NAN; 3])?;
+                if !(radii.x.is_finite() && radii.y.is_finite() && radii.z.is_finite()) {
+                    return self.err(
+                        rj.node,
+                        format!(
+                            "joint `{}` (EllipsoidJoint): <radii_x_y_z> must be three finite numbers",
+                            rj.name
+                        ),
+                    );
+                }
+                (JointKind::Ellipsoid { radii }, vec![R, R, R])
             }
             "PinJoint" => {
                 need(1)?;

@@ -282,17 +282,20 @@ fn bad_models_give_clear_errors() {
     let open = text.find("<PinJoint name=\"hip_r\">").unwrap();
     let close = open + text[open..].find("</PinJoint>").unwrap();
     let unknown = format!(
-        "{}<GimbalJoint{}</GimbalJoint>{}",
+        "{}<ScapulothoracicJoint{}</ScapulothoracicJoint>{}",
         &text[..open],
         &text[open + "<PinJoint".len()..close],
         &text[close + "</PinJoint>".len()..]
     );
     assert_ne!(unknown, text, "the test edit must apply");
-    let (line, element) = expect_invalid(&unknown, "unknown joint type `GimbalJoint`");
-    assert_eq!(element, "GimbalJoint");
+    let (line, element) = expect_invalid(
+        &unknown,
+        "joint `hip_r`: unknown joint type `ScapulothoracicJoint`",
+    );
+    assert_eq!(element, "ScapulothoracicJoint");
     let expected_line = unknown
         .lines()
-        .position(|l| l.contains("<GimbalJoint"))
+        .position(|l| l.contains("<ScapulothoracicJoint"))
         .unwrap() as u32
         + 1;
     assert_eq!(line, expected_line);

@@ -294,12 +294,27 @@ pub fn inverse_dynamics_jacobian<const N: usize>(
         }
     }
     // ∂τ/∂u̇ = M from CRBA; its f64 position pass also serves the ∂τ/∂u columns below, where
-    // only speeds carry derivatives.
+    // only speeds carry derivatives. The speed stage knows the velocity-product terms of
+    // forward CustomJoint-like, Ball and Free mobilizers; a model with an Ellipsoid or a
+    // reversed joint takes the full dual RNEA with constant q instead.
     crba(model, &mut jac.plain, q);
     jac.dtau_dudot.copy_from_slice(&jac.plain.mass_matrix);
+    let speed_stage = model
+        .joints
+        .iter()
+        .all(|j| !j.reversed && !matches!(j.kind, JointKind::Ellipsoid { .. }));
+    if !speed_stage {
+        for (d, &x) in jac.q.iter_mut().zip(q) {
+            *d = Dual::constant(x);
+        }
+    }
     for start in (0..nv).step_by(N) {
         seed_chunk(&mut jac.u, u, start);
-        rnea_speed_stage(model, &jac.plain, &mut jac.dual, &jac.u, &jac.udot, ext);
+        if speed_stage {
+            rnea_speed_stage(model, &jac.plain, &mut jac.dual, &jac.u, &jac.udot, ext);
+        } else {
+            rnea(model, &mut jac.dual, &jac.q, &jac.u, &jac.udot, &jac.ext);
+        }
         for (r, t) in jac.dual.tau.iter().enumerate() {
             let row = &mut jac.dtau_du[r * nv + start..r * nv + (start + N).min(nv)];
             row.copy_from_slice(&t.eps[..row.len()]);

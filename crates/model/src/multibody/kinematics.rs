@@ -227,7 +227,13 @@ pub(crate) fn kinematics_pass<T: Scalar>(
         } else {
             world_from_parent.compose_f64(&data.parent_from_joint[ji])
         };
-        let rot_gf = world_from_f.rotation;
+        // A reversed joint's F frame is on the outboard body, placed only once R_FM is known:
+        // its mobilizer is first evaluated in F's own axes, then turned into ground below.
+        let rot_gf = if joint.reversed {
+            Mat3::identity()
+        } else {
+            world_from_f.rotation
+        };
 
         // R_GM, p_FM in ground, the subspace columns (h, in ground) and the velocity-product
         // bias (ω̇, p̈ of M relative to F at u̇ = 0, in ground).
@@ -325,10 +331,60 @@ pub(crate) fn kinematics_pass<T: Scalar>(
                     }
                 }
             }
+            JointKind::Ellipsoid { radii } => {
+                let cs = &joint.coordinates;
+                let rot_fm = Mat3::from_body_fixed_xyz(q[cs[0].0], q[cs[1].0], q[cs[2].0]);
+                rot_gm = rot_gf.mul_mat(&rot_fm);
+                // p_FM = r ∘ n with n = M's z axis in F; ṗ_FM = r ∘ (ω × n), ω = u in F.
+                let on_ellipsoid =
+                    |v: Vec3<T>| Vec3::new(v.x * radii.x, v.y * radii.y, v.z * radii.z);
+                let n = rot_fm.column(2);
+                p_fm = rot_gf.mul_vec(&on_ellipsoid(n));
+                let zero = T::zero();
+                let e_cross_n = [
+                    Vec3::new(zero, -n.z, n.y),
+                    Vec3::new(n.z, zero, -n.x),
+                    Vec3::new(-n.y, n.x, zero),
+                ];
+                for (k, c) in cs.iter().enumerate() {
+                    data.h_angular[c.0] = rot_gf.column(k);
+                    data.h_linear[c.0] = rot_gf.mul_vec(&on_ellipsoid(e_cross_n[k]));
+                }
+                if level >= Level::Velocity {
+                    let w = Vec3::new(u[cs[0].0], u[cs[1].0], u[cs[2].0]);
+                    bias_v = rot_gf.mul_vec(&on_ellipsoid(w.cross(&w.cross(&n))));
+                }
+            }
             JointKind::Weld => {}
         }
 
-        let p_m = world_from_f.translation + p_fm;
+        let p_m = if joint.reversed {
+            // The mobilizer above gave X_FM(q) in F's axes; the inboard frame is M. Outboard
+            // F: R_GF = R_GM R_FMᵀ, origin p_M − p_FM. Relative motion of F in M, from that of
+            // M in F (ω, v = ṗ_FM as seen in F, p = p_FM): ω' = −ω; v' = −v + ω × p; and
+            // their rates seen in M, ω̇' = −ω̇, v̇' = −v̇ + ω̇ × p + 2 ω × v − ω × (ω × p).
+            let rot_fm = rot_gm;
+            let rot_gf_out = world_from_f.rotation.mul_mat(&rot_fm.transpose());
+            let p = rot_gf_out.mul_vec(&p_fm);
+            let (mut w, mut v) = (Vec3::zero(), Vec3::zero());
+            for c in &joint.coordinates {
+                let hw = rot_gf_out.mul_vec(&data.h_angular[c.0]);
+                let hv = rot_gf_out.mul_vec(&data.h_linear[c.0]);
+                if level >= Level::Velocity {
+                    w += hw.scale(u[c.0]);
+                    v += hv.scale(u[c.0]);
+                }
+                data.h_angular[c.0] = -hw;
+                data.h_linear[c.0] = hw.cross(&p) - hv;
+            }
+            let (bw, bv) = (rot_gf_out.mul_vec(&bias_w), rot_gf_out.mul_vec(&bias_v));
+            bias_w = -bw;
+            bias_v = bw.cross(&p) - bv + w.cross(&v).scale_f64(2.0) - w.cross(&w.cross(&p));
+            rot_gm = rot_gf_out;
+            world_from_f.translation - p
+        } else {
+            world_from_f.translation + p_fm
+        };
         let world_from_m = Transform::new(rot_gm, p_m);
         let world_from_b = if data.plans[ji].child_offset_rotation_identity {
             Transform::new(
@@ -384,7 +440,8 @@ pub(crate) fn kinematics_pass<T: Scalar>(
     }
 }
 
-/// q̇ from u (dims `nq`, `nv`, writes `qdot`): u = q̇ except for Ball/Free rotations, where
+/// q̇ from u (dims `nq`, `nv`, writes `qdot`): u = q̇ except for Ball/Free/Ellipsoid
+/// rotations (reversed or not: u keeps the joint's own definition), where
 /// u = ω_FM in F and the body-fixed X-Y-Z angle rates solve
 /// ω = ȧ·x̂ + ḃ·Rx(a)ŷ + ċ·Rx(a)Ry(b)ẑ (singular at b = ±π/2, where the rates are not finite).
 pub fn qdot_from_u<T: Scalar>(model: &Model, q: &[T], u: &[T], qdot: &mut [T]) {
@@ -393,7 +450,10 @@ pub fn qdot_from_u<T: Scalar>(model: &Model, q: &[T], u: &[T], qdot: &mut [T]) {
     check_len("qdot", qdot.len(), model.nq());
     qdot.copy_from_slice(u);
     for joint in &model.joints {
-        if matches!(joint.kind, JointKind::Ball | JointKind::Free) {
+        if matches!(
+            joint.kind,
+            JointKind::Ball | JointKind::Free | JointKind::Ellipsoid { .. }
+        ) {
             let c = &joint.coordinates;
             let (sa, ca) = q[c[0].0].sin_cos();
             let (sb, cb) = q[c[1].0].sin_cos();

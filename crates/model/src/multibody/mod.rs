@@ -18,17 +18,31 @@
 //!   (Simbody's Ball mobilizer in Euler-angle mode, as OpenSim uses it; q̇ ≠ u, see
 //!   [`qdot_from_u`]); `FreeJoint`: the same rotation plus q = p_FM in F, u = ṗ_FM in F.
 //!   Both checked against OpenSim 4.6 (`osim/tests/reference/ball_free.osim`);
+//! - `GimbalJoint` (Simbody `MobilizedBody::Gimbal`): the same body-fixed X-Y-Z angles but
+//!   u = q̇ (`RigidBodyNodeSpec_Gimbal.h`), so it is stored as the equivalent
+//!   [`SpatialTransform`] (rotations about x, the new y, the new z);
+//! - `EllipsoidJoint` (Simbody `MobilizedBody::Ellipsoid`, `RigidBodyNodeSpec_Ellipsoid.h`):
+//!   R_FM as for the Ball (u = ω_FM in F), and M's origin at p_FM = (r_x n_x, r_y n_y, r_z n_z)
+//!   with n = R_FM's z axis in F, so ṗ_FM = r ∘ (ω × n);
 //! - `WeldJoint`: X_FM = identity.
+//!
+//! Reversed joints: OpenSim 4.x builds a joint whose child frame is on the body nearer ground
+//! as a reversed mobilizer (`Joint::isReversed`, set by the model's multibody graph; 3.x files
+//! say `<reverse>true</reverse>`, which 4.x's `Joint::updateFromXMLNode` turns into swapped
+//! parent and child frames). The coordinates keep the joint's parent → child sense, X_FM(q),
+//! but the tree runs from the child's body to the parent's: [`Joint::reversed`].
 //!
 //! Constraints: `CoordinateCouplerConstraint`s are read and reported ([`Model::constraints`])
 //! but not enforced by these algorithms, exactly as OpenSim's InverseDynamicsTool ignores them.
 //! `locked` and `clamped` are kept as data; the algorithms take q as given.
 //!
-//! Not supported (the reader says so): other joint types (Gimbal, Ellipsoid,
-//! ScapulothoracicJoint, …), reversed joints, a transform axis that is a function of several
-//! coordinates, closed kinematic loops. A rotation axis without a coordinate is applied with its
-//! constant angle about the axis as written (OpenSim re-orthogonalises unused axes, which only
-//! matters for a non-zero constant angle; none of the shared models has one).
+//! Transform axes are used as written (normalised): non-orthogonal axes and an axis without a
+//! coordinate at a constant angle or offset are applied as such, which is what OpenSim 4.6
+//! does (`SpatialTransform::constructIndependentAxes` only runs when a pre-1.9 file's
+//! `TransformAxisSet` is converted, and `CustomJoint` only rejects collinear axes).
+//!
+//! Not supported (the reader says so): other joint types (ScapulothoracicJoint, …), a transform
+//! axis that is a function of several coordinates, closed kinematic loops.
 
 mod dynamics;
 mod function;
@@ -124,22 +138,36 @@ pub enum JointKind {
     Ball,
     /// Ball rotation plus translation in F; q = [rx, ry, rz, tx, ty, tz], u = [ω_FM; v_FM] in F.
     Free,
+    /// Ball rotation with M's origin on the ellipsoid of these semi-axes (m, along F's x, y, z)
+    /// where M's z axis is the surface normal (Simbody's approximation: p = r ∘ n).
+    Ellipsoid { radii: Vec3<f64> },
     /// No mobility.
     Weld,
 }
 
-/// A joint (OpenSim `Joint`) between a parent and a child body.
+/// A joint (OpenSim `Joint`) between a parent and a child body of the tree.
+///
+/// `parent` and `child` are the tree's inboard and outboard bodies. For a joint OpenSim builds
+/// reversed (`reversed`), they are the joint's child and parent frames' bodies respectively:
+/// `parent_from_joint` is then X_BM (the joint's M frame, on the inboard body) and
+/// `child_from_joint` X_PF (its F frame, on the outboard body), while the coordinates still
+/// give X_FM(q) and u keeps the joint's own definition.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Joint {
     pub name: String,
     /// OpenSim's type name (`CustomJoint`, `PinJoint`, …), for reports.
     pub type_name: String,
+    /// The inboard body (the joint's parent frame's body unless `reversed`).
     pub parent: BodyId,
+    /// The outboard body, the one this joint moves (the joint's child unless `reversed`).
     pub child: BodyId,
-    /// X_PF: the joint frame F in the parent body.
+    /// The inboard joint frame in the inboard body (X_PF, or X_BM when `reversed`).
     pub parent_from_joint: Transform<f64>,
-    /// X_BM: the joint frame M in the child body.
+    /// The outboard joint frame in the outboard body (X_BM, or X_PF when `reversed`).
     pub child_from_joint: Transform<f64>,
+    /// The mobilizer runs from the joint's child frame to its parent frame (OpenSim's
+    /// `Joint::isReversed`).
+    pub reversed: bool,
     pub kind: JointKind,
     /// The joint's coordinates, in the joint's order (Ball/Free: the mobilizer's q order).
     pub coordinates: Vec<CoordId>,
@@ -310,7 +338,7 @@ impl Model {
                 }
             }
             let expected = match j.kind {
-                JointKind::Ball => Some(3),
+                JointKind::Ball | JointKind::Ellipsoid { .. } => Some(3),
                 JointKind::Free => Some(6),
                 JointKind::Weld => Some(0),
                 JointKind::Spatial(_) => None,

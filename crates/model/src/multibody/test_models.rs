@@ -84,6 +84,7 @@ impl Builder {
                 Mat3::from_body_fixed_xyz(-0.05, 0.15, 0.1),
                 v(0.01, 0.02, -0.03),
             ),
+            reversed: false,
             kind: kind(&cs),
             coordinates: cs.iter().map(|&c| CoordId(c)).collect(),
         });
@@ -111,8 +112,8 @@ fn knee_spline(scale: f64) -> Function {
 }
 
 /// A 6-DOF CustomJoint root (OpenSim pelvis order: rotations z, x, y; translations x, y, z)
-/// with a spline knee, a ball, a universal, a weld and a free joint: 6 + 3 + 1 + 3 + 2 + 0 + 6
-/// = 21 coordinates.
+/// with a spline knee, a ball, a universal, a weld, a free joint, an ellipsoid and two reversed
+/// joints (a CustomJoint and a ball): 6 + 3 + 1 + 3 + 2 + 0 + 6 + 3 + 2 + 3 = 29 coordinates.
 pub(crate) fn mixed_tree() -> Model {
     let mut b = Builder::new();
     let root = b.add("pelvis", 0, 6, 11.0, |c| {
@@ -188,8 +189,32 @@ pub(crate) fn mixed_tree() -> Model {
         })
     });
     b.add("marker_plate", toes, 0, 0.1, |_| JointKind::Weld);
-    b.add("ball", 0, 6, 2.0, |_| JointKind::Free);
-    let m = b.model;
+    let ball = b.add("ball", 0, 6, 2.0, |_| JointKind::Free);
+    let ellipsoid = b.add("ellipsoid_link", ball, 3, 1.1, |_| JointKind::Ellipsoid {
+        radii: v(0.12, 0.08, 0.2),
+    });
+    // Reversed joints (the mobilizer runs from the joint's child frame to its parent frame):
+    // a CustomJoint with a spline-coupled translation and a Ball.
+    b.add("reversed_link", ellipsoid, 2, 0.7, |c| {
+        JointKind::Spatial(SpatialTransform {
+            rotations: [
+                axis(v(0.2, 0.1, 1.0), Some(c[0]), linear(1.0)),
+                axis(v(1.0, 0.0, 0.0), Some(c[1]), linear(1.0)),
+                axis(v(0.0, 1.0, 0.0), None, Function::Constant(0.3)),
+            ],
+            translations: [
+                axis(v(1.0, 0.0, 0.0), Some(c[0]), knee_spline(1.0)),
+                axis(v(0.0, 1.0, 0.0), Some(c[1]), linear(0.1)),
+                axis(v(0.0, 0.0, 1.0), None, Function::Constant(0.01)),
+            ],
+        })
+    });
+    b.add("reversed_ball", thigh, 3, 0.6, |_| JointKind::Ball);
+    let mut m = b.model;
+    for name in ["reversed_link_joint", "reversed_ball_joint"] {
+        let j = m.joint_id(name).unwrap();
+        m.joints[j.0].reversed = true;
+    }
     m.validate().unwrap();
     m
 }

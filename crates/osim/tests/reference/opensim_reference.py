@@ -23,6 +23,8 @@ MODELS = {
     "moco_2d_gait": "moco_2d_walking/2D_gait.osim",
     # Written by make_ball_free_model.py: BallJoint/FreeJoint conventions.
     "ball_free": "./ball_free.osim",
+    # Written by make_joint_features_model.py: Gimbal, Ellipsoid, reversed joints, skew axes.
+    "joint_features": "./joint_features.osim",
 }
 HERE = os.path.dirname(os.path.abspath(__file__))
 

@@ -1,0 +1,130 @@
+"""Writes the purpose-built models of the joint features OpenSim users' models contain, to check
+their semantics against OpenSim 4.6 (issue 20, item 2):
+
+- joint_features.osim: a GimbalJoint (body-fixed X-Y-Z angles, u = q̇), an EllipsoidJoint (M's
+  origin on the ellipsoid where M's z is the normal, u = ω_FM in F), a CustomJoint with
+  non-orthogonal rotation and translation axes, an unused rotation axis at a constant non-zero
+  angle, an unused translation axis at a constant offset and a spline-coupled translation, and
+  three joints whose child frame is the body nearer ground (a PinJoint, a BallJoint and a
+  CustomJoint), which OpenSim 4.x builds as reversed mobilizers;
+- multi_coordinate_axis.osim: a CustomJoint whose translation is a MultivariatePolynomialFunction
+  of two coordinates.
+
+Run from this directory:  python3 make_joint_features_model.py
+then python3 opensim_reference.py (both models are in its MODELS) and
+python3 multi_coordinate_reference.py.
+"""
+import opensim as osim
+
+
+def body(name, mass, com, inertia):
+    return osim.Body(name, mass, osim.Vec3(*com), osim.Inertia(*inertia))
+
+
+def axis(st, i, coords, direction, function):
+    ta = st.updTransformAxis(i)
+    names = osim.ArrayStr()
+    for c in coords:
+        names.append(c)
+    ta.setCoordinateNames(names)
+    ta.setAxis(osim.Vec3(*direction))
+    ta.set_function(function)
+
+
+def spline(xs, ys):
+    f = osim.SimmSpline()
+    for x, y in zip(xs, ys):
+        f.addPoint(x, y)
+    return f
+
+
+def joint_features():
+    m = osim.Model()
+    m.setName("joint_features")
+    g = m.getGround()
+    gimbal_body = body("gimbal_body", 2.0, (0.1, 0.2, 0.05), (0.1, 0.2, 0.15, 0.01, 0.02, 0.03))
+    ellipsoid_body = body("ellipsoid_body", 1.5, (0.0, -0.3, 0.02), (0.05, 0.02, 0.06, 0.001, -0.002, 0.003))
+    skew_body = body("skew_body", 1.2, (0.05, -0.1, 0.03), (0.03, 0.04, 0.02, 0.002, 0.001, -0.003))
+    reversed_pin_body = body("reversed_pin_body", 0.8, (0.02, -0.15, 0.0), (0.02, 0.01, 0.025, 0.0, 0.001, 0.0))
+    reversed_ball_body = body("reversed_ball_body", 0.9, (-0.05, 0.1, 0.04), (0.015, 0.02, 0.01, 0.001, 0.0, 0.002))
+    reversed_custom_body = body("reversed_custom_body", 1.1, (0.03, 0.05, -0.08), (0.04, 0.03, 0.05, -0.002, 0.001, 0.001))
+    for b in (gimbal_body, ellipsoid_body, skew_body, reversed_pin_body, reversed_ball_body, reversed_custom_body):
+        m.addBody(b)
+
+    gimbal = osim.GimbalJoint("gimbal", g, osim.Vec3(0.1, 0.0, 0.0), osim.Vec3(0.2, 0.1, 0.0),
+                              gimbal_body, osim.Vec3(0.0, 0.1, 0.0), osim.Vec3(0.0, 0.0, 0.3))
+    ellipsoid = osim.EllipsoidJoint("ellipsoid", gimbal_body, osim.Vec3(0.05, -0.2, 0.1), osim.Vec3(0.3, -0.2, 0.5),
+                                    ellipsoid_body, osim.Vec3(0.0, 0.25, 0.0), osim.Vec3(-0.1, 0.0, 0.2),
+                                    osim.Vec3(0.12, 0.08, 0.2))
+
+    st = osim.SpatialTransform()
+    axis(st, 0, ["skew_a"], (1.0, 0.2, 0.0), osim.LinearFunction(1.0, 0.0))
+    axis(st, 1, ["skew_b"], (0.3, 1.0, 0.1), osim.LinearFunction(1.0, 0.0))
+    axis(st, 2, [], (0.1, 0.0, 1.0), osim.Constant(0.3))
+    axis(st, 3, ["skew_c"], (1.0, 0.0, 0.1), osim.LinearFunction(1.0, 0.0))
+    axis(st, 4, ["skew_a"], (0.2, 1.0, 0.0), spline([-1.5, -0.5, 0.0, 0.7, 1.5], [-0.02, 0.01, 0.0, 0.03, 0.01]))
+    axis(st, 5, [], (0.0, 0.1, 1.0), osim.Constant(0.02))
+    skew = osim.CustomJoint("skew", ellipsoid_body, osim.Vec3(0.02, -0.3, 0.01), osim.Vec3(0.1, 0.2, -0.1),
+                            skew_body, osim.Vec3(0.0, 0.1, 0.02), osim.Vec3(0.0, -0.2, 0.1), st)
+
+    # Child frames on bodies already in the tree: OpenSim builds these mobilizers reversed.
+    reversed_pin = osim.PinJoint("reversed_pin", reversed_pin_body, osim.Vec3(0.0, 0.1, 0.0), osim.Vec3(0.1, 0.0, 0.0),
+                                 skew_body, osim.Vec3(0.0, -0.2, 0.1), osim.Vec3(0.0, 0.3, 0.0))
+    reversed_ball = osim.BallJoint("reversed_ball", reversed_ball_body, osim.Vec3(0.05, -0.1, 0.0), osim.Vec3(0.0, 0.2, 0.3),
+                                   gimbal_body, osim.Vec3(0.1, 0.1, -0.05), osim.Vec3(0.4, 0.0, -0.1))
+    rst = osim.SpatialTransform()
+    axis(rst, 0, ["reversed_custom_r"], (0.0, 0.0, 1.0), osim.LinearFunction(1.0, 0.0))
+    axis(rst, 1, [], (1.0, 0.0, 0.0), osim.Constant(0.0))
+    axis(rst, 2, [], (0.0, 1.0, 0.0), osim.Constant(0.0))
+    axis(rst, 3, ["reversed_custom_r"], (1.0, 0.0, 0.0), spline([-2.0, -1.0, 0.0, 1.0, 2.0], [0.03, -0.01, 0.0, 0.02, -0.03]))
+    axis(rst, 4, ["reversed_custom_t"], (0.0, 1.0, 0.0), osim.LinearFunction(1.0, 0.0))
+    axis(rst, 5, [], (0.0, 0.0, 1.0), osim.Constant(0.0))
+    reversed_custom = osim.CustomJoint("reversed_custom", reversed_custom_body, osim.Vec3(0.0, 0.2, 0.0), osim.Vec3(0.0, 0.1, 0.2),
+                                       ellipsoid_body, osim.Vec3(-0.05, -0.1, 0.08), osim.Vec3(0.2, 0.0, 0.0), rst)
+    for j, names in ((gimbal, ["gimbal_x", "gimbal_y", "gimbal_z"]),
+                     (ellipsoid, ["ellipsoid_x", "ellipsoid_y", "ellipsoid_z"]),
+                     (reversed_pin, ["reversed_pin_angle"]),
+                     (reversed_ball, ["reversed_ball_x", "reversed_ball_y", "reversed_ball_z"])):
+        for i, n in enumerate(names):
+            j.upd_coordinates(i).setName(n)
+    for j in (gimbal, ellipsoid, skew, reversed_pin, reversed_ball, reversed_custom):
+        m.addJoint(j)
+    m.finalizeConnections()
+    m.printToXML("joint_features.osim")
+
+
+def multi_coordinate_axis():
+    m = osim.Model()
+    m.setName("multi_coordinate_axis")
+    b1 = body("sled", 2.0, (0.1, 0.2, 0.05), (0.1, 0.2, 0.15, 0.01, 0.02, 0.03))
+    b2 = body("arm", 1.0, (0.0, -0.3, 0.02), (0.05, 0.02, 0.06, 0.001, -0.002, 0.003))
+    m.addBody(b1)
+    m.addBody(b2)
+    st = osim.SpatialTransform()
+    axis(st, 0, ["sled_angle"], (0.0, 0.0, 1.0), osim.LinearFunction(1.0, 0.0))
+    axis(st, 1, [], (1.0, 0.0, 0.0), osim.Constant(0.0))
+    axis(st, 2, [], (0.0, 1.0, 0.0), osim.Constant(0.0))
+    axis(st, 3, ["sled_x"], (1.0, 0.0, 0.0), osim.LinearFunction(1.0, 0.0))
+    # Dimension 2, order 2: coefficients of 1, y, y², x, xy, x² (x = sled_angle, y = sled_x).
+    poly = osim.MultivariatePolynomialFunction()
+    poly.set_dimension(2)
+    poly.set_order(2)
+    c = osim.Vector(6, 0.0)
+    for i, v in enumerate([0.01, 0.2, -0.1, 0.05, 0.03, -0.02]):
+        c.set(i, v)
+    poly.setCoefficients(c)
+    axis(st, 4, ["sled_angle", "sled_x"], (0.0, 1.0, 0.0), poly)
+    axis(st, 5, [], (0.0, 0.0, 1.0), osim.Constant(0.0))
+    sled = osim.CustomJoint("sled", m.getGround(), osim.Vec3(0.1, 0.0, 0.0), osim.Vec3(0.2, 0.1, 0.0),
+                            b1, osim.Vec3(0.0, 0.1, 0.0), osim.Vec3(0.0, 0.0, 0.3), st)
+    arm = osim.PinJoint("arm", b1, osim.Vec3(0.05, -0.2, 0.1), osim.Vec3(0.3, -0.2, 0.5),
+                        b2, osim.Vec3(0.0, 0.25, 0.0), osim.Vec3(-0.1, 0.0, 0.2))
+    m.addJoint(sled)
+    m.addJoint(arm)
+    m.finalizeConnections()
+    m.printToXML("multi_coordinate_axis.osim")
+
+
+if __name__ == "__main__":
+    joint_features()
+    multi_coordinate_axis()
