@@ -1392,6 +1392,7 @@ mod tests {
         TransformAxis {
             axis: a.normalize(),
             coordinate: c.map(CoordId),
+            multivariate: None,
             function,
         }
     }

@@ -8,8 +8,9 @@
 //! Joints: CustomJoint, PinJoint, WeldJoint, UniversalJoint, BallJoint, FreeJoint, PlanarJoint,
 //! SliderJoint, GimbalJoint, EllipsoidJoint (semantics in [`model::multibody`]), forward or
 //! reversed (a joint whose child frame is on the body nearer ground, or a `<reverse>` joint of
-//! older files). Any other joint type, or a transform axis driven by more than one coordinate,
-//! is an error naming the file, line and joint. Force elements other than
+//! older files); a transform axis may read several coordinates through a
+//! `MultivariatePolynomialFunction`. Any other joint type is an error naming the file, line,
+//! joint and type. Force elements other than
 //! muscles, `CoordinateActuator`, `SmoothSphereHalfSpaceForce` and `HuntCrossleyForce`, and
 //! constraints other than `CoordinateCouplerConstraint`, are listed in
 //! [`Model::unsupported`], not fatal.
@@ -17,9 +18,9 @@
 use model::multibody::{
     Body, BodyId, Constraint, ContactGeometry, ContactShape, CoordId, Coordinate,
     CoordinateActuatorSpec, CubicSpline, ForceElement, Function, HuntCrossleyForceSpec, Joint,
-    JointId, JointKind, Marker, Model, MotionType, MuscleSpec, PathPoint, PathWrap,
-    SmoothSphereHalfSpaceForceSpec, SpatialTransform, TransformAxis, UnsupportedElement,
-    WrapObject, WrapShape,
+    JointId, JointKind, Marker, Model, MotionType, MultiCoordinateFunction, MultivariatePolynomial,
+    MuscleSpec, PathPoint, PathWrap, SmoothSphereHalfSpaceForceSpec, SpatialTransform,
+    TransformAxis, UnsupportedElement, WrapObject, WrapShape,
 };
 use roxmltree::{Document, Node};
 use spatial::{Mat3, Transform, Vec3};
@@ -130,6 +131,9 @@ const FUNCTION_TYPES: [&str; 7] = [
     "PiecewiseLinearFunction",
     "MultiplierFunction",
 ];
+
+/// OpenSim's function of several arguments, usable by a multi-coordinate TransformAxis.
+const MULTIVARIATE: &str = "MultivariatePolynomialFunction";
 
 /// A joint as read, before ids are resolved.
 struct RawJoint<'a, 'i> {
@@ -933,6 +937,7 @@ impl<'a, 'i> Reader<'a, 'i> {
         };
         let lin = |c: usize| TransformAxis {
             axis: Vec3::zero(),
+            multivariate: None,
             coordinate: Some(coords[c]),
             function: Function::Linear {
                 slope: 1.0,
@@ -941,6 +946,7 @@ impl<'a, 'i> Reader<'a, 'i> {
         };
         let fixed = || TransformAxis {
             axis: Vec3::zero(),
+            multivariate: None,
             coordinate: None,
             function: Function::Constant(0.0),
         };
@@ -1073,48 +1079,79 @@ impl<'a, 'i> Reader<'a, 'i> {
                 .unwrap_or("")
                 .split_whitespace()
                 .collect();
-            if cnames.len() > 1 {
-                return self.err(
-                    node,
-                    format!(
-                        "joint `{}`: {an} is a function of {} coordinates; only one is supported",
-                        rj.name,
-                        cnames.len()
-                    ),
-                );
+            let mut resolved = Vec::with_capacity(cnames.len());
+            for c in &cnames {
+                let id = *coord_index.get(*c).ok_or_else(|| {
+                    self.invalid(node, format!("coordinate `{c}` does not exist"))
+                })?;
+                let Some(local) = coords.iter().position(|x| *x == id) else {
+                    return self.err(node, format!("coordinate `{c}` belongs to another joint"));
+                };
+                resolved.push((id, local));
             }
-            let coordinate = match cnames.first() {
-                Some(c) => {
-                    let id = *coord_index.get(*c).ok_or_else(|| {
-                        self.invalid(node, format!("coordinate `{c}` does not exist"))
-                    })?;
-                    let Some(local) = coords.iter().position(|x| *x == id) else {
-                        return self
-                            .err(node, format!("coordinate `{c}` belongs to another joint"));
-                    };
-                    Some((id, local))
-                }
-                None => None,
-            };
             let fnode = elements(node)
                 .find(|e| {
                     FUNCTION_TYPES.contains(&e.tag_name().name())
+                        || e.tag_name().name() == MULTIVARIATE
                         || e.tag_name().name() == "function"
                 })
                 .ok_or_else(|| self.invalid(node, "no function"))?;
-            let function = self.function_in_or_self(fnode)?;
-            let has_coordinate = coordinate.is_some();
-            if let Some((_, local)) = coordinate {
-                if types[local].is_none() {
-                    types[local] = Some(if !function.is_identity() {
-                        MotionType::Coupled
-                    } else if k < 3 {
-                        MotionType::Rotational
-                    } else {
-                        MotionType::Translational
-                    });
+            let multivariate_node = if fnode.tag_name().name() == MULTIVARIATE {
+                Some(fnode)
+            } else {
+                elements(fnode).find(|e| e.tag_name().name() == MULTIVARIATE)
+            };
+            let (coordinate, function, multivariate) = if let Some(mn) = multivariate_node {
+                let polynomial = self.multivariate_polynomial(mn)?;
+                if polynomial.dimension != resolved.len() {
+                    return self.err(
+                        mn,
+                        format!(
+                            "joint `{}`: {an}'s {MULTIVARIATE} has dimension {} but the axis \
+                             names {} coordinates",
+                            rj.name,
+                            polynomial.dimension,
+                            resolved.len()
+                        ),
+                    );
                 }
-            }
+                for (_, local) in &resolved {
+                    types[*local].get_or_insert(MotionType::Coupled);
+                }
+                let multivariate = MultiCoordinateFunction {
+                    coordinates: resolved.iter().map(|(id, _)| *id).collect(),
+                    polynomial,
+                };
+                (None, Function::Constant(0.0), Some(multivariate))
+            } else {
+                if resolved.len() > 1 {
+                    return self.err(
+                        node,
+                        format!(
+                            "joint `{}`: {an} is a function of {} coordinates, which needs a \
+                             {MULTIVARIATE} (OpenSim's function of several arguments), not a `{}`",
+                            rj.name,
+                            resolved.len(),
+                            fnode.tag_name().name()
+                        ),
+                    );
+                }
+                let coordinate = resolved.first().copied();
+                let function = self.function_in_or_self(fnode)?;
+                if let Some((_, local)) = coordinate {
+                    if types[local].is_none() {
+                        types[local] = Some(if !function.is_identity() {
+                            MotionType::Coupled
+                        } else if k < 3 {
+                            MotionType::Rotational
+                        } else {
+                            MotionType::Translational
+                        });
+                    }
+                }
+                (coordinate, function, None)
+            };
+            let has_coordinate = coordinate.is_some() || multivariate.is_some();
             let n = axis.norm();
             if has_coordinate && (n.is_nan() || n <= 0.0) {
                 return self.err(node, format!("joint `{}`: {an} has a zero axis", rj.name));
@@ -1127,6 +1164,7 @@ impl<'a, 'i> Reader<'a, 'i> {
                 },
                 coordinate: coordinate.map(|(id, _)| id),
                 function,
+                multivariate,
             });
         }
         let mut it = axes.into_iter();
@@ -1140,6 +1178,22 @@ impl<'a, 'i> Reader<'a, 'i> {
             .map(|t| t.unwrap_or(MotionType::Rotational))
             .collect();
         Ok((JointKind::Spatial(spatial), types))
+    }
+
+    /// A `MultivariatePolynomialFunction` element (`dimension`, `order`, `coefficients`).
+    fn multivariate_polynomial(&self, f: Node) -> Result<MultivariatePolynomial, ModelError> {
+        let count = |name: &str| -> Result<usize, ModelError> {
+            let v = self.f64_or(f, name, f64::NAN)?;
+            if v.is_finite() && v >= 0.0 && v.fract() == 0.0 {
+                Ok(v as usize)
+            } else {
+                self.err(f, format!("<{name}> must be a non-negative integer"))
+            }
+        };
+        let (dimension, order) = (count("dimension")?, count("order")?);
+        let coefficients = self.numbers(self.required(f, "coefficients")?)?;
+        MultivariatePolynomial::new(dimension, order, coefficients)
+            .map_err(|e| self.invalid(f, e.to_string()))
     }
 
     /// A function element, or the function inside a `<function>`/`<x_location>` wrapper.

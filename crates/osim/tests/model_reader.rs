@@ -127,6 +127,78 @@ fn models_match_opensim() {
     }
 }
 
+/// The purpose-built joint models (`tests/reference/make_joint_features_model.py`: Gimbal,
+/// Ellipsoid, reversed Pin/Ball/CustomJoint, non-orthogonal and unused constant axes, an axis
+/// driven by two coordinates) at four seeded states each (`joint_features_reference.py`): every
+/// body's ground transform and the centre of mass to 1e-10 m (same formulas in double
+/// precision on both sides) and inverse dynamics to 1e-8·(1 + |τ|) (summation order).
+/// `multi_coordinate_axis`'s inverse dynamics is compared with the speeds of its two-coordinate
+/// axis at zero: OpenSim 4.6's `MultivariatePolynomialFunction` hands Simbody its first
+/// derivative for the second, so OpenSim's velocity-product terms of that axis are wrong (see
+/// the script); ours are checked against differences in `model`'s unit tests.
+#[test]
+fn joint_features_match_opensim_at_several_states() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/reference");
+    let reference: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("joint_features_states.json")).unwrap(),
+    )
+    .unwrap();
+    for (key, r) in reference.as_object().unwrap() {
+        let model = read_model(&dir.join(r["file"].as_str().unwrap()))
+            .unwrap_or_else(|e| panic!("{key}: {e}"));
+        let zeroed = !r["zero_speeds"].as_array().unwrap().is_empty();
+        let mut data = Data::<f64>::new(&model);
+        let states = r["states"].as_array().unwrap();
+        assert_eq!(states.len(), 4);
+        for (n, st) in states.iter().enumerate() {
+            let q = by_name(&model, &st["q"]);
+            forward_kinematics_position(&model, &mut data, &q);
+            for (body, x) in st["body_transforms"].as_object().unwrap() {
+                let pose = data.world_from_body[model.body_id(body).unwrap().0];
+                let p = vec3(&x["translation"]);
+                for k in 0..3 {
+                    assert!(
+                        (pose.translation[k] - p[k]).abs() < 1e-10,
+                        "{key} state {n}: {body} origin {:?} vs {p:?}",
+                        pose.translation
+                    );
+                    let row = vec3(&x["rotation"][k]);
+                    for (got, want) in pose.rotation.m[k].iter().zip(row) {
+                        assert!(
+                            (got - want).abs() < 1e-10,
+                            "{key} state {n}: {body} rotation"
+                        );
+                    }
+                }
+            }
+            let c = center_of_mass(&model, &data);
+            let c_ref = vec3(&st["com"]);
+            for k in 0..3 {
+                assert!((c[k] - c_ref[k]).abs() < 1e-10, "{key} state {n}: COM");
+            }
+            let (u, tau_ref) = if zeroed {
+                (
+                    by_name(&model, &st["u_zeroed"]),
+                    by_name(&model, &st["tau_zeroed"]),
+                )
+            } else {
+                (by_name(&model, &st["u"]), by_name(&model, &st["tau"]))
+            };
+            let udot = by_name(&model, &st["udot"]);
+            let tau = rnea(&model, &mut data, &q, &u, &udot, &[]);
+            for (i, c) in model.coordinates.iter().enumerate() {
+                assert!(
+                    (tau[i] - tau_ref[i]).abs() < 1e-8 * (1.0 + tau_ref[i].abs()),
+                    "{key} state {n}: {} tau {} vs OpenSim {}",
+                    c.name,
+                    tau[i],
+                    tau_ref[i]
+                );
+            }
+        }
+    }
+}
+
 /// The paper's 3.x sprinter: 37 coordinates, 20 bodies + ground, 92 muscles, the contact
 /// geometry the file holds (13 spheres and the ground half-space), 13 HuntCrossleyForces,
 /// and motion types from the 3.x `motion_type` elements.

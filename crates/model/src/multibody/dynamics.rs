@@ -295,14 +295,23 @@ pub fn inverse_dynamics_jacobian<const N: usize>(
     }
     // ∂τ/∂u̇ = M from CRBA; its f64 position pass also serves the ∂τ/∂u columns below, where
     // only speeds carry derivatives. The speed stage knows the velocity-product terms of
-    // forward CustomJoint-like, Ball and Free mobilizers; a model with an Ellipsoid or a
-    // reversed joint takes the full dual RNEA with constant q instead.
+    // forward CustomJoint-like (one coordinate per axis), Ball and Free mobilizers; a model
+    // with an Ellipsoid, a reversed joint or a multi-coordinate axis takes the full dual RNEA
+    // with constant q instead.
     crba(model, &mut jac.plain, q);
     jac.dtau_dudot.copy_from_slice(&jac.plain.mass_matrix);
-    let speed_stage = model
-        .joints
-        .iter()
-        .all(|j| !j.reversed && !matches!(j.kind, JointKind::Ellipsoid { .. }));
+    let speed_stage = model.joints.iter().all(|j| {
+        !j.reversed
+            && match &j.kind {
+                JointKind::Spatial(st) => st
+                    .rotations
+                    .iter()
+                    .chain(&st.translations)
+                    .all(|ax| ax.multivariate.is_none()),
+                JointKind::Ellipsoid { .. } => false,
+                _ => true,
+            }
+    });
     if !speed_stage {
         for (d, &x) in jac.q.iter_mut().zip(q) {
             *d = Dual::constant(x);

@@ -32,6 +32,15 @@ pub enum FunctionError {
     NotIncreasing { index: usize },
     #[error("non-finite coefficient or point")]
     NonFinite,
+    #[error("dimension {dimension} is outside 1..={MAX_POLYNOMIAL_DIMENSION}")]
+    Dimension { dimension: usize },
+    #[error("dimension {dimension} and order {order} need {expected} coefficients, has {n}")]
+    CoefficientCount {
+        dimension: usize,
+        order: usize,
+        expected: usize,
+        n: usize,
+    },
 }
 
 fn check_points(x: &[f64], y: &[f64], min: usize) -> Result<(), FunctionError> {
@@ -276,12 +285,182 @@ impl Function {
     }
 }
 
+/// The most variables of a [`MultivariatePolynomial`]: a joint has at most six coordinates.
+pub const MAX_POLYNOMIAL_DIMENSION: usize = 6;
+
+/// OpenSim's `MultivariatePolynomialFunction` (`OpenSim/Common/MultivariatePolynomialFunction.cpp`):
+/// f(x) = Σ_m c_m Π_j x_j^(e_mj) over every monomial of total degree ≤ `order`, the coefficients
+/// in OpenSim's order (its `generateCombinations`: the first variable's exponent in the
+/// outermost loop, so 1, y, y², x, xy, x² for dimension 2 and order 2).
+///
+/// Exact second derivatives are given here; OpenSim 4.6's `SimTK::Function` for it returns the
+/// first derivative whatever the derivative order asked (`getMaxDerivativeOrder() == 1`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MultivariatePolynomial {
+    pub dimension: usize,
+    pub order: usize,
+    pub coefficients: Vec<f64>,
+    /// Exponents of each monomial, one row per coefficient.
+    exponents: Vec<[u32; MAX_POLYNOMIAL_DIMENSION]>,
+}
+
+impl MultivariatePolynomial {
+    pub fn new(
+        dimension: usize,
+        order: usize,
+        coefficients: Vec<f64>,
+    ) -> Result<Self, FunctionError> {
+        if !(1..=MAX_POLYNOMIAL_DIMENSION).contains(&dimension) {
+            return Err(FunctionError::Dimension { dimension });
+        }
+        let mut exponents = Vec::new();
+        let mut current = [0u32; MAX_POLYNOMIAL_DIMENSION];
+        combinations(&mut current, 0, 0, dimension, order as u32, &mut exponents);
+        if exponents.len() != coefficients.len() {
+            return Err(FunctionError::CoefficientCount {
+                dimension,
+                order,
+                expected: exponents.len(),
+                n: coefficients.len(),
+            });
+        }
+        if coefficients.iter().any(|c| !c.is_finite()) {
+            return Err(FunctionError::NonFinite);
+        }
+        Ok(Self {
+            dimension,
+            order,
+            coefficients,
+            exponents,
+        })
+    }
+
+    /// Σ_m c_m ∂^d(monomial m) for the derivative orders `d` of each variable.
+    fn derivative<T: Scalar>(&self, x: &[T], d: &[u32; MAX_POLYNOMIAL_DIMENSION]) -> T {
+        let mut sum = T::zero();
+        'monomials: for (c, e) in self.coefficients.iter().zip(&self.exponents) {
+            let mut term = T::from_f64(*c);
+            for j in 0..self.dimension {
+                if d[j] > e[j] {
+                    continue 'monomials;
+                }
+                for k in 0..d[j] {
+                    term *= f64::from(e[j] - k);
+                }
+                for _ in 0..e[j] - d[j] {
+                    term *= x[j];
+                }
+            }
+            sum += term;
+        }
+        sum
+    }
+
+    /// f(x) and its gradient (the first `dimension` entries) at `x` (dim `dimension`).
+    pub fn value_gradient<T: Scalar>(&self, x: &[T]) -> (T, [T; MAX_POLYNOMIAL_DIMENSION]) {
+        let mut d = [0u32; MAX_POLYNOMIAL_DIMENSION];
+        let value = self.derivative(x, &d);
+        let mut gradient = [T::zero(); MAX_POLYNOMIAL_DIMENSION];
+        for (k, g) in gradient.iter_mut().enumerate().take(self.dimension) {
+            d[k] = 1;
+            *g = self.derivative(x, &d);
+            d[k] = 0;
+        }
+        (value, gradient)
+    }
+
+    /// The second derivative along `v`, vᵀ ∇²f(x) v (`x`, `v` of dim `dimension`).
+    pub fn second_derivative_along<T: Scalar>(&self, x: &[T], v: &[T]) -> T {
+        let mut sum = T::zero();
+        for k in 0..self.dimension {
+            for l in 0..self.dimension {
+                let mut d = [0u32; MAX_POLYNOMIAL_DIMENSION];
+                d[k] += 1;
+                d[l] += 1;
+                sum += self.derivative(x, &d) * v[k] * v[l];
+            }
+        }
+        sum
+    }
+}
+
+/// Every exponent combination of total degree ≤ `order`, in OpenSim's order.
+fn combinations(
+    current: &mut [u32; MAX_POLYNOMIAL_DIMENSION],
+    level: usize,
+    sum: u32,
+    dimension: usize,
+    order: u32,
+    out: &mut Vec<[u32; MAX_POLYNOMIAL_DIMENSION]>,
+) {
+    if level == dimension {
+        out.push(*current);
+        return;
+    }
+    for i in 0..=order - sum {
+        current[level] = i;
+        combinations(current, level + 1, sum + i, dimension, order, out);
+    }
+    current[level] = 0;
+}
+
 #[cfg(test)]
 // Knot values are copied from the models' files (−0.523599 is a knot, not π/6).
 #[allow(clippy::approx_constant)]
 mod tests {
     use super::*;
     use spatial::Dual;
+
+    /// OpenSim 4.6's MultivariatePolynomialFunction (dimension 2, order 2, coefficients
+    /// 0.01, 0.2, −0.1, 0.05, 0.03, −0.02) evaluated by `calcValue` at five points (printed by
+    /// the Python API: 0.01, 0.04, 0.11, 0.17, 0.03 at (0,0), (1,0), (0,1), (1,1), (2,0)), so
+    /// the coefficient order is OpenSim's; for it and a three-variable cubic the gradient along
+    /// a direction equals a central difference of the value (step 1e-5: truncation ~1e-9,
+    /// tolerance 1e-7) and the second derivative along it a second difference (step 1e-4,
+    /// exact for a cubic up to round-off ~1e-8: tolerance 1e-6).
+    #[test]
+    fn multivariate_polynomial_matches_opensim_order_and_differences() {
+        let p =
+            MultivariatePolynomial::new(2, 2, vec![0.01, 0.2, -0.1, 0.05, 0.03, -0.02]).unwrap();
+        for (x, want) in [
+            ([0.0, 0.0], 0.01),
+            ([1.0, 0.0], 0.04),
+            ([0.0, 1.0], 0.11),
+            ([1.0, 1.0], 0.17),
+            ([2.0, 0.0], 0.03),
+        ] {
+            assert!((p.value_gradient(&x).0 - want).abs() < 1e-15, "{x:?}");
+        }
+        let coefficients: Vec<f64> = (0..20).map(|i| ((i as f64) * 0.37).sin()).collect();
+        let cubic = MultivariatePolynomial::new(3, 3, coefficients).unwrap();
+        let h = 1e-4;
+        for poly in [&p, &cubic] {
+            let n = poly.dimension;
+            let x: Vec<f64> = (0..n).map(|i| 0.3 - 0.4 * i as f64).collect();
+            let v: Vec<f64> = (0..n).map(|i| 0.7 + 0.5 * i as f64).collect();
+            let f = |t: f64| {
+                let xt: Vec<f64> = x.iter().zip(&v).map(|(a, b)| a + t * b).collect();
+                poly.value_gradient(&xt).0
+            };
+            let (_, g) = poly.value_gradient(&x);
+            let slope: f64 = g.iter().zip(&v).map(|(a, b)| a * b).sum();
+            let hs = 1e-5;
+            assert!((slope - (f(hs) - f(-hs)) / (2.0 * hs)).abs() < 1e-7);
+            let curvature = (f(h) - 2.0 * f(0.0) + f(-h)) / (h * h);
+            assert!((poly.second_derivative_along(&x, &v) - curvature).abs() < 1e-6);
+            // Duals carry the same first derivative.
+            let xd: Vec<Dual<1>> = x
+                .iter()
+                .zip(&v)
+                .map(|(a, b)| Dual { re: *a, eps: [*b] })
+                .collect();
+            assert!((poly.value_gradient(&xd).0.eps[0] - slope).abs() < 1e-12);
+        }
+        assert!(matches!(
+            MultivariatePolynomial::new(2, 2, vec![0.0; 5]),
+            Err(FunctionError::CoefficientCount { expected: 6, .. })
+        ));
+    }
 
     /// The Hamner/gait2392 knee's `translation2` SimmSpline (metres of the knee angle).
     fn knee_spline() -> CubicSpline {

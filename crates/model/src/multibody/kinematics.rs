@@ -6,7 +6,7 @@
 //! subspace column of coordinate c is stored as a spatial motion about the ground origin,
 //! `(∂ω/∂u_c, ∂v_O/∂u_c)`, so that `τ_c = S_cᵀ·W` for any wrench W about the ground origin.
 
-use super::{BodyId, JointKind, Model};
+use super::{BodyId, JointKind, Model, MultiCoordinateFunction, MAX_POLYNOMIAL_DIMENSION};
 use spatial::{Mat3, Motion, Scalar, Transform, Vec3};
 
 /// The per-evaluation workspace of every multibody algorithm (Pinocchio's `Data`).
@@ -128,7 +128,10 @@ pub(crate) struct JointPlan {
 impl JointPlan {
     fn new(joint: &super::Joint) -> Self {
         let plan = |ax: &super::TransformAxis, rotation: bool| {
-            if ax.coordinate.is_none() && ax.function.eval(0.0).0 == 0.0 {
+            if ax.coordinate.is_none()
+                && ax.multivariate.is_none()
+                && ax.function.eval(0.0).0 == 0.0
+            {
                 return AxisPlan::Skip;
             }
             let a = ax.axis;
@@ -262,8 +265,18 @@ pub(crate) fn kinematics_pass<T: Scalar>(
                         AxisPlan::Elementary(i) => rot_gm.column(*i),
                         _ => rot_gm.mul_vec_f64(&ax.axis),
                     };
-                    let angle = match ax.coordinate {
-                        Some(c) => {
+                    let angle = match (&ax.multivariate, ax.coordinate) {
+                        (Some(mv), _) => {
+                            let velocity = level >= Level::Velocity;
+                            let (th, rate, quadratic) =
+                                multi_coordinate_axis(mv, e, q, u, velocity, &mut data.h_angular);
+                            if velocity {
+                                bias_w += w_partial.cross(&e).scale(rate) + e.scale(quadratic);
+                                w_partial += e.scale(rate);
+                            }
+                            th
+                        }
+                        (None, Some(c)) => {
                             let (th, d1, d2) = ax.function.eval(q[c.0]);
                             data.h_angular[c.0] += e.scale(d1);
                             data.axis_direction[ji][k] = e;
@@ -277,7 +290,7 @@ pub(crate) fn kinematics_pass<T: Scalar>(
                             }
                             th
                         }
-                        None => ax.function.eval(T::zero()).0,
+                        (None, None) => ax.function.eval(T::zero()).0,
                     };
                     rot_gm = match plan {
                         AxisPlan::Elementary(i) => {
@@ -299,8 +312,17 @@ pub(crate) fn kinematics_pass<T: Scalar>(
                         continue;
                     }
                     let t = rot_gf.mul_vec_f64(&ax.axis);
-                    let disp = match ax.coordinate {
-                        Some(c) => {
+                    let disp = match (&ax.multivariate, ax.coordinate) {
+                        (Some(mv), _) => {
+                            let velocity = level >= Level::Velocity;
+                            let (x, _, quadratic) =
+                                multi_coordinate_axis(mv, t, q, u, velocity, &mut data.h_linear);
+                            if velocity {
+                                bias_v += t.scale(quadratic);
+                            }
+                            x
+                        }
+                        (None, Some(c)) => {
                             let (x, d1, d2) = ax.function.eval(q[c.0]);
                             data.h_linear[c.0] += t.scale(d1);
                             data.axis_direction[ji][k + 3] = t;
@@ -311,7 +333,7 @@ pub(crate) fn kinematics_pass<T: Scalar>(
                             }
                             x
                         }
-                        None => ax.function.eval(T::zero()).0,
+                        (None, None) => ax.function.eval(T::zero()).0,
                     };
                     p_fm += t.scale(disp);
                 }
@@ -438,6 +460,39 @@ pub(crate) fn kinematics_pass<T: Scalar>(
         data.angular_acceleration[b] = al_b;
         data.linear_acceleration[b] = a_m + al_b.cross(&r_mb) + w_b.cross(&w_b.cross(&r_mb));
     }
+}
+
+/// A transform axis driven by several coordinates, at `q` (and `u` if `velocity`): returns its
+/// displacement f, its rate ḟ = ∇f·u and the velocity-product part of f̈, uᵀ∇²f u, and adds
+/// ∂f/∂q_c · `e` to the subspace column `h` of each coordinate c it reads.
+fn multi_coordinate_axis<T: Scalar>(
+    mv: &MultiCoordinateFunction,
+    e: Vec3<T>,
+    q: &[T],
+    u: &[T],
+    velocity: bool,
+    h: &mut [Vec3<T>],
+) -> (T, T, T) {
+    let n = mv.coordinates.len();
+    let mut x = [T::zero(); MAX_POLYNOMIAL_DIMENSION];
+    for (xi, c) in x.iter_mut().zip(&mv.coordinates) {
+        *xi = q[c.0];
+    }
+    let (value, gradient) = mv.polynomial.value_gradient(&x[..n]);
+    for (g, c) in gradient.iter().zip(&mv.coordinates) {
+        h[c.0] += e.scale(*g);
+    }
+    if !velocity {
+        return (value, T::zero(), T::zero());
+    }
+    let mut v = [T::zero(); MAX_POLYNOMIAL_DIMENSION];
+    let mut rate = T::zero();
+    for ((vi, c), g) in v.iter_mut().zip(&mv.coordinates).zip(&gradient) {
+        *vi = u[c.0];
+        rate += *g * *vi;
+    }
+    let quadratic = mv.polynomial.second_derivative_along(&x[..n], &v[..n]);
+    (value, rate, quadratic)
 }
 
 /// q̇ from u (dims `nq`, `nv`, writes `qdot`): u = q̇ except for Ball/Free/Ellipsoid

@@ -41,8 +41,11 @@
 //! does (`SpatialTransform::constructIndependentAxes` only runs when a pre-1.9 file's
 //! `TransformAxisSet` is converted, and `CustomJoint` only rejects collinear axes).
 //!
-//! Not supported (the reader says so): other joint types (ScapulothoracicJoint, …), a transform
-//! axis that is a function of several coordinates, closed kinematic loops.
+//! A transform axis may be a function of several coordinates (a `MultivariatePolynomialFunction`,
+//! the one OpenSim function of several arguments): θ̇ = ∇f·u, θ̈ = ∇f·u̇ + uᵀ∇²f u.
+//!
+//! Not supported (the reader says so): other joint types (ScapulothoracicJoint, …), closed
+//! kinematic loops.
 
 mod dynamics;
 mod function;
@@ -54,7 +57,9 @@ pub use dynamics::{
     inverse_dynamics_jacobian, rnea, BenchTimes, DynamicsError, ExternalWrench,
     InverseDynamicsJacobian,
 };
-pub use function::{CubicSpline, Function, FunctionError};
+pub use function::{
+    CubicSpline, Function, FunctionError, MultivariatePolynomial, MAX_POLYNOMIAL_DIMENSION,
+};
 pub use kinematics::{
     center_of_mass, center_of_mass_velocity, forward_kinematics, forward_kinematics_acceleration,
     forward_kinematics_position, qdot_from_u, station_acceleration, station_position,
@@ -111,13 +116,24 @@ pub struct Coordinate {
     pub joint: JointId,
 }
 
-/// One axis of a [`SpatialTransform`]: a unit `axis` and a function of at most one coordinate.
+/// One axis of a [`SpatialTransform`]: a unit `axis` and a function of the joint's coordinates.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TransformAxis {
     pub axis: Vec3<f64>,
-    /// The coordinate the function reads; `None` for a constant axis.
+    /// The coordinate the function reads; `None` for a constant axis and for a multi-coordinate
+    /// one.
     pub coordinate: Option<CoordId>,
     pub function: Function,
+    /// A function of several coordinates (OpenSim's TransformAxis `coordinates` list with a
+    /// `MultivariatePolynomialFunction`); when set it gives the displacement, not `function`.
+    pub multivariate: Option<MultiCoordinateFunction>,
+}
+
+/// A transform axis's function of several coordinates, in the function's argument order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MultiCoordinateFunction {
+    pub coordinates: Vec<CoordId>,
+    pub polynomial: MultivariatePolynomial,
 }
 
 /// OpenSim's `SpatialTransform`: three rotations, then three translations.
@@ -357,7 +373,8 @@ impl Model {
             }
             if let JointKind::Spatial(st) = &j.kind {
                 for ax in st.rotations.iter().chain(&st.translations) {
-                    if let Some(c) = ax.coordinate {
+                    let several = ax.multivariate.iter().flat_map(|m| &m.coordinates);
+                    for &c in ax.coordinate.iter().chain(several) {
                         if !j.coordinates.contains(&c) {
                             return Err(ModelError::Joint {
                                 joint: j.name.clone(),

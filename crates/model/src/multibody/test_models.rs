@@ -16,7 +16,22 @@ fn axis(a: Vec3<f64>, c: Option<usize>, function: Function) -> TransformAxis {
     TransformAxis {
         axis: a.normalize(),
         coordinate: c.map(CoordId),
+        multivariate: None,
         function,
+    }
+}
+
+/// An axis driven by a quadratic of two coordinates (OpenSim's MultivariatePolynomialFunction).
+fn multi_coordinate(a: Vec3<f64>, c: &[usize]) -> TransformAxis {
+    TransformAxis {
+        axis: a.normalize(),
+        coordinate: None,
+        function: Function::Constant(0.0),
+        multivariate: Some(MultiCoordinateFunction {
+            coordinates: c.iter().map(|&k| CoordId(k)).collect(),
+            polynomial: MultivariatePolynomial::new(2, 2, vec![0.01, 0.2, -0.1, 0.05, 0.03, -0.02])
+                .unwrap(),
+        }),
     }
 }
 
@@ -163,7 +178,7 @@ pub(crate) fn mixed_tree() -> Model {
             ],
             translations: [
                 axis(v(1.0, 0.0, 0.0), Some(c[2]), linear(1.0)),
-                axis(v(0.0, 1.0, 0.0), None, Function::Constant(0.02)),
+                multi_coordinate(v(0.0, 1.0, 0.0), &[c[0], c[2]]),
                 axis(
                     v(0.0, 0.0, 1.0),
                     Some(c[1]),
@@ -205,7 +220,7 @@ pub(crate) fn mixed_tree() -> Model {
             translations: [
                 axis(v(1.0, 0.0, 0.0), Some(c[0]), knee_spline(1.0)),
                 axis(v(0.0, 1.0, 0.0), Some(c[1]), linear(0.1)),
-                axis(v(0.0, 0.0, 1.0), None, Function::Constant(0.01)),
+                multi_coordinate(v(0.0, 0.0, 1.0), &[c[1], c[0]]),
             ],
         })
     });
