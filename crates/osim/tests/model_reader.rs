@@ -129,8 +129,9 @@ fn models_match_opensim() {
 
 /// The purpose-built joint models (`tests/reference/make_joint_features_model.py`: Gimbal,
 /// Ellipsoid, reversed Pin/Ball/CustomJoint, non-orthogonal and unused constant axes, an axis
-/// driven by two coordinates) at four seeded states each (`joint_features_reference.py`): every
-/// body's ground transform and the centre of mass to 1e-10 m (same formulas in double
+/// driven by two coordinates): the coordinates' multibody-tree order (inverse dynamics' column
+/// order) and motion types as OpenSim reports them, and at four seeded states each
+/// (`joint_features_reference.py`) every body's ground transform and the centre of mass to 1e-10 m (same formulas in double
 /// precision on both sides) and inverse dynamics to 1e-8·(1 + |τ|) (summation order).
 /// `multi_coordinate_axis`'s inverse dynamics is compared with the speeds of its two-coordinate
 /// axis at zero: OpenSim 4.6's `MultivariatePolynomialFunction` hands Simbody its first
@@ -147,6 +148,27 @@ fn joint_features_match_opensim_at_several_states() {
         let model = read_model(&dir.join(r["file"].as_str().unwrap()))
             .unwrap_or_else(|e| panic!("{key}: {e}"));
         let zeroed = !r["zero_speeds"].as_array().unwrap().is_empty();
+        // Reversed joints are mobilized bodies of the tree by their outboard body's depth.
+        let order: Vec<&str> = model
+            .coordinates_in_tree_order()
+            .iter()
+            .map(|c| model.coordinates[c.0].name.as_str())
+            .collect();
+        let order_ref: Vec<&str> = r["tree_order"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_str().unwrap())
+            .collect();
+        assert_eq!(order, order_ref, "{key}: multibody-tree order");
+        for c in &model.coordinates {
+            let want = match r["motion_types"][&c.name].as_str().unwrap() {
+                "rotational" => MotionType::Rotational,
+                "translational" => MotionType::Translational,
+                _ => MotionType::Coupled,
+            };
+            assert_eq!(c.motion_type, want, "{key}: motion type of {}", c.name);
+        }
         let mut data = Data::<f64>::new(&model);
         let states = r["states"].as_array().unwrap();
         assert_eq!(states.len(), 4);

@@ -1,6 +1,7 @@
 """OpenSim 4.6 references at several states for the purpose-built joint models written by
 make_joint_features_model.py (Gimbal, Ellipsoid, reversed joints, skew and unused axes, an axis
-driven by two coordinates): per state the ground transform of every body, the centre of mass,
+driven by two coordinates): the coordinates in multibody-tree order (the inverse-dynamics
+column order) and their motion types, and per state the ground transform of every body, the centre of mass,
 and inverse dynamics (InverseDynamicsSolver, forces off) at seeded q, u, u̇, each drawn as in
 opensim_reference.py.
 
@@ -24,6 +25,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 MODELS = {
     "joint_features": ("joint_features.osim", []),
     "multi_coordinate_axis": ("multi_coordinate_axis.osim", ["sled_angle", "sled_x"]),
+    "reversed_3x": ("reversed_3x.osim", []),
 }
 STATES = 4
 
@@ -40,7 +42,19 @@ def main():
             if zero_speeds:
                 state.update(zero_speed_inverse_dynamics(path, state, zero_speeds))
             states.append(state)
-        out[key] = {"file": file, "zero_speeds": zero_speeds, "states": states}
+        model = osim.Model(path)
+        model.initSystem()
+        order = model.getCoordinateNamesInMultibodyTreeOrder()
+        coords = model.getCoordinateSet()
+        kinds = {1: "rotational", 2: "translational", 3: "coupled"}
+        out[key] = {
+            "file": file,
+            "zero_speeds": zero_speeds,
+            "tree_order": [order.getElt(i) for i in range(order.size())],
+            "motion_types": {coords.get(i).getName(): kinds[int(coords.get(i).getMotionType())]
+                             for i in range(coords.getSize())},
+            "states": states,
+        }
     with open(os.path.join(HERE, "joint_features_states.json"), "w") as f:
         json.dump(out, f, indent=1)
 

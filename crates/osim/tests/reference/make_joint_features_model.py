@@ -8,11 +8,13 @@ their semantics against OpenSim 4.6 (issue 20, item 2):
   three joints whose child frame is the body nearer ground (a PinJoint, a BallJoint and a
   CustomJoint), which OpenSim 4.x builds as reversed mobilizers;
 - multi_coordinate_axis.osim: a CustomJoint whose translation is a MultivariatePolynomialFunction
-  of two coordinates.
+  of two coordinates;
+- reversed_3x.osim: a 3.x file whose CustomJoint to ground and BallJoint say
+  `<reverse>true</reverse>`.
 
 Run from this directory:  python3 make_joint_features_model.py
-then python3 opensim_reference.py (both models are in its MODELS) and
-python3 multi_coordinate_reference.py.
+then python3 opensim_reference.py (joint_features is in its MODELS) and
+python3 joint_features_reference.py (all three models, several states).
 """
 import opensim as osim
 
@@ -125,6 +127,78 @@ def multi_coordinate_axis():
     m.printToXML("multi_coordinate_axis.osim")
 
 
+def coordinate_3x(name, motion_type):
+    return f"""<Coordinate name="{name}"><motion_type>{motion_type}</motion_type>
+<default_value>0</default_value><default_speed_value>0</default_speed_value>
+<range>-2 2</range><clamped>false</clamped><locked>false</locked></Coordinate>"""
+
+
+def body_3x(name, mass, com, inertia, joint):
+    ixx, iyy, izz, ixy, ixz, iyz = inertia
+    return f"""<Body name="{name}"><mass>{mass}</mass><mass_center>{com}</mass_center>
+<inertia_xx>{ixx}</inertia_xx><inertia_yy>{iyy}</inertia_yy><inertia_zz>{izz}</inertia_zz>
+<inertia_xy>{ixy}</inertia_xy><inertia_xz>{ixz}</inertia_xz><inertia_yz>{iyz}</inertia_yz>
+<Joint>{joint}</Joint></Body>"""
+
+
+def joint_3x(kind, name, parent, frames, coordinates, reverse, extra=""):
+    lp, op, lc, oc = frames
+    coords = "".join(coordinate_3x(n, t) for n, t in coordinates)
+    return f"""<{kind} name="{name}"><parent_body>{parent}</parent_body>
+<location_in_parent>{lp}</location_in_parent><orientation_in_parent>{op}</orientation_in_parent>
+<location>{lc}</location><orientation>{oc}</orientation>
+<CoordinateSet><objects>{coords}</objects></CoordinateSet>
+<reverse>{str(reverse).lower()}</reverse>{extra}</{kind}>"""
+
+
+def transform_axis_3x(name, coordinate, axis, function):
+    return f"""<TransformAxis name="{name}"><coordinates>{coordinate}</coordinates>
+<axis>{axis}</axis><function>{function}</function></TransformAxis>"""
+
+
+def reversed_3x():
+    """A 3.x file (written as text: OpenSim 4.6 writes only 4.x) with `<reverse>true</reverse>`
+    joints, which OpenSim 4.x reads by swapping the joint's parent and child frames. Numbers
+    have at most six significant digits, which OpenSim's upgrade on load keeps exactly."""
+    linear = "<LinearFunction><coefficients>1 0</coefficients></LinearFunction>"
+    constant = "<Constant><value>0</value></Constant>"
+    spline = ("<SimmSpline><x>-2 -1 0 1 2</x><y>0.03 -0.01 0 0.02 -0.03</y></SimmSpline>")
+    axes = "".join([
+        transform_axis_3x("rotation1", "shank_angle", "0 0 1", linear),
+        transform_axis_3x("rotation2", "", "1 0 0", constant),
+        transform_axis_3x("rotation3", "", "0 1 0", constant),
+        transform_axis_3x("translation1", "shank_angle", "1 0 0", spline),
+        transform_axis_3x("translation2", "shank_slide", "0 1 0", linear),
+        transform_axis_3x("translation3", "", "0 0 1", constant),
+    ])
+    shank = joint_3x("CustomJoint", "shank_ground", "ground",
+                     ("0.1 0.9 0", "0.1 0 0.2", "0 0.2 0.05", "0 0.3 0"),
+                     [("shank_angle", "rotational"), ("shank_slide", "translational")], True,
+                     f"<SpatialTransform>{axes}</SpatialTransform>")
+    ankle = joint_3x("PinJoint", "ankle", "shank",
+                     ("0 -0.4 0", "0 0 0.1", "0.05 0.02 0", "0.2 0 0"),
+                     [("ankle_angle", "rotational")], False)
+    toe = joint_3x("BallJoint", "toe_ball", "foot",
+                   ("0.15 -0.03 0.01", "0.3 0.1 0", "-0.02 0 0.01", "0 0.2 -0.1"),
+                   [("toe_x", "rotational"), ("toe_y", "rotational"), ("toe_z", "rotational")], True)
+    bodies = "".join([
+        """<Body name="ground"><mass>0</mass><mass_center>0 0 0</mass_center><Joint /></Body>""",
+        body_3x("shank", 3.5, "0.01 -0.2 0.02", (0.05, 0.01, 0.05, 0.001, 0.002, -0.001), shank),
+        body_3x("foot", 1.2, "0.06 0.02 -0.01", (0.003, 0.01, 0.009, 0.0005, 0, 0.001), ankle),
+        body_3x("toes", 0.3, "0.02 0 0.01", (0.0004, 0.0008, 0.0006, 0, 0.0001, 0), toe),
+    ])
+    text = f"""<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="30000">
+<Model name="reversed_3x"><gravity>0 -9.80665 0</gravity>
+<BodySet><objects>{bodies}</objects></BodySet>
+</Model>
+</OpenSimDocument>
+"""
+    with open("reversed_3x.osim", "w") as f:
+        f.write(text)
+
+
 if __name__ == "__main__":
     joint_features()
     multi_coordinate_axis()
+    reversed_3x()
