@@ -1102,7 +1102,8 @@ impl<'a, 'i> Reader<'a, 'i> {
                 elements(fnode).find(|e| e.tag_name().name() == MULTIVARIATE)
             };
             let (coordinate, function, multivariate) = if let Some(mn) = multivariate_node {
-                let polynomial = self.multivariate_polynomial(mn)?;
+                let polynomial =
+                    self.multivariate_polynomial(mn, &format!("joint `{}`, {an}", rj.name))?;
                 if polynomial.dimension != resolved.len() {
                     return self.err(
                         mn,
@@ -1181,19 +1182,27 @@ impl<'a, 'i> Reader<'a, 'i> {
     }
 
     /// A `MultivariatePolynomialFunction` element (`dimension`, `order`, `coefficients`).
-    fn multivariate_polynomial(&self, f: Node) -> Result<MultivariatePolynomial, ModelError> {
+    /// `context` (joint and axis) starts every message.
+    fn multivariate_polynomial(
+        &self,
+        f: Node,
+        context: &str,
+    ) -> Result<MultivariatePolynomial, ModelError> {
         let count = |name: &str| -> Result<usize, ModelError> {
             let v = self.f64_or(f, name, f64::NAN)?;
             if v.is_finite() && v >= 0.0 && v.fract() == 0.0 {
                 Ok(v as usize)
             } else {
-                self.err(f, format!("<{name}> must be a non-negative integer"))
+                self.err(
+                    f,
+                    format!("{context}: <{name}> must be a non-negative integer"),
+                )
             }
         };
         let (dimension, order) = (count("dimension")?, count("order")?);
         let coefficients = self.numbers(self.required(f, "coefficients")?)?;
         MultivariatePolynomial::new(dimension, order, coefficients)
-            .map_err(|e| self.invalid(f, e.to_string()))
+            .map_err(|e| self.invalid(f, format!("{context}: {e}")))
     }
 
     /// A function element, or the function inside a `<function>`/`<x_location>` wrapper.
@@ -1292,13 +1301,44 @@ pub fn format_model_info(model: &Model) -> String {
             .iter()
             .map(|c| model.coordinates[c.0].name.as_str())
             .collect();
+        // The joint's own parent -> child; a reversed one is built the other way in the tree.
+        let (inboard, outboard) = (
+            &model.bodies[j.parent.0].name,
+            &model.bodies[j.child.0].name,
+        );
+        let (parent, child) = if j.reversed {
+            (outboard, inboard)
+        } else {
+            (inboard, outboard)
+        };
+        let mut notes = String::new();
+        if j.reversed {
+            let _ = write!(notes, "  reversed (mobilizes `{outboard}`)");
+        }
+        match &j.kind {
+            JointKind::Ellipsoid { radii } => {
+                let _ = write!(notes, "  radii {} {} {} m", radii.x, radii.y, radii.z);
+            }
+            JointKind::Spatial(st) => {
+                let several = st
+                    .rotations
+                    .iter()
+                    .chain(&st.translations)
+                    .filter(|a| a.multivariate.is_some())
+                    .count();
+                if several > 0 {
+                    let _ = write!(notes, "  {several} axis(es) of several coordinates");
+                }
+            }
+            _ => {}
+        }
         let _ = writeln!(
             s,
-            "  {:<16} {:<14} {} -> {}  [{}]",
+            "  {:<16} {:<14} {} -> {}  [{}]{notes}",
             j.name,
             j.type_name,
-            model.bodies[j.parent.0].name,
-            model.bodies[j.child.0].name,
+            parent,
+            child,
             cs.join(", ")
         );
     }

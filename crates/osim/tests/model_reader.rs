@@ -161,6 +161,22 @@ fn joint_features_match_opensim_at_several_states() {
             .map(|v| v.as_str().unwrap())
             .collect();
         assert_eq!(order, order_ref, "{key}: multibody-tree order");
+        let info = format_model_info(&model);
+        if key == "joint_features" {
+            let line = |name: &str| {
+                info.lines()
+                    .find(|l| l.trim_start().starts_with(name))
+                    .unwrap_or_else(|| panic!("no `{name}` line in\n{info}"))
+                    .to_string()
+            };
+            let pin = line("reversed_pin ");
+            assert!(
+                pin.contains("reversed_pin_body -> skew_body")
+                    && pin.contains("reversed (mobilizes `reversed_pin_body`)"),
+                "{pin}"
+            );
+            assert!(line("ellipsoid ").contains("radii 0.12 0.08 0.2 m"));
+        }
         for c in &model.coordinates {
             let want = match r["motion_types"][&c.name].as_str().unwrap() {
                 "rotational" => MotionType::Rotational,
@@ -219,6 +235,70 @@ fn joint_features_match_opensim_at_several_states() {
             }
         }
     }
+}
+
+/// The joint features' bad input: errors name the file's line, the joint and the reason.
+#[test]
+fn bad_joint_features_give_clear_errors() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/reference");
+    let features = std::fs::read_to_string(dir.join("joint_features.osim")).unwrap();
+    let edit = |text: &str, from: &str, to: &str| {
+        let edited = text.replacen(from, to, 1);
+        assert_ne!(edited, text, "the test edit `{from}` must apply");
+        edited
+    };
+
+    let no_radii = edit(
+        &features,
+        "<radii_x_y_z>0.12 0.080000000000000002 0.20000000000000001</radii_x_y_z>",
+        "",
+    );
+    let (_, element) = expect_invalid(
+        &no_radii,
+        "joint `ellipsoid` (EllipsoidJoint): <radii_x_y_z>",
+    );
+    assert_eq!(element, "EllipsoidJoint");
+
+    // The reversed ball's parent frame moved onto a body the tree already reaches: a loop.
+    let looped = edit(
+        &features,
+        "<socket_parent>/bodyset/reversed_ball_body</socket_parent>",
+        "<socket_parent>/bodyset/skew_body</socket_parent>",
+    );
+    expect_invalid(
+        &looped,
+        "joint `reversed_ball`: bodies `skew_body` and `gimbal_body` are already connected",
+    );
+
+    let multi = std::fs::read_to_string(dir.join("multi_coordinate_axis.osim")).unwrap();
+    let wrong_dimension = edit(
+        &multi,
+        "<dimension>2</dimension>",
+        "<dimension>1</dimension>",
+    );
+    expect_invalid(
+        &wrong_dimension,
+        "joint `sled`, translation2: dimension 1 and order 2 need 3 coefficients, has 6",
+    );
+    let start = multi.find("<MultivariatePolynomialFunction").unwrap();
+    let end = multi.find("</MultivariatePolynomialFunction>").unwrap()
+        + "</MultivariatePolynomialFunction>".len();
+    let linear = format!(
+        "{}<LinearFunction name=\"function\"><coefficients>1 0</coefficients></LinearFunction>{}",
+        &multi[..start],
+        &multi[end..]
+    );
+    expect_invalid(
+        &linear,
+        "joint `sled`: translation2 is a function of 2 coordinates, which needs a \
+         MultivariatePolynomialFunction",
+    );
+    let three = edit(
+        &multi,
+        "<coordinates>sled_angle sled_x</coordinates>",
+        "<coordinates>sled_angle</coordinates>",
+    );
+    expect_invalid(&three, "has dimension 2 but the axis names 1 coordinates");
 }
 
 /// The paper's 3.x sprinter: 37 coordinates, 20 bodies + ground, 92 muscles, the contact
