@@ -462,7 +462,10 @@ pub(crate) fn foot_word(foot: Foot) -> &'static str {
 /// The tracking problem needs u = q̇ (every joint a `CustomJoint`-like mobilizer).
 fn check_joints(model: &Model, path: &Path) -> Result<(), TrackingError> {
     for j in &model.joints {
-        if matches!(j.kind, JointKind::Ball | JointKind::Free) {
+        if matches!(
+            j.kind,
+            JointKind::Ball | JointKind::Free | JointKind::Ellipsoid { .. }
+        ) {
             return Err(TrackingError::Model {
                 path: path.to_path_buf(),
                 message: format!(
