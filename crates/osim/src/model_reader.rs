@@ -1096,14 +1096,11 @@ impl<'a, 'i> Reader<'a, 'i> {
                         || e.tag_name().name() == "function"
                 })
                 .ok_or_else(|| self.invalid(node, "no function"))?;
-            let multivariate_node = if fnode.tag_name().name() == MULTIVARIATE {
-                Some(fnode)
-            } else {
-                elements(fnode).find(|e| e.tag_name().name() == MULTIVARIATE)
-            };
-            let (coordinate, function, multivariate) = if let Some(mn) = multivariate_node {
+            let (coordinate, function, multivariate) = if let Some((mn, scale)) =
+                self.multivariate_in(fnode)?
+            {
                 let polynomial =
-                    self.multivariate_polynomial(mn, &format!("joint `{}`, {an}", rj.name))?;
+                    self.multivariate_polynomial(mn, scale, &format!("joint `{}`, {an}", rj.name))?;
                 if polynomial.dimension != resolved.len() {
                     return self.err(
                         mn,
@@ -1182,10 +1179,38 @@ impl<'a, 'i> Reader<'a, 'i> {
     }
 
     /// A `MultivariatePolynomialFunction` element (`dimension`, `order`, `coefficients`).
-    /// `context` (joint and axis) starts every message.
+    /// The `MultivariatePolynomialFunction` a transform axis's function element holds, directly,
+    /// in a `<function>` wrapper or inside `MultiplierFunction`s (OpenSim's scaling wraps
+    /// translation functions in one), with the product of their scales.
+    fn multivariate_in<'n>(
+        &self,
+        f: Node<'n, 'i>,
+    ) -> Result<Option<(Node<'n, 'i>, f64)>, ModelError> {
+        match f.tag_name().name() {
+            MULTIVARIATE => Ok(Some((f, 1.0))),
+            "function" => match elements(f).next() {
+                Some(inner) => self.multivariate_in(inner),
+                None => Ok(None),
+            },
+            "MultiplierFunction" => {
+                let Some(inner) = child(f, "function").and_then(|w| elements(w).next()) else {
+                    return Ok(None);
+                };
+                let Some((node, scale)) = self.multivariate_in(inner)? else {
+                    return Ok(None);
+                };
+                Ok(Some((node, scale * self.f64_or(f, "scale", 1.0)?)))
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// A `MultivariatePolynomialFunction` element (`dimension`, `order`, `coefficients`), its
+    /// coefficients multiplied by `scale`; `context` (joint and axis) starts every message.
     fn multivariate_polynomial(
         &self,
         f: Node,
+        scale: f64,
         context: &str,
     ) -> Result<MultivariatePolynomial, ModelError> {
         let count = |name: &str| -> Result<usize, ModelError> {
@@ -1200,7 +1225,11 @@ impl<'a, 'i> Reader<'a, 'i> {
             }
         };
         let (dimension, order) = (count("dimension")?, count("order")?);
-        let coefficients = self.numbers(self.required(f, "coefficients")?)?;
+        let coefficients = self
+            .numbers(self.required(f, "coefficients")?)?
+            .into_iter()
+            .map(|c| c * scale)
+            .collect();
         MultivariatePolynomial::new(dimension, order, coefficients)
             .map_err(|e| self.invalid(f, format!("{context}: {e}")))
     }

@@ -128,8 +128,9 @@ fn models_match_opensim() {
 }
 
 /// The purpose-built joint models (`tests/reference/make_joint_features_model.py`: Gimbal,
-/// Ellipsoid, reversed Pin/Ball/CustomJoint, non-orthogonal and unused constant axes, an axis
-/// driven by two coordinates): the coordinates' multibody-tree order (inverse dynamics' column
+/// Ellipsoid, reversed Pin/Ball/CustomJoint/Free/Ellipsoid, 3.x `<reverse>` joints,
+/// non-orthogonal and unused constant axes, axes driven by two coordinates, one of them through
+/// a MultiplierFunction): the coordinates' multibody-tree order (inverse dynamics' column
 /// order) and motion types as OpenSim reports them, and at four seeded states each
 /// (`joint_features_reference.py`) every body's ground transform and the centre of mass to 1e-10 m (same formulas in double
 /// precision on both sides) and inverse dynamics to 1e-8·(1 + |τ|) (summation order).

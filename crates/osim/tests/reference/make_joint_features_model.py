@@ -6,9 +6,11 @@ their semantics against OpenSim 4.6 (issue 20, item 2):
   non-orthogonal rotation and translation axes, an unused rotation axis at a constant non-zero
   angle, an unused translation axis at a constant offset and a spline-coupled translation, and
   three joints whose child frame is the body nearer ground (a PinJoint, a BallJoint and a
-  CustomJoint), which OpenSim 4.x builds as reversed mobilizers;
-- multi_coordinate_axis.osim: a CustomJoint whose translation is a MultivariatePolynomialFunction
-  of two coordinates;
+  CustomJoint), a FreeJoint whose child is ground and an EllipsoidJoint whose child frame is on
+  the skew body, which OpenSim 4.x builds as reversed mobilizers;
+- multi_coordinate_axis.osim: a CustomJoint with two translations that are functions of two
+  coordinates (a MultivariatePolynomialFunction, and one wrapped in a MultiplierFunction as
+  OpenSim's scaling writes it);
 - reversed_3x.osim: a 3.x file whose CustomJoint to ground and BallJoint say
   `<reverse>true</reverse>`.
 
@@ -50,7 +52,10 @@ def joint_features():
     reversed_pin_body = body("reversed_pin_body", 0.8, (0.02, -0.15, 0.0), (0.02, 0.01, 0.025, 0.0, 0.001, 0.0))
     reversed_ball_body = body("reversed_ball_body", 0.9, (-0.05, 0.1, 0.04), (0.015, 0.02, 0.01, 0.001, 0.0, 0.002))
     reversed_custom_body = body("reversed_custom_body", 1.1, (0.03, 0.05, -0.08), (0.04, 0.03, 0.05, -0.002, 0.001, 0.001))
-    for b in (gimbal_body, ellipsoid_body, skew_body, reversed_pin_body, reversed_ball_body, reversed_custom_body):
+    reversed_free_body = body("reversed_free_body", 1.3, (0.02, 0.1, -0.03), (0.03, 0.05, 0.04, 0.001, -0.002, 0.0))
+    reversed_ellipsoid_body = body("reversed_ellipsoid_body", 0.7, (0.04, -0.02, 0.06), (0.01, 0.012, 0.008, 0.0, 0.001, -0.001))
+    for b in (gimbal_body, ellipsoid_body, skew_body, reversed_pin_body, reversed_ball_body, reversed_custom_body,
+              reversed_free_body, reversed_ellipsoid_body):
         m.addBody(b)
 
     gimbal = osim.GimbalJoint("gimbal", g, osim.Vec3(0.1, 0.0, 0.0), osim.Vec3(0.2, 0.1, 0.0),
@@ -83,13 +88,23 @@ def joint_features():
     axis(rst, 5, [], (0.0, 0.0, 1.0), osim.Constant(0.0))
     reversed_custom = osim.CustomJoint("reversed_custom", reversed_custom_body, osim.Vec3(0.0, 0.2, 0.0), osim.Vec3(0.0, 0.1, 0.2),
                                        ellipsoid_body, osim.Vec3(-0.05, -0.1, 0.08), osim.Vec3(0.2, 0.0, 0.0), rst)
-    for j, names in ((gimbal, ["gimbal_x", "gimbal_y", "gimbal_z"]),
+    # A second root whose FreeJoint names ground as its child, and an EllipsoidJoint whose
+    # child frame is on the skew body: both reversed as well.
+    reversed_free = osim.FreeJoint("reversed_free", reversed_free_body, osim.Vec3(0.0, -0.1, 0.05), osim.Vec3(0.1, 0.2, 0.0),
+                                   g, osim.Vec3(0.3, 0.9, -0.2), osim.Vec3(0.0, -0.3, 0.1))
+    reversed_ellipsoid = osim.EllipsoidJoint("reversed_ellipsoid", reversed_ellipsoid_body, osim.Vec3(0.01, 0.05, 0.0),
+                                             osim.Vec3(0.0, 0.1, -0.2), skew_body, osim.Vec3(0.05, 0.0, -0.04),
+                                             osim.Vec3(0.2, 0.3, 0.0), osim.Vec3(0.05, 0.09, 0.07))
+    for j, names in ((reversed_free, ["reversed_free_rx", "reversed_free_ry", "reversed_free_rz",
+                                      "reversed_free_tx", "reversed_free_ty", "reversed_free_tz"]),
+                     (reversed_ellipsoid, ["reversed_ellipsoid_x", "reversed_ellipsoid_y", "reversed_ellipsoid_z"]),
+                     (gimbal, ["gimbal_x", "gimbal_y", "gimbal_z"]),
                      (ellipsoid, ["ellipsoid_x", "ellipsoid_y", "ellipsoid_z"]),
                      (reversed_pin, ["reversed_pin_angle"]),
                      (reversed_ball, ["reversed_ball_x", "reversed_ball_y", "reversed_ball_z"])):
         for i, n in enumerate(names):
             j.upd_coordinates(i).setName(n)
-    for j in (gimbal, ellipsoid, skew, reversed_pin, reversed_ball, reversed_custom):
+    for j in (gimbal, ellipsoid, skew, reversed_pin, reversed_ball, reversed_custom, reversed_free, reversed_ellipsoid):
         m.addJoint(j)
     m.finalizeConnections()
     m.printToXML("joint_features.osim")
@@ -116,7 +131,18 @@ def multi_coordinate_axis():
         c.set(i, v)
     poly.setCoefficients(c)
     axis(st, 4, ["sled_angle", "sled_x"], (0.0, 1.0, 0.0), poly)
-    axis(st, 5, [], (0.0, 0.0, 1.0), osim.Constant(0.0))
+    # A scaled model's form: OpenSim's scaling wraps translation functions in a MultiplierFunction.
+    cubic = osim.MultivariatePolynomialFunction()
+    cubic.set_dimension(2)
+    cubic.set_order(3)
+    c3 = osim.Vector(10, 0.0)
+    for i, v in enumerate([0.02, -0.05, 0.01, 0.004, 0.03, -0.02, 0.006, 0.01, 0.002, -0.003]):
+        c3.set(i, v)
+    cubic.setCoefficients(c3)
+    scaled = osim.MultiplierFunction()
+    scaled.setFunction(cubic)
+    scaled.setScale(1.1)
+    axis(st, 5, ["sled_x", "sled_angle"], (0.0, 0.2, 1.0), scaled)
     sled = osim.CustomJoint("sled", m.getGround(), osim.Vec3(0.1, 0.0, 0.0), osim.Vec3(0.2, 0.1, 0.0),
                             b1, osim.Vec3(0.0, 0.1, 0.0), osim.Vec3(0.0, 0.0, 0.3), st)
     arm = osim.PinJoint("arm", b1, osim.Vec3(0.05, -0.2, 0.1), osim.Vec3(0.3, -0.2, 0.5),
