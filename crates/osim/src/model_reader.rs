@@ -808,6 +808,32 @@ impl<'a, 'i> Reader<'a, 'i> {
         Ok(())
     }
 
+    /// A CustomJoint's coordinates in OpenSim's order: first appearance in the SpatialTransform's
+    /// axes, rotation1 to translation3 (`SpatialTransform::getCoordinateNames`, from which
+    /// `CustomJoint::constructCoordinates` builds the joint's coordinates and the mobilizer its
+    /// q's), whatever the order of the file's list; coordinates no axis names stay last.
+    fn order_custom_coordinates(&self, rj: &mut RawJoint) {
+        if rj.type_name != "CustomJoint" {
+            return;
+        }
+        let Some(stn) = child(rj.node, "SpatialTransform") else {
+            return;
+        };
+        let mut names: Vec<&str> = Vec::new();
+        for ax in elements(stn).filter(|e| e.tag_name().name() == "TransformAxis") {
+            for c in text_of(ax, "coordinates").unwrap_or("").split_whitespace() {
+                if !names.contains(&c) {
+                    names.push(c);
+                }
+            }
+        }
+        let rank = |n: &Node| {
+            let name = Self::name_of(*n);
+            names.iter().position(|c| *c == name).unwrap_or(names.len())
+        };
+        rj.coords.sort_by_key(rank);
+    }
+
     /// `<reverse>true</reverse>` (3.x, and 4.x files before version 30514): the joint's
     /// transform runs from the named child frame to the parent frame. OpenSim 4.x reads it by
     /// swapping the two frames (`Joint::updateFromXMLNode`), then builds the mobilizer
@@ -842,6 +868,7 @@ impl<'a, 'i> Reader<'a, 'i> {
             coords: set_objects(child(jn, "CoordinateSet")),
         };
         self.swap_if_reversed(&mut rj)?;
+        self.order_custom_coordinates(&mut rj);
         Ok(rj)
     }
 
@@ -910,6 +937,7 @@ impl<'a, 'i> Reader<'a, 'i> {
                 .unwrap_or_default(),
         };
         self.swap_if_reversed(&mut rj)?;
+        self.order_custom_coordinates(&mut rj);
         Ok(rj)
     }
 

@@ -5,6 +5,11 @@ column order) and their motion types, and per state the ground transform of ever
 and inverse dynamics (InverseDynamicsSolver, forces off) at seeded q, u, u̇, each drawn as in
 opensim_reference.py.
 
+coupled_rotations: Simbody's FunctionBased mobilizer (OpenSim's CustomJoint) takes the angular
+velocities of the frames between rotations as the joint's ω with mobilities masked, which is
+wrong when one coordinate drives several rotation axes (opensim_function_based_hdot.py); its
+inverse dynamics is referenced with those coordinates' speeds at zero, the hip's moving.
+
 multi_coordinate_axis: OpenSim 4.6's MultivariatePolynomialFunction gives Simbody its first
 derivative when asked for a second one (`SimTKMultivariatePolynomial::calcDerivative` reads only
 `derivComponent[0]`, `getMaxDerivativeOrder() == 1`), so OpenSim's velocity-product terms of such
@@ -26,6 +31,9 @@ MODELS = {
     "joint_features": ("joint_features.osim", []),
     "multi_coordinate_axis": ("multi_coordinate_axis.osim", ["sled_angle", "sled_x"]),
     "reversed_3x": ("reversed_3x.osim", []),
+    # Simbody's CustomJoint velocity-product terms are wrong when a coordinate drives several
+    # rotation axes (see opensim_function_based_hdot.py): referenced at zero speeds of those.
+    "coupled_rotations": ("coupled_rotations.osim", ["knee_angle", "swapped_a", "swapped_b"]),
 }
 STATES = 4
 
@@ -60,11 +68,19 @@ def main():
 
 
 def zero_speed_inverse_dynamics(path, state, zero_speeds):
-    """τ at the state's q and u̇ with the speeds of `zero_speeds` set to zero."""
+    """τ at the state's q and u̇ with the speeds of `zero_speeds` set to zero (forces off, as
+    in opensim_reference.py)."""
     model = osim.Model(path)
+    model.finalizeFromProperties()
+    for c in model.getComponentsList():
+        force = osim.Force.safeDownCast(c)
+        if force is not None:
+            force.set_appliesForce(False)
     s = model.initSystem()
     coords = model.getCoordinateSet()
     u = {k: (0.0 if k in zero_speeds else v) for k, v in state["u"].items()}
+    for i in range(coords.getSize()):
+        coords.get(i).setLocked(s, False)
     for i in range(coords.getSize()):
         c = coords.get(i)
         c.setValue(s, state["q"][c.getName()], False)

@@ -12,7 +12,9 @@ their semantics against OpenSim 4.6 (issue 20, item 2):
   coordinates (a MultivariatePolynomialFunction, and one wrapped in a MultiplierFunction as
   OpenSim's scaling writes it);
 - reversed_3x.osim: a 3.x file whose CustomJoint to ground and BallJoint say
-  `<reverse>true</reverse>`.
+  `<reverse>true</reverse>`;
+- coupled_rotations.osim: a walker knee (one coordinate on every axis) and a CustomJoint whose
+  coordinates are listed in the other order than its rotation axes use them.
 
 Run from this directory:  python3 make_joint_features_model.py
 then python3 opensim_reference.py (joint_features is in its MODELS) and
@@ -140,7 +142,7 @@ def multi_coordinate_axis():
         c3.set(i, v)
     cubic.setCoefficients(c3)
     scaled = osim.MultiplierFunction()
-    scaled.setFunction(cubic)
+    scaled.setFunction(cubic.clone())  # the MultiplierFunction adopts what it is given
     scaled.setScale(1.1)
     axis(st, 5, ["sled_x", "sled_angle"], (0.0, 0.2, 1.0), scaled)
     sled = osim.CustomJoint("sled", m.getGround(), osim.Vec3(0.1, 0.0, 0.0), osim.Vec3(0.2, 0.1, 0.0),
@@ -151,6 +153,74 @@ def multi_coordinate_axis():
     m.addJoint(arm)
     m.finalizeConnections()
     m.printToXML("multi_coordinate_axis.osim")
+
+
+def polynomial(coefficients):
+    f = osim.PolynomialFunction()
+    v = osim.Vector(len(coefficients), 0.0)
+    for i, c in enumerate(coefficients):
+        v.set(i, c)
+    f.setCoefficients(v)
+    return f
+
+
+def coupled_rotations():
+    """A hip (one coordinate per rotation axis, in axis order), a walker knee (one coordinate on
+    all three rotation axes and all three translations, polynomials as in
+    RajagopalLaiUhlrich2023) and a CustomJoint whose coordinates are listed in the other order
+    than the rotation axes that use them (the XML's `<coordinates>` list is swapped after
+    printing)."""
+    m = osim.Model()
+    m.setName("coupled_rotations")
+    femur = body("femur", 9.0, (0.0, -0.17, 0.0), (0.14, 0.04, 0.15, 0.0, 0.0, 0.0))
+    tibia = body("tibia", 3.7, (0.0, -0.18, 0.0), (0.05, 0.005, 0.05, 0.0, 0.0, 0.0))
+    foot = body("foot", 1.2, (0.1, 0.03, 0.0), (0.002, 0.005, 0.005, 0.0, 0.0, 0.0))
+    for b in (femur, tibia, foot):
+        m.addBody(b)
+    hst = osim.SpatialTransform()
+    axis(hst, 0, ["hip_flexion"], (0, 0, 1), osim.LinearFunction(1.0, 0.0))
+    axis(hst, 1, ["hip_adduction"], (1, 0, 0), osim.LinearFunction(1.0, 0.0))
+    axis(hst, 2, ["hip_rotation"], (0, 1, 0), osim.LinearFunction(1.0, 0.0))
+    for i, d in ((3, (1, 0, 0)), (4, (0, 1, 0)), (5, (0, 0, 1))):
+        axis(hst, i, [], d, osim.Constant(0.0))
+    hip = osim.CustomJoint("hip", m.getGround(), osim.Vec3(0.0, 1.0, 0.0), osim.Vec3(0.0, 0.0, 0.0),
+                           femur, osim.Vec3(0.0, 0.0, 0.0), osim.Vec3(0.0, 0.0, 0.0), hst)
+    kst = osim.SpatialTransform()
+    axis(kst, 0, ["knee_angle"], (1, 0, 0), osim.LinearFunction(1.0, 0.0))
+    axis(kst, 1, ["knee_angle"], (0, 0, 1),
+         polynomial([0.010832094539863, -0.025218325501241, -0.032847810398852, 0.079100011967027, 0.0]))
+    axis(kst, 2, ["knee_angle"], (0, 1, 0),
+         polynomial([0.025165762727423, -0.16948005139054, 0.369499348688249, 0.0]))
+    axis(kst, 3, ["knee_angle"], (1, 0, 0),
+         polynomial([0.000159044787885, -0.001015149915669, 0.001817510974968, 2.64142664519923e-05, 0.0]))
+    axis(kst, 4, ["knee_angle"], (0, 1, 0),
+         polynomial([-0.000579687805234, 0.005079765745626, -0.011442375726364, 0.003936908668844, 0.0]))
+    axis(kst, 5, ["knee_angle"], (0, 0, 1),
+         polynomial([0.001208086889206, -0.004453611224706, 0.000611649407298, 0.006265429606387, 0.0]))
+    knee = osim.CustomJoint("walker_knee", femur, osim.Vec3(-0.005, -0.39, 0.0), osim.Vec3(0.0, 0.0, 0.0),
+                            tibia, osim.Vec3(0.0, 0.0, 0.0), osim.Vec3(0.0, 0.0, 0.0), kst)
+    sst = osim.SpatialTransform()
+    axis(sst, 0, ["swapped_a"], (0.1, 0.0, 1.0), osim.LinearFunction(1.0, 0.0))
+    axis(sst, 1, ["swapped_b"], (1.0, 0.2, 0.0), osim.LinearFunction(1.0, 0.0))
+    axis(sst, 2, ["swapped_a"], (0.0, 1.0, 0.0), polynomial([0.3, 0.1]))
+    for i, d in ((3, (1, 0, 0)), (4, (0, 1, 0)), (5, (0, 0, 1))):
+        axis(sst, i, [], d, osim.Constant(0.0))
+    swapped = osim.CustomJoint("swapped", tibia, osim.Vec3(0.0, -0.43, 0.0), osim.Vec3(0.0, 0.0, 0.0),
+                               foot, osim.Vec3(-0.05, 0.04, 0.0), osim.Vec3(0.0, 0.0, 0.0), sst)
+    for j in (hip, knee, swapped):
+        m.addJoint(j)
+    m.finalizeConnections()
+    m.printToXML("coupled_rotations.osim")
+    with open("coupled_rotations.osim") as f:
+        text = f.read()
+    a0 = text.index('<Coordinate name="swapped_a">')
+    b0 = text.index('<Coordinate name="swapped_b">')
+    b1 = text.index("</Coordinate>", b0) + len("</Coordinate>")
+    a_block = text[a0:text.index("</Coordinate>", a0) + len("</Coordinate>")]
+    b_block = text[b0:b1]
+    text = text[:a0] + b_block + text[a0 + len(a_block):b0] + a_block + text[b1:]
+    with open("coupled_rotations.osim", "w") as f:
+        f.write(text)
 
 
 def coordinate_3x(name, motion_type):
@@ -228,3 +298,4 @@ if __name__ == "__main__":
     joint_features()
     multi_coordinate_axis()
     reversed_3x()
+    coupled_rotations()
