@@ -48,7 +48,9 @@ pub struct Data<T> {
     pub(crate) factor: Vec<T>,
     /// Position-level cache per joint for [`super::dynamics`]'s speed-derivative stage:
     /// M's origin in ground, and per transform axis (3 rotations, 3 translations) its
-    /// direction in ground (rotations: as moved by the preceding ones) and f′, f″.
+    /// direction in ground (rotations: as moved by the preceding ones) and f′, f″. (For a
+    /// reversed joint the directions are in its F frame's axes; the speed stage is then not
+    /// used.)
     pub(crate) joint_point: Vec<Vec3<T>>,
     pub(crate) axis_direction: Vec<[Vec3<T>; 6]>,
     pub(crate) axis_d1: Vec<[T; 6]>,
