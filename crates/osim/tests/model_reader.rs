@@ -178,6 +178,9 @@ fn joint_features_match_opensim_at_several_states() {
             );
             assert!(line("ellipsoid ").contains("radii 0.12 0.08 0.2 m"));
         }
+        if key == "multi_coordinate_axis" {
+            assert!(info.contains("2 axis(es) of several coordinates"), "{info}");
+        }
         for c in &model.coordinates {
             let want = match r["motion_types"][&c.name].as_str().unwrap() {
                 "rotational" => MotionType::Rotational,

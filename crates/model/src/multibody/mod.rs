@@ -44,6 +44,13 @@
 //! A transform axis may be a function of several coordinates (a `MultivariatePolynomialFunction`,
 //! the one OpenSim function of several arguments): θ̇ = ∇f·u, θ̈ = ∇f·u̇ + uᵀ∇²f u.
 //!
+//! Velocity-product terms are exact (the unit tests check them against differences of
+//! positions). OpenSim 4.6 approximates two of them, so its inverse dynamics differs where they
+//! act (README, "OpenSim models"): a coordinate driving several rotation axes of a CustomJoint
+//! (Simbody's `FunctionBased` mobilizer masks mobilities, not axes, for the angular velocity
+//! of the frames between rotations), and the second derivative of a
+//! `MultivariatePolynomialFunction` (OpenSim returns the first).
+//!
 //! Not supported (the reader says so): other joint types (ScapulothoracicJoint, …), closed
 //! kinematic loops.
 
