@@ -6,8 +6,11 @@
 //!   `socket_child_frame`, usually `PhysicalOffsetFrame`s in the joint's `<frames>`.
 //!
 //! Joints: CustomJoint, PinJoint, WeldJoint, UniversalJoint, BallJoint, FreeJoint, PlanarJoint,
-//! SliderJoint (semantics in [`model::multibody`]). Any other joint type, a `reverse` joint, or
-//! a transform axis driven by more than one coordinate is an error. Force elements other than
+//! SliderJoint, GimbalJoint, EllipsoidJoint (semantics in [`model::multibody`]), forward or
+//! reversed (a joint whose child frame is on the body nearer ground, or a `<reverse>` joint of
+//! older files); a transform axis may read several coordinates through a
+//! `MultivariatePolynomialFunction`. Any other joint type is an error naming the file, line,
+//! joint and type. Force elements other than
 //! muscles, `CoordinateActuator`, `SmoothSphereHalfSpaceForce` and `HuntCrossleyForce`, and
 //! constraints other than `CoordinateCouplerConstraint`, are listed in
 //! [`Model::unsupported`], not fatal.
@@ -15,9 +18,9 @@
 use model::multibody::{
     Body, BodyId, Constraint, ContactGeometry, ContactShape, CoordId, Coordinate,
     CoordinateActuatorSpec, CubicSpline, ForceElement, Function, HuntCrossleyForceSpec, Joint,
-    JointId, JointKind, Marker, Model, MotionType, MuscleSpec, PathPoint, PathWrap,
-    SmoothSphereHalfSpaceForceSpec, SpatialTransform, TransformAxis, UnsupportedElement,
-    WrapObject, WrapShape,
+    JointId, JointKind, Marker, Model, MotionType, MultiCoordinateFunction, MultivariatePolynomial,
+    MuscleSpec, PathPoint, PathWrap, SmoothSphereHalfSpaceForceSpec, SpatialTransform,
+    TransformAxis, UnsupportedElement, WrapObject, WrapShape,
 };
 use roxmltree::{Document, Node};
 use spatial::{Mat3, Transform, Vec3};
@@ -134,7 +137,7 @@ fn element_detail(node: Node) -> String {
     }
 }
 
-const JOINT_TYPES: [&str; 8] = [
+const JOINT_TYPES: [&str; 10] = [
     "CustomJoint",
     "PinJoint",
     "WeldJoint",
@@ -143,6 +146,8 @@ const JOINT_TYPES: [&str; 8] = [
     "FreeJoint",
     "PlanarJoint",
     "SliderJoint",
+    "GimbalJoint",
+    "EllipsoidJoint",
 ];
 const FUNCTION_TYPES: [&str; 7] = [
     "Constant",
@@ -153,6 +158,9 @@ const FUNCTION_TYPES: [&str; 7] = [
     "PiecewiseLinearFunction",
     "MultiplierFunction",
 ];
+
+/// OpenSim's function of several arguments, usable by a multi-coordinate TransformAxis.
+const MULTIVARIATE: &str = "MultivariatePolynomialFunction";
 
 /// A joint as read, before ids are resolved.
 struct RawJoint<'a, 'i> {
@@ -338,10 +346,13 @@ impl<'a, 'i> Reader<'a, 'i> {
             return self.err(m, "no joints found (no <JointSet>)");
         }
 
-        // Topological order: a joint is placed once its parent body is placed.
+        // Topological order: a joint is placed once one of its bodies is placed, and moves the
+        // other. When that is its parent's body the joint is reversed, as OpenSim's multibody
+        // graph builds it (a tree admits only one such orientation of every joint).
         let mut placed = vec![false; bodies.len()];
         placed[0] = true;
         let mut order = Vec::with_capacity(raw_joints.len());
+        let mut reversed = vec![false; raw_joints.len()];
         let mut used = vec![false; raw_joints.len()];
         for rj in &raw_joints {
             for (n, role) in [(&rj.parent_body, "parent"), (&rj.child_body, "child")] {
@@ -356,13 +367,15 @@ impl<'a, 'i> Reader<'a, 'i> {
         loop {
             let mut progressed = false;
             for (k, rj) in raw_joints.iter().enumerate() {
-                if used[k] || !placed[body_index[&rj.parent_body]] {
+                let (p, c) = (body_index[&rj.parent_body], body_index[&rj.child_body]);
+                if used[k] || !(placed[p] || placed[c]) {
                     continue;
                 }
-                let c = body_index[&rj.child_body];
-                if placed[c] {
-                    return self.err(rj.node, format!("joint `{}`: body `{}` already has a joint (closed loops are not supported)", rj.name, rj.child_body));
+                if placed[p] && placed[c] {
+                    return self.err(rj.node, format!("joint `{}`: bodies `{}` and `{}` are already connected (closed loops are not supported)", rj.name, rj.parent_body, rj.child_body));
                 }
+                reversed[k] = placed[c];
+                placed[p] = true;
                 placed[c] = true;
                 used[k] = true;
                 order.push(k);
@@ -377,8 +390,8 @@ impl<'a, 'i> Reader<'a, 'i> {
             return self.err(
                 rj.node,
                 format!(
-                    "joint `{}`: not connected to ground through its parent `{}`",
-                    rj.name, rj.parent_body
+                    "joint `{}`: neither `{}` nor `{}` is connected to ground",
+                    rj.name, rj.parent_body, rj.child_body
                 ),
             );
         }
@@ -432,18 +445,34 @@ impl<'a, 'i> Reader<'a, 'i> {
             for (c, t) in coords.iter().zip(types) {
                 coordinates[c.0].motion_type = t;
             }
-            let child_b = body_index[&rj.child_body];
-            bodies[child_b].joint = Some(JointId(ji));
-            joints.push(Joint {
-                name: rj.name.clone(),
-                type_name: rj.type_name.clone(),
-                parent: BodyId(body_index[&rj.parent_body]),
-                child: BodyId(child_b),
-                parent_from_joint: rj.parent_from_joint,
-                child_from_joint: rj.child_from_joint,
-                kind,
-                coordinates: coords,
-            });
+            let (parent_b, child_b) = (body_index[&rj.parent_body], body_index[&rj.child_body]);
+            let joint = if reversed[k] {
+                Joint {
+                    name: rj.name.clone(),
+                    type_name: rj.type_name.clone(),
+                    parent: BodyId(child_b),
+                    child: BodyId(parent_b),
+                    parent_from_joint: rj.child_from_joint,
+                    child_from_joint: rj.parent_from_joint,
+                    reversed: true,
+                    kind,
+                    coordinates: coords,
+                }
+            } else {
+                Joint {
+                    name: rj.name.clone(),
+                    type_name: rj.type_name.clone(),
+                    parent: BodyId(parent_b),
+                    child: BodyId(child_b),
+                    parent_from_joint: rj.parent_from_joint,
+                    child_from_joint: rj.child_from_joint,
+                    reversed: false,
+                    kind,
+                    coordinates: coords,
+                }
+            };
+            bodies[joint.child.0].joint = Some(JointId(ji));
+            joints.push(joint);
         }
 
         let body_ref = |node: Node, name: &str| -> Result<BodyId, ModelError> {
@@ -805,19 +834,49 @@ impl<'a, 'i> Reader<'a, 'i> {
             return self.err(
                 jn,
                 format!(
-                    "unknown joint type `{t}` (supported: {})",
+                    "joint `{}`: unknown joint type `{t}` (supported: {})",
+                    Self::name_of(jn),
                     JOINT_TYPES.join(", ")
                 ),
             );
         }
-        if self.bool_or(jn, "reverse", false)? {
-            return self.err(
-                jn,
-                format!(
-                    "joint `{}`: reversed joints are not supported",
-                    Self::name_of(jn)
-                ),
-            );
+        Ok(())
+    }
+
+    /// A CustomJoint's coordinates in OpenSim's order: first appearance in the SpatialTransform's
+    /// axes, rotation1 to translation3 (`SpatialTransform::getCoordinateNames`, from which
+    /// `CustomJoint::constructCoordinates` builds the joint's coordinates and the mobilizer its
+    /// q's), whatever the order of the file's list; coordinates no axis names stay last.
+    fn order_custom_coordinates(&self, rj: &mut RawJoint) {
+        if rj.type_name != "CustomJoint" {
+            return;
+        }
+        let Some(stn) = child(rj.node, "SpatialTransform") else {
+            return;
+        };
+        let mut names: Vec<&str> = Vec::new();
+        for ax in elements(stn).filter(|e| e.tag_name().name() == "TransformAxis") {
+            for c in text_of(ax, "coordinates").unwrap_or("").split_whitespace() {
+                if !names.contains(&c) {
+                    names.push(c);
+                }
+            }
+        }
+        let rank = |n: &Node| {
+            let name = Self::name_of(*n);
+            names.iter().position(|c| *c == name).unwrap_or(names.len())
+        };
+        rj.coords.sort_by_key(rank);
+    }
+
+    /// `<reverse>true</reverse>` (3.x, and 4.x files before version 30514): the joint's
+    /// transform runs from the named child frame to the parent frame. OpenSim 4.x reads it by
+    /// swapping the two frames (`Joint::updateFromXMLNode`), then builds the mobilizer
+    /// reversed if the new child is the body nearer ground; so do we.
+    fn swap_if_reversed(&self, rj: &mut RawJoint) -> Result<(), ModelError> {
+        if self.bool_or(rj.node, "reverse", false)? {
+            std::mem::swap(&mut rj.parent_body, &mut rj.child_body);
+            std::mem::swap(&mut rj.parent_from_joint, &mut rj.child_from_joint);
         }
         Ok(())
     }
@@ -833,7 +892,7 @@ impl<'a, 'i> Reader<'a, 'i> {
         self.check_joint_type(jn)?;
         let parent =
             text_of(jn, "parent_body").ok_or_else(|| self.invalid(jn, "missing <parent_body>"))?;
-        Ok(RawJoint {
+        let mut rj = RawJoint {
             node: jn,
             name: Self::name_of(jn),
             type_name: jn.tag_name().name().into(),
@@ -842,7 +901,10 @@ impl<'a, 'i> Reader<'a, 'i> {
             parent_from_joint: self.transform(jn, "location_in_parent", "orientation_in_parent")?,
             child_from_joint: self.transform(jn, "location", "orientation")?,
             coords: set_objects(child(jn, "CoordinateSet")),
-        })
+        };
+        self.swap_if_reversed(&mut rj)?;
+        self.order_custom_coordinates(&mut rj);
+        Ok(rj)
     }
 
     /// A 4.x joint of the JointSet; its sockets name offset frames in `<frames>` or bodies.
@@ -893,7 +955,7 @@ impl<'a, 'i> Reader<'a, 'i> {
         };
         let (parent_body, parent_from_joint) = resolve("socket_parent_frame")?;
         let (child_body, child_from_joint) = resolve("socket_child_frame")?;
-        Ok(RawJoint {
+        let mut rj = RawJoint {
             node: jn,
             name: name.clone(),
             type_name: jn.tag_name().name().into(),
@@ -908,7 +970,10 @@ impl<'a, 'i> Reader<'a, 'i> {
                         .collect()
                 })
                 .unwrap_or_default(),
-        })
+        };
+        self.swap_if_reversed(&mut rj)?;
+        self.order_custom_coordinates(&mut rj);
+        Ok(rj)
     }
 
     /// The mobilizer of a joint and the motion type of each of its coordinates.
@@ -935,6 +1000,7 @@ impl<'a, 'i> Reader<'a, 'i> {
         };
         let lin = |c: usize| TransformAxis {
             axis: Vec3::zero(),
+            multivariate: None,
             coordinate: Some(coords[c]),
             function: Function::Linear {
                 slope: 1.0,
@@ -943,6 +1009,7 @@ impl<'a, 'i> Reader<'a, 'i> {
         };
         let fixed = || TransformAxis {
             axis: Vec3::zero(),
+            multivariate: None,
             coordinate: None,
             function: Function::Constant(0.0),
         };
@@ -978,6 +1045,27 @@ impl<'a, 'i> Reader<'a, 'i> {
             "FreeJoint" => {
                 need(6)?;
                 (JointKind::Free, vec![R, R, R, T, T, T])
+            }
+            "GimbalJoint" => {
+                need(3)?;
+                (
+                    st([lin(0), lin(1), lin(2)], [fixed(), fixed(), fixed()]),
+                    vec![R, R, R],
+                )
+            }
+            "EllipsoidJoint" => {
+                need(3)?;
+                let radii = self.vec3_or(rj.node, "radii_x_y_z", [f64::NAN; 3])?;
+                if !(radii.x.is_finite() && radii.y.is_finite() && radii.z.is_finite()) {
+                    return self.err(
+                        rj.node,
+                        format!(
+                            "joint `{}` (EllipsoidJoint): <radii_x_y_z> must be three finite numbers",
+                            rj.name
+                        ),
+                    );
+                }
+                (JointKind::Ellipsoid { radii }, vec![R, R, R])
             }
             "PinJoint" => {
                 need(1)?;
@@ -1054,52 +1142,83 @@ impl<'a, 'i> Reader<'a, 'i> {
                 .unwrap_or("")
                 .split_whitespace()
                 .collect();
-            if cnames.len() > 1 {
-                return self.err(
-                    node,
-                    format!(
-                        "joint `{}`: {an} is a function of {} coordinates; only one is supported",
-                        rj.name,
-                        cnames.len()
-                    ),
-                );
+            let mut resolved = Vec::with_capacity(cnames.len());
+            for c in &cnames {
+                let id = *coord_index.get(*c).ok_or_else(|| {
+                    self.invalid(node, format!("coordinate `{c}` does not exist"))
+                })?;
+                let Some(local) = coords.iter().position(|x| *x == id) else {
+                    return self.err(node, format!("coordinate `{c}` belongs to another joint"));
+                };
+                resolved.push((id, local));
             }
-            let coordinate = match cnames.first() {
-                Some(c) => {
-                    let id = *coord_index.get(*c).ok_or_else(|| {
-                        self.invalid(node, format!("coordinate `{c}` does not exist"))
-                    })?;
-                    let Some(local) = coords.iter().position(|x| *x == id) else {
-                        return self
-                            .err(node, format!("coordinate `{c}` belongs to another joint"));
-                    };
-                    Some((id, local))
-                }
-                None => None,
-            };
             let fnode = elements(node)
                 .find(|e| {
                     FUNCTION_TYPES.contains(&e.tag_name().name())
+                        || e.tag_name().name() == MULTIVARIATE
                         || e.tag_name().name() == "function"
                 })
                 .ok_or_else(|| self.invalid(node, "no function"))?;
-            let function = self.function_in_or_self(fnode)?;
-            let has_coordinate = coordinate.is_some();
-            // OpenSim's rule (`CustomJoint::constructCoordinates`, see `MotionType`): a linear
-            // function of slope ±1 makes the axis's kind, overriding earlier axes; any other
-            // function makes the coordinate Coupled unless an axis already gave it a kind.
-            if let Some((_, local)) = coordinate {
-                let pure = matches!(function, Function::Linear { slope, .. } if slope.abs() == 1.0);
-                if pure {
-                    types[local] = Some(if k < 3 {
-                        MotionType::Rotational
-                    } else {
-                        MotionType::Translational
-                    });
-                } else if types[local].is_none() {
-                    types[local] = Some(MotionType::Coupled);
+            let (coordinate, function, multivariate) = if let Some((mn, scale)) =
+                self.multivariate_in(fnode)?
+            {
+                let polynomial =
+                    self.multivariate_polynomial(mn, scale, &format!("joint `{}`, {an}", rj.name))?;
+                if polynomial.dimension != resolved.len() {
+                    return self.err(
+                        mn,
+                        format!(
+                            "joint `{}`: {an}'s {MULTIVARIATE} has dimension {} but the axis \
+                             names {} coordinates",
+                            rj.name,
+                            polynomial.dimension,
+                            resolved.len()
+                        ),
+                    );
                 }
-            }
+                for (_, local) in &resolved {
+                    types[*local].get_or_insert(MotionType::Coupled);
+                }
+                let multivariate = MultiCoordinateFunction {
+                    coordinates: resolved.iter().map(|(id, _)| *id).collect(),
+                    polynomial,
+                };
+                (None, Function::Constant(0.0), Some(multivariate))
+            } else {
+                if resolved.len() > 1 {
+                    return self.err(
+                        node,
+                        format!(
+                            "joint `{}`: {an} is a function of {} coordinates, which needs a \
+                             {MULTIVARIATE} (OpenSim's function of several arguments), not a `{}`",
+                            rj.name,
+                            resolved.len(),
+                            fnode.tag_name().name()
+                        ),
+                    );
+                }
+                let coordinate = resolved.first().copied();
+                let function = self.function_in_or_self(fnode)?;
+                // OpenSim's rule (`CustomJoint::constructCoordinates`, see `MotionType`): a
+                // linear function of slope ±1 makes the axis's kind, overriding earlier axes;
+                // any other function makes the coordinate Coupled unless an axis already gave
+                // it a kind.
+                if let Some((_, local)) = coordinate {
+                    let pure =
+                        matches!(function, Function::Linear { slope, .. } if slope.abs() == 1.0);
+                    if pure {
+                        types[local] = Some(if k < 3 {
+                            MotionType::Rotational
+                        } else {
+                            MotionType::Translational
+                        });
+                    } else if types[local].is_none() {
+                        types[local] = Some(MotionType::Coupled);
+                    }
+                }
+                (coordinate, function, None)
+            };
+            let has_coordinate = coordinate.is_some() || multivariate.is_some();
             let n = axis.norm();
             if has_coordinate && (n.is_nan() || n <= 0.0) {
                 return self.err(node, format!("joint `{}`: {an} has a zero axis", rj.name));
@@ -1112,6 +1231,7 @@ impl<'a, 'i> Reader<'a, 'i> {
                 },
                 coordinate: coordinate.map(|(id, _)| id),
                 function,
+                multivariate,
             });
         }
         let mut it = axes.into_iter();
@@ -1125,6 +1245,62 @@ impl<'a, 'i> Reader<'a, 'i> {
             .map(|t| t.unwrap_or(MotionType::Rotational))
             .collect();
         Ok((JointKind::Spatial(spatial), types))
+    }
+
+    /// A `MultivariatePolynomialFunction` element (`dimension`, `order`, `coefficients`).
+    /// The `MultivariatePolynomialFunction` a transform axis's function element holds, directly,
+    /// in a `<function>` wrapper or inside `MultiplierFunction`s (OpenSim's scaling wraps
+    /// translation functions in one), with the product of their scales.
+    fn multivariate_in<'n>(
+        &self,
+        f: Node<'n, 'i>,
+    ) -> Result<Option<(Node<'n, 'i>, f64)>, ModelError> {
+        match f.tag_name().name() {
+            MULTIVARIATE => Ok(Some((f, 1.0))),
+            "function" => match elements(f).next() {
+                Some(inner) => self.multivariate_in(inner),
+                None => Ok(None),
+            },
+            "MultiplierFunction" => {
+                let Some(inner) = child(f, "function").and_then(|w| elements(w).next()) else {
+                    return Ok(None);
+                };
+                let Some((node, scale)) = self.multivariate_in(inner)? else {
+                    return Ok(None);
+                };
+                Ok(Some((node, scale * self.f64_or(f, "scale", 1.0)?)))
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// A `MultivariatePolynomialFunction` element (`dimension`, `order`, `coefficients`), its
+    /// coefficients multiplied by `scale`; `context` (joint and axis) starts every message.
+    fn multivariate_polynomial(
+        &self,
+        f: Node,
+        scale: f64,
+        context: &str,
+    ) -> Result<MultivariatePolynomial, ModelError> {
+        let count = |name: &str| -> Result<usize, ModelError> {
+            let v = self.f64_or(f, name, f64::NAN)?;
+            if v.is_finite() && v >= 0.0 && v.fract() == 0.0 {
+                Ok(v as usize)
+            } else {
+                self.err(
+                    f,
+                    format!("{context}: <{name}> must be a non-negative integer"),
+                )
+            }
+        };
+        let (dimension, order) = (count("dimension")?, count("order")?);
+        let coefficients = self
+            .numbers(self.required(f, "coefficients")?)?
+            .into_iter()
+            .map(|c| c * scale)
+            .collect();
+        MultivariatePolynomial::new(dimension, order, coefficients)
+            .map_err(|e| self.invalid(f, format!("{context}: {e}")))
     }
 
     /// A function element, or the function inside a `<function>`/`<x_location>` wrapper.
@@ -1223,13 +1399,44 @@ pub fn format_model_info(model: &Model) -> String {
             .iter()
             .map(|c| model.coordinates[c.0].name.as_str())
             .collect();
+        // The joint's own parent -> child; a reversed one is built the other way in the tree.
+        let (inboard, outboard) = (
+            &model.bodies[j.parent.0].name,
+            &model.bodies[j.child.0].name,
+        );
+        let (parent, child) = if j.reversed {
+            (outboard, inboard)
+        } else {
+            (inboard, outboard)
+        };
+        let mut notes = String::new();
+        if j.reversed {
+            let _ = write!(notes, "  reversed (mobilizes `{outboard}`)");
+        }
+        match &j.kind {
+            JointKind::Ellipsoid { radii } => {
+                let _ = write!(notes, "  radii {} {} {} m", radii.x, radii.y, radii.z);
+            }
+            JointKind::Spatial(st) => {
+                let several = st
+                    .rotations
+                    .iter()
+                    .chain(&st.translations)
+                    .filter(|a| a.multivariate.is_some())
+                    .count();
+                if several > 0 {
+                    let _ = write!(notes, "  {several} axis(es) of several coordinates");
+                }
+            }
+            _ => {}
+        }
         let _ = writeln!(
             s,
-            "  {:<16} {:<14} {} -> {}  [{}]",
+            "  {:<16} {:<14} {} -> {}  [{}]{notes}",
             j.name,
             j.type_name,
-            model.bodies[j.parent.0].name,
-            model.bodies[j.child.0].name,
+            parent,
+            child,
             cs.join(", ")
         );
     }

@@ -497,6 +497,184 @@ fn subtree(model: &Model, root: BodyId) -> Vec<BodyId> {
     out
 }
 
+/// The purpose-built joint models (`tests/reference/make_joint_features_model.py`: Gimbal,
+/// Ellipsoid, reversed Pin/Ball/CustomJoint/Free/Ellipsoid, 3.x `<reverse>` joints,
+/// non-orthogonal and unused constant axes, axes driven by two coordinates, one of them through
+/// a MultiplierFunction): the coordinates' multibody-tree order (inverse dynamics' column
+/// order) and motion types as OpenSim reports them, and at four seeded states each
+/// (`joint_features_reference.py`) every body's ground transform and the centre of mass to 1e-10 m (same formulas in double
+/// precision on both sides) and inverse dynamics to 1e-8·(1 + |τ|) (summation order).
+/// `multi_coordinate_axis`'s inverse dynamics is compared with the speeds of its two-coordinate
+/// axis at zero: OpenSim 4.6's `MultivariatePolynomialFunction` hands Simbody its first
+/// derivative for the second, so OpenSim's velocity-product terms of that axis are wrong (see
+/// the script); ours are checked against differences in `model`'s unit tests.
+#[test]
+fn joint_features_match_opensim_at_several_states() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/reference");
+    let reference: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("joint_features_states.json")).unwrap(),
+    )
+    .unwrap();
+    for (key, r) in reference.as_object().unwrap() {
+        let model = read_model(&dir.join(r["file"].as_str().unwrap()))
+            .unwrap_or_else(|e| panic!("{key}: {e}"));
+        let zeroed = !r["zero_speeds"].as_array().unwrap().is_empty();
+        // Reversed joints are mobilized bodies of the tree by their outboard body's depth.
+        let order: Vec<&str> = model
+            .coordinates_in_tree_order()
+            .iter()
+            .map(|c| model.coordinates[c.0].name.as_str())
+            .collect();
+        let order_ref: Vec<&str> = r["tree_order"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_str().unwrap())
+            .collect();
+        assert_eq!(order, order_ref, "{key}: multibody-tree order");
+        let info = format_model_info(&model);
+        if key == "joint_features" {
+            let line = |name: &str| {
+                info.lines()
+                    .find(|l| l.trim_start().starts_with(name))
+                    .unwrap_or_else(|| panic!("no `{name}` line in\n{info}"))
+                    .to_string()
+            };
+            let pin = line("reversed_pin ");
+            assert!(
+                pin.contains("reversed_pin_body -> skew_body")
+                    && pin.contains("reversed (mobilizes `reversed_pin_body`)"),
+                "{pin}"
+            );
+            assert!(line("ellipsoid ").contains("radii 0.12 0.08 0.2 m"));
+        }
+        if key == "multi_coordinate_axis" {
+            assert!(info.contains("2 axis(es) of several coordinates"), "{info}");
+        }
+        for c in &model.coordinates {
+            let want = match r["motion_types"][&c.name].as_str().unwrap() {
+                "rotational" => MotionType::Rotational,
+                "translational" => MotionType::Translational,
+                _ => MotionType::Coupled,
+            };
+            assert_eq!(c.motion_type, want, "{key}: motion type of {}", c.name);
+        }
+        let mut data = Data::<f64>::new(&model);
+        let states = r["states"].as_array().unwrap();
+        assert_eq!(states.len(), 4);
+        for (n, st) in states.iter().enumerate() {
+            let q = by_name(&model, &st["q"]);
+            forward_kinematics_position(&model, &mut data, &q);
+            for (body, x) in st["body_transforms"].as_object().unwrap() {
+                let pose = data.world_from_body[model.body_id(body).unwrap().0];
+                let p = vec3(&x["translation"]);
+                for k in 0..3 {
+                    assert!(
+                        (pose.translation[k] - p[k]).abs() < 1e-10,
+                        "{key} state {n}: {body} origin {:?} vs {p:?}",
+                        pose.translation
+                    );
+                    let row = vec3(&x["rotation"][k]);
+                    for (got, want) in pose.rotation.m[k].iter().zip(row) {
+                        assert!(
+                            (got - want).abs() < 1e-10,
+                            "{key} state {n}: {body} rotation"
+                        );
+                    }
+                }
+            }
+            let c = center_of_mass(&model, &data);
+            let c_ref = vec3(&st["com"]);
+            for k in 0..3 {
+                assert!((c[k] - c_ref[k]).abs() < 1e-10, "{key} state {n}: COM");
+            }
+            let (u, tau_ref) = if zeroed {
+                (
+                    by_name(&model, &st["u_zeroed"]),
+                    by_name(&model, &st["tau_zeroed"]),
+                )
+            } else {
+                (by_name(&model, &st["u"]), by_name(&model, &st["tau"]))
+            };
+            let udot = by_name(&model, &st["udot"]);
+            let tau = rnea(&model, &mut data, &q, &u, &udot, &[]);
+            for (i, c) in model.coordinates.iter().enumerate() {
+                assert!(
+                    (tau[i] - tau_ref[i]).abs() < 1e-8 * (1.0 + tau_ref[i].abs()),
+                    "{key} state {n}: {} tau {} vs OpenSim {}",
+                    c.name,
+                    tau[i],
+                    tau_ref[i]
+                );
+            }
+        }
+    }
+}
+
+/// The joint features' bad input: errors name the file's line, the joint and the reason.
+#[test]
+fn bad_joint_features_give_clear_errors() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/reference");
+    let features = std::fs::read_to_string(dir.join("joint_features.osim")).unwrap();
+    let edit = |text: &str, from: &str, to: &str| {
+        let edited = text.replacen(from, to, 1);
+        assert_ne!(edited, text, "the test edit `{from}` must apply");
+        edited
+    };
+
+    let no_radii = edit(
+        &features,
+        "<radii_x_y_z>0.12 0.080000000000000002 0.20000000000000001</radii_x_y_z>",
+        "",
+    );
+    let (_, element) = expect_invalid(
+        &no_radii,
+        "joint `ellipsoid` (EllipsoidJoint): <radii_x_y_z>",
+    );
+    assert_eq!(element, "EllipsoidJoint");
+
+    // The reversed ball's parent frame moved onto a body the tree already reaches: a loop.
+    let looped = edit(
+        &features,
+        "<socket_parent>/bodyset/reversed_ball_body</socket_parent>",
+        "<socket_parent>/bodyset/skew_body</socket_parent>",
+    );
+    expect_invalid(
+        &looped,
+        "joint `reversed_ball`: bodies `skew_body` and `gimbal_body` are already connected",
+    );
+
+    let multi = std::fs::read_to_string(dir.join("multi_coordinate_axis.osim")).unwrap();
+    let wrong_dimension = edit(
+        &multi,
+        "<dimension>2</dimension>",
+        "<dimension>1</dimension>",
+    );
+    expect_invalid(
+        &wrong_dimension,
+        "joint `sled`, translation2: dimension 1 and order 2 need 3 coefficients, has 6",
+    );
+    let start = multi.find("<MultivariatePolynomialFunction").unwrap();
+    let end = multi.find("</MultivariatePolynomialFunction>").unwrap()
+        + "</MultivariatePolynomialFunction>".len();
+    let linear = format!(
+        "{}<LinearFunction name=\"function\"><coefficients>1 0</coefficients></LinearFunction>{}",
+        &multi[..start],
+        &multi[end..]
+    );
+    expect_invalid(
+        &linear,
+        "joint `sled`: translation2 is a function of 2 coordinates, which needs a \
+         MultivariatePolynomialFunction",
+    );
+    let three = edit(
+        &multi,
+        "<coordinates>sled_angle sled_x</coordinates>",
+        "<coordinates>sled_angle</coordinates>",
+    );
+    expect_invalid(&three, "has dimension 2 but the axis names 1 coordinates");
+}
+
 /// The paper's 3.x sprinter: 37 coordinates, 20 bodies + ground, 92 muscles, the contact
 /// geometry the file holds (13 spheres and the ground half-space), 13 HuntCrossleyForces,
 /// and motion types as OpenSim 4.6 derives them from the joints.
@@ -652,17 +830,20 @@ fn bad_models_give_clear_errors() {
     let open = text.find("<PinJoint name=\"hip_r\">").unwrap();
     let close = open + text[open..].find("</PinJoint>").unwrap();
     let unknown = format!(
-        "{}<GimbalJoint{}</GimbalJoint>{}",
+        "{}<ScapulothoracicJoint{}</ScapulothoracicJoint>{}",
         &text[..open],
         &text[open + "<PinJoint".len()..close],
         &text[close + "</PinJoint>".len()..]
     );
     assert_ne!(unknown, text, "the test edit must apply");
-    let (line, element) = expect_invalid(&unknown, "unknown joint type `GimbalJoint`");
-    assert_eq!(element, "GimbalJoint");
+    let (line, element) = expect_invalid(
+        &unknown,
+        "joint `hip_r`: unknown joint type `ScapulothoracicJoint`",
+    );
+    assert_eq!(element, "ScapulothoracicJoint");
     let expected_line = unknown
         .lines()
-        .position(|l| l.contains("<GimbalJoint"))
+        .position(|l| l.contains("<ScapulothoracicJoint"))
         .unwrap() as u32
         + 1;
     assert_eq!(line, expected_line);

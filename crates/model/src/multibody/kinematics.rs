@@ -6,7 +6,7 @@
 //! subspace column of coordinate c is stored as a spatial motion about the ground origin,
 //! `(∂ω/∂u_c, ∂v_O/∂u_c)`, so that `τ_c = S_cᵀ·W` for any wrench W about the ground origin.
 
-use super::{BodyId, JointKind, Model};
+use super::{BodyId, JointKind, Model, MultiCoordinateFunction, MAX_POLYNOMIAL_DIMENSION};
 use spatial::{Mat3, Motion, Scalar, Transform, Vec3};
 
 /// The per-evaluation workspace of every multibody algorithm (Pinocchio's `Data`).
@@ -48,7 +48,9 @@ pub struct Data<T> {
     pub(crate) factor: Vec<T>,
     /// Position-level cache per joint for [`super::dynamics`]'s speed-derivative stage:
     /// M's origin in ground, and per transform axis (3 rotations, 3 translations) its
-    /// direction in ground (rotations: as moved by the preceding ones) and f′, f″.
+    /// direction in ground (rotations: as moved by the preceding ones) and f′, f″. (For a
+    /// reversed joint the directions are in its F frame's axes; the speed stage is then not
+    /// used.)
     pub(crate) joint_point: Vec<Vec3<T>>,
     pub(crate) axis_direction: Vec<[Vec3<T>; 6]>,
     pub(crate) axis_d1: Vec<[T; 6]>,
@@ -128,7 +130,10 @@ pub(crate) struct JointPlan {
 impl JointPlan {
     fn new(joint: &super::Joint) -> Self {
         let plan = |ax: &super::TransformAxis, rotation: bool| {
-            if ax.coordinate.is_none() && ax.function.eval(0.0).0 == 0.0 {
+            if ax.coordinate.is_none()
+                && ax.multivariate.is_none()
+                && ax.function.eval(0.0).0 == 0.0
+            {
                 return AxisPlan::Skip;
             }
             let a = ax.axis;
@@ -227,7 +232,13 @@ pub(crate) fn kinematics_pass<T: Scalar>(
         } else {
             world_from_parent.compose_f64(&data.parent_from_joint[ji])
         };
-        let rot_gf = world_from_f.rotation;
+        // A reversed joint's F frame is on the outboard body, placed only once R_FM is known:
+        // its mobilizer is first evaluated in F's own axes, then turned into ground below.
+        let rot_gf = if joint.reversed {
+            Mat3::identity()
+        } else {
+            world_from_f.rotation
+        };
 
         // R_GM, p_FM in ground, the subspace columns (h, in ground) and the velocity-product
         // bias (ω̇, p̈ of M relative to F at u̇ = 0, in ground).
@@ -256,8 +267,18 @@ pub(crate) fn kinematics_pass<T: Scalar>(
                         AxisPlan::Elementary(i) => rot_gm.column(*i),
                         _ => rot_gm.mul_vec_f64(&ax.axis),
                     };
-                    let angle = match ax.coordinate {
-                        Some(c) => {
+                    let angle = match (&ax.multivariate, ax.coordinate) {
+                        (Some(mv), _) => {
+                            let velocity = level >= Level::Velocity;
+                            let (th, rate, quadratic) =
+                                multi_coordinate_axis(mv, e, q, u, velocity, &mut data.h_angular);
+                            if velocity {
+                                bias_w += w_partial.cross(&e).scale(rate) + e.scale(quadratic);
+                                w_partial += e.scale(rate);
+                            }
+                            th
+                        }
+                        (None, Some(c)) => {
                             let (th, d1, d2) = ax.function.eval(q[c.0]);
                             data.h_angular[c.0] += e.scale(d1);
                             data.axis_direction[ji][k] = e;
@@ -271,7 +292,7 @@ pub(crate) fn kinematics_pass<T: Scalar>(
                             }
                             th
                         }
-                        None => ax.function.eval(T::zero()).0,
+                        (None, None) => ax.function.eval(T::zero()).0,
                     };
                     rot_gm = match plan {
                         AxisPlan::Elementary(i) => {
@@ -293,8 +314,17 @@ pub(crate) fn kinematics_pass<T: Scalar>(
                         continue;
                     }
                     let t = rot_gf.mul_vec_f64(&ax.axis);
-                    let disp = match ax.coordinate {
-                        Some(c) => {
+                    let disp = match (&ax.multivariate, ax.coordinate) {
+                        (Some(mv), _) => {
+                            let velocity = level >= Level::Velocity;
+                            let (x, _, quadratic) =
+                                multi_coordinate_axis(mv, t, q, u, velocity, &mut data.h_linear);
+                            if velocity {
+                                bias_v += t.scale(quadratic);
+                            }
+                            x
+                        }
+                        (None, Some(c)) => {
                             let (x, d1, d2) = ax.function.eval(q[c.0]);
                             data.h_linear[c.0] += t.scale(d1);
                             data.axis_direction[ji][k + 3] = t;
@@ -305,7 +335,7 @@ pub(crate) fn kinematics_pass<T: Scalar>(
                             }
                             x
                         }
-                        None => ax.function.eval(T::zero()).0,
+                        (None, None) => ax.function.eval(T::zero()).0,
                     };
                     p_fm += t.scale(disp);
                 }
@@ -325,10 +355,60 @@ pub(crate) fn kinematics_pass<T: Scalar>(
                     }
                 }
             }
+            JointKind::Ellipsoid { radii } => {
+                let cs = &joint.coordinates;
+                let rot_fm = Mat3::from_body_fixed_xyz(q[cs[0].0], q[cs[1].0], q[cs[2].0]);
+                rot_gm = rot_gf.mul_mat(&rot_fm);
+                // p_FM = r ∘ n with n = M's z axis in F; ṗ_FM = r ∘ (ω × n), ω = u in F.
+                let on_ellipsoid =
+                    |v: Vec3<T>| Vec3::new(v.x * radii.x, v.y * radii.y, v.z * radii.z);
+                let n = rot_fm.column(2);
+                p_fm = rot_gf.mul_vec(&on_ellipsoid(n));
+                let zero = T::zero();
+                let e_cross_n = [
+                    Vec3::new(zero, -n.z, n.y),
+                    Vec3::new(n.z, zero, -n.x),
+                    Vec3::new(-n.y, n.x, zero),
+                ];
+                for (k, c) in cs.iter().enumerate() {
+                    data.h_angular[c.0] = rot_gf.column(k);
+                    data.h_linear[c.0] = rot_gf.mul_vec(&on_ellipsoid(e_cross_n[k]));
+                }
+                if level >= Level::Velocity {
+                    let w = Vec3::new(u[cs[0].0], u[cs[1].0], u[cs[2].0]);
+                    bias_v = rot_gf.mul_vec(&on_ellipsoid(w.cross(&w.cross(&n))));
+                }
+            }
             JointKind::Weld => {}
         }
 
-        let p_m = world_from_f.translation + p_fm;
+        let p_m = if joint.reversed {
+            // The mobilizer above gave X_FM(q) in F's axes; the inboard frame is M. Outboard
+            // F: R_GF = R_GM R_FMᵀ, origin p_M − p_FM. Relative motion of F in M, from that of
+            // M in F (ω, v = ṗ_FM as seen in F, p = p_FM): ω' = −ω; v' = −v + ω × p; and
+            // their rates seen in M, ω̇' = −ω̇, v̇' = −v̇ + ω̇ × p + 2 ω × v − ω × (ω × p).
+            let rot_fm = rot_gm;
+            let rot_gf_out = world_from_f.rotation.mul_mat(&rot_fm.transpose());
+            let p = rot_gf_out.mul_vec(&p_fm);
+            let (mut w, mut v) = (Vec3::zero(), Vec3::zero());
+            for c in &joint.coordinates {
+                let hw = rot_gf_out.mul_vec(&data.h_angular[c.0]);
+                let hv = rot_gf_out.mul_vec(&data.h_linear[c.0]);
+                if level >= Level::Velocity {
+                    w += hw.scale(u[c.0]);
+                    v += hv.scale(u[c.0]);
+                }
+                data.h_angular[c.0] = -hw;
+                data.h_linear[c.0] = hw.cross(&p) - hv;
+            }
+            let (bw, bv) = (rot_gf_out.mul_vec(&bias_w), rot_gf_out.mul_vec(&bias_v));
+            bias_w = -bw;
+            bias_v = bw.cross(&p) - bv + w.cross(&v).scale_f64(2.0) - w.cross(&w.cross(&p));
+            rot_gm = rot_gf_out;
+            world_from_f.translation - p
+        } else {
+            world_from_f.translation + p_fm
+        };
         let world_from_m = Transform::new(rot_gm, p_m);
         let world_from_b = if data.plans[ji].child_offset_rotation_identity {
             Transform::new(
@@ -384,7 +464,41 @@ pub(crate) fn kinematics_pass<T: Scalar>(
     }
 }
 
-/// q̇ from u (dims `nq`, `nv`, writes `qdot`): u = q̇ except for Ball/Free rotations, where
+/// A transform axis driven by several coordinates, at `q` (and `u` if `velocity`): returns its
+/// displacement f, its rate ḟ = ∇f·u and the velocity-product part of f̈, uᵀ∇²f u, and adds
+/// ∂f/∂q_c · `e` to the subspace column `h` of each coordinate c it reads.
+fn multi_coordinate_axis<T: Scalar>(
+    mv: &MultiCoordinateFunction,
+    e: Vec3<T>,
+    q: &[T],
+    u: &[T],
+    velocity: bool,
+    h: &mut [Vec3<T>],
+) -> (T, T, T) {
+    let n = mv.coordinates.len();
+    let mut x = [T::zero(); MAX_POLYNOMIAL_DIMENSION];
+    for (xi, c) in x.iter_mut().zip(&mv.coordinates) {
+        *xi = q[c.0];
+    }
+    let (value, gradient) = mv.polynomial.value_gradient(&x[..n]);
+    for (g, c) in gradient.iter().zip(&mv.coordinates) {
+        h[c.0] += e.scale(*g);
+    }
+    if !velocity {
+        return (value, T::zero(), T::zero());
+    }
+    let mut v = [T::zero(); MAX_POLYNOMIAL_DIMENSION];
+    let mut rate = T::zero();
+    for ((vi, c), g) in v.iter_mut().zip(&mv.coordinates).zip(&gradient) {
+        *vi = u[c.0];
+        rate += *g * *vi;
+    }
+    let quadratic = mv.polynomial.second_derivative_along(&x[..n], &v[..n]);
+    (value, rate, quadratic)
+}
+
+/// q̇ from u (dims `nq`, `nv`, writes `qdot`): u = q̇ except for Ball/Free/Ellipsoid
+/// rotations (reversed or not: u keeps the joint's own definition), where
 /// u = ω_FM in F and the body-fixed X-Y-Z angle rates solve
 /// ω = ȧ·x̂ + ḃ·Rx(a)ŷ + ċ·Rx(a)Ry(b)ẑ (singular at b = ±π/2, where the rates are not finite).
 pub fn qdot_from_u<T: Scalar>(model: &Model, q: &[T], u: &[T], qdot: &mut [T]) {
@@ -393,7 +507,10 @@ pub fn qdot_from_u<T: Scalar>(model: &Model, q: &[T], u: &[T], qdot: &mut [T]) {
     check_len("qdot", qdot.len(), model.nq());
     qdot.copy_from_slice(u);
     for joint in &model.joints {
-        if matches!(joint.kind, JointKind::Ball | JointKind::Free) {
+        if matches!(
+            joint.kind,
+            JointKind::Ball | JointKind::Free | JointKind::Ellipsoid { .. }
+        ) {
             let c = &joint.coordinates;
             let (sa, ca) = q[c[0].0].sin_cos();
             let (sb, cb) = q[c[1].0].sin_cos();
