@@ -1521,6 +1521,9 @@ pub struct Moco2dOutcome {
     pub timing: ocp::SolveTiming,
     /// Largest |speed| of the solution (rad/s or m/s), against `speed_bound`.
     pub max_speed: f64,
+    /// The iteration from which the exact Hessian took over from the limited-memory one
+    /// (`null`: one Hessian form throughout).
+    pub exact_hessian_from: Option<usize>,
 }
 
 /// Forwards progress and keeps every report (the convergence history of `report.html`).
@@ -1705,6 +1708,7 @@ pub fn solve_and_write(
             .iter()
             .flat_map(|r| r[problem.nq()..2 * problem.nq()].iter())
             .fold(0.0f64, |m, v| m.max(v.abs())),
+        exact_hessian_from: solution.exact_hessian_from,
     };
     let summary = output_dir.join("summary.json");
     let json = serde_json::to_string_pretty(&outcome).map_err(|e| Moco2dError::Write {

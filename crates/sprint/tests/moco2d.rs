@@ -353,8 +353,9 @@ fn bad_problem_files_name_the_file_and_the_key() {
 }
 
 /// The full example (50 intervals, trapezoidal, tolerance 1e-4, at most 1000 iterations)
-/// converges to Moco's optimum: IPOPT meets the example's 1e-4 tolerances (about 100
-/// iterations here, Moco 142); the solution is feasible — defects, state symmetry and the
+/// converges to Moco's optimum: IPOPT meets the example's 1e-4 tolerances (Moco: 142
+/// iterations), the exact Hessian taking over once the limited-memory iterates are nearly
+/// feasible; the solution is feasible — defects, state symmetry and the
 /// lumbarAct control pair rebuilt in physical units ≤ 1e-4 (the constraint tolerance), speeds
 /// inside Moco's ±50 bound; the objective equals Moco's (1.525952, from the bench script) to
 /// 1e-5 relative (measured 1.2e-6, reproducibly: the ordering is pinned to one thread; the
@@ -372,6 +373,16 @@ fn example_ends_feasible_and_tracks_like_moco() {
         outcome.status, outcome.iterations, outcome.objective, outcome.wall_time_s
     );
     assert!(outcome.converged, "IPOPT stopped with {}", outcome.status);
+    // The example hands over to the exact Hessian on its infeasibility criterion, long before
+    // its limit of 1000 limited-memory iterations.
+    assert!(
+        outcome
+            .exact_hessian_from
+            .is_some_and(|k| k >= ocp::HAND_OVER_RUN && k < outcome.iterations),
+        "hand-over at {:?} of {}",
+        outcome.exact_hessian_from,
+        outcome.iterations
+    );
     assert!(
         outcome.max_constraint_violation < 1e-4,
         "max constraint violation {}",
