@@ -19,8 +19,8 @@
 //! come from 8-wide dual numbers through the same forward kinematics, in column chunks.
 
 use model::multibody::{
-    forward_kinematics_position, station_position, BodyId, Constraint, CoordId, Data, Function,
-    JointKind, Model,
+    forward_kinematics_position, station_position, BodyId, CoordId, Data, Function, JointKind,
+    Model,
 };
 use osim::setup::{
     read_tool_setup, CoordinateTarget, IkTask, IkTaskKind, InverseKinematicsSetup, ToolSetup,
@@ -361,35 +361,21 @@ impl<'m> IkProblem<'m> {
         }
         let mut couplers = Vec::new();
         let mut penalised = Vec::new();
-        for constraint in &model.constraints {
-            let Constraint::CoordinateCoupler {
-                name,
-                independent,
-                dependent,
-                function,
-                enabled,
-            } = constraint;
-            if !enabled {
-                continue;
-            }
-            let [independent] = independent[..] else {
-                return Err(IkError::Constraint {
-                    constraint: name.clone(),
-                    what: format!(
-                        "{} independent coordinates; only one is supported",
-                        independent.len()
-                    ),
-                });
-            };
+        for found in model.couplers() {
+            let c = found.map_err(|(name, count)| IkError::Constraint {
+                constraint: name.to_string(),
+                what: format!("{count} independent coordinates; only one is supported"),
+            })?;
+            let (name, dependent) = (c.name, &c.dependent);
             let coupler = Coupler {
-                dependent: *dependent,
-                independent,
-                function: function.clone(),
+                dependent: c.dependent,
+                independent: c.independent,
+                function: c.function.clone(),
             };
             if settings.constraint_weight.is_infinite() {
                 if roles[dependent.0].is_some() {
                     return Err(IkError::Constraint {
-                        constraint: name.clone(),
+                        constraint: name.to_string(),
                         what: format!(
                             "dependent coordinate `{}` is locked or already coupled",
                             model.coordinates[dependent.0].name
@@ -1380,7 +1366,7 @@ pub fn bench_ik(
 mod tests {
     use super::*;
     use model::multibody::{
-        Body, Coordinate, Joint, JointId, Marker, SpatialTransform, TransformAxis,
+        Body, Constraint, Coordinate, Joint, JointId, Marker, SpatialTransform, TransformAxis,
     };
     use spatial::{Mat3, Transform};
 

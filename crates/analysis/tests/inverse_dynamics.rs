@@ -119,19 +119,24 @@ fn gait2392_setup_from_coordinates_matches_opensim() {
     eprintln!("gait2392 setup from coordinates: worst RMS difference to OpenSim {worst:.2e} N·m");
 }
 
+/// One frame of the model at rest in its default pose.
+fn at_rest_in_default_pose(model: &model::multibody::Model) -> Kinematics {
+    let n = model.nq();
+    Kinematics {
+        time: vec![0.0],
+        q: vec![model.default_q()],
+        u: vec![vec![0.0; n]],
+        udot: vec![vec![0.0; n]],
+    }
+}
+
 /// Physics: with no external loads, the pelvis (root) generalized forces are the net external
 /// wrench needed to produce the whole-body motion; for a static pose the vertical one equals
 /// the weight m·g exactly (no other force holds the body up).
 #[test]
 fn static_pose_needs_body_weight_on_the_vertical_root_coordinate() {
     let model = read_model(&data("gait10dof18musc_walking/subject01.osim")).unwrap();
-    let n = model.nq();
-    let kin = Kinematics {
-        time: vec![0.0],
-        q: vec![model.default_q()],
-        u: vec![vec![0.0; n]],
-        udot: vec![vec![0.0; n]],
-    };
+    let kin = at_rest_in_default_pose(&model);
     let r = inverse_dynamics(&model, &kin, None, &InverseDynamicsSettings::default()).unwrap();
     let ty = r
         .labels
@@ -156,13 +161,7 @@ fn unapplied_model_forces_are_reported() {
         "haralabidis2022_sprint/sprinter_hamner37dof_contact.osim",
     ))
     .unwrap();
-    let n = model.nq();
-    let kin = Kinematics {
-        time: vec![0.0],
-        q: vec![model.default_q()],
-        u: vec![vec![0.0; n]],
-        udot: vec![vec![0.0; n]],
-    };
+    let kin = at_rest_in_default_pose(&model);
     let r = inverse_dynamics(&model, &kin, None, &InverseDynamicsSettings::default()).unwrap();
     assert_eq!(r.not_applied.len(), 13, "{:?}", r.not_applied);
     assert!(r.not_applied.iter().all(|(_, t)| t == "HuntCrossleyForce"));
@@ -317,13 +316,7 @@ fn coordinates_file_lacking_a_model_coordinate_is_an_error() {
 #[test]
 fn coupled_coordinates_follow_opensim() {
     let model = read_model(&data("opensim_models/RajagopalLaiUhlrich2023.osim")).unwrap();
-    let n = model.nq();
-    let kin = Kinematics {
-        time: vec![0.0],
-        q: vec![model.default_q()],
-        u: vec![vec![0.0; n]],
-        udot: vec![vec![0.0; n]],
-    };
+    let kin = at_rest_in_default_pose(&model);
     let r = inverse_dynamics(&model, &kin, None, &InverseDynamicsSettings::default()).unwrap();
     for label in [
         "knee_angle_r_moment",
@@ -361,13 +354,7 @@ fn coupled_coordinates_follow_opensim() {
 #[test]
 fn unmodelled_force_elements_are_reported_as_not_applied() {
     let model = read_model(&data("opensim_models/DynamicJumperModel.osim")).unwrap();
-    let n = model.nq();
-    let kin = Kinematics {
-        time: vec![0.0],
-        q: vec![model.default_q()],
-        u: vec![vec![0.0; n]],
-        udot: vec![vec![0.0; n]],
-    };
+    let kin = at_rest_in_default_pose(&model);
     let r = inverse_dynamics(&model, &kin, None, &InverseDynamicsSettings::default()).unwrap();
     let limits: Vec<&str> = r
         .not_applied

@@ -272,10 +272,11 @@ fn the_solvers_own_iteration_limit_ends_the_limited_memory_phase_without_a_switc
     }
 }
 
-/// The pendulum swing-up of `pendulum_swing_up` (Radau, 50 intervals).
-fn pendulum_problem() -> (OcpProblem, Guess) {
+/// The swing-up from hanging at rest to upright at rest in `horizon`, and a guess that turns
+/// the pendulum linearly.
+fn pendulum_problem(horizon: f64) -> (OcpProblem, Guess) {
     let pi = std::f64::consts::PI;
-    let mut p = OcpProblem::new(0.0, FinalTime::Fixed(2.0));
+    let mut p = OcpProblem::new(0.0, FinalTime::Fixed(horizon));
     p.add_state(
         "theta",
         Bounds::new(-2.0 * pi, 2.0 * pi),
@@ -291,7 +292,7 @@ fn pendulum_problem() -> (OcpProblem, Guess) {
     p.add_control("u", Bounds::new(-30.0, 30.0));
     p.add_integral("effort");
     let mut guess = Guess {
-        time: vec![0.0, 2.0],
+        time: vec![0.0, horizon],
         ..Default::default()
     };
     guess.columns.insert("theta".into(), vec![0.0, pi]);
@@ -304,7 +305,7 @@ fn pendulum_problem() -> (OcpProblem, Guess) {
 /// stop asked for during the limited-memory phase still ends the solve there.
 #[test]
 fn the_exact_hessian_takes_over_once_the_iterates_are_nearly_feasible() {
-    let (p, guess) = pendulum_problem();
+    let (p, guess) = pendulum_problem(2.0);
     let f = Pendulum { g_over_l: 9.81 };
     let mut s = settings(RADAU3, 50);
     let quasi = run(&p, &f, &guess, &s).unwrap();
@@ -590,26 +591,7 @@ fn pendulum_swing_up() {
     let f = Pendulum { g_over_l: 9.81 };
     let horizon = 2.0;
     let pi = std::f64::consts::PI;
-    let mut p = OcpProblem::new(0.0, FinalTime::Fixed(horizon));
-    p.add_state(
-        "theta",
-        Bounds::new(-2.0 * pi, 2.0 * pi),
-        Bounds::fixed(0.0),
-        Bounds::fixed(pi),
-    );
-    p.add_state(
-        "omega",
-        Bounds::new(-20.0, 20.0),
-        Bounds::fixed(0.0),
-        Bounds::fixed(0.0),
-    );
-    p.add_control("u", Bounds::new(-30.0, 30.0));
-    p.add_integral("effort");
-    let mut guess = Guess {
-        time: vec![0.0, horizon],
-        ..Default::default()
-    };
-    guess.columns.insert("theta".into(), vec![0.0, pi]);
+    let (p, guess) = pendulum_problem(horizon);
     let mut costs = vec![];
     for (t, n) in [(Transcription::Trapezoidal, 100), (RADAU3, 50)] {
         let sol = run(&p, &f, &guess, &settings(t, n)).unwrap();

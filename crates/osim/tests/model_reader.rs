@@ -38,6 +38,45 @@ fn by_name(model: &Model, map: &serde_json::Value) -> Vec<f64> {
         .collect()
 }
 
+/// Largest difference of every body's ground transform in `data` (origin in metres and
+/// rotation entries) from OpenSim's `{body: {rotation, translation}}` object.
+fn worst_transform_error(model: &Model, data: &Data<f64>, bodies: &serde_json::Value) -> f64 {
+    let mut worst = 0.0f64;
+    for (body, x) in bodies.as_object().unwrap() {
+        let b = model
+            .body_id(body)
+            .unwrap_or_else(|| panic!("no body {body}"));
+        let pose = data.world_from_body[b.0];
+        let p = vec3(&x["translation"]);
+        for k in 0..3 {
+            worst = worst.max((pose.translation[k] - p[k]).abs());
+            let row = vec3(&x["rotation"][k]);
+            for (got, want) in pose.rotation.m[k].iter().zip(row) {
+                worst = worst.max((got - want).abs());
+            }
+        }
+    }
+    worst
+}
+
+/// A JSON array of strings.
+fn strings(v: &serde_json::Value) -> Vec<&str> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_str().unwrap())
+        .collect()
+}
+
+/// The coordinates' names in the multibody-tree order.
+fn tree_order(model: &Model) -> Vec<&str> {
+    model
+        .coordinates_in_tree_order()
+        .iter()
+        .map(|c| model.coordinates[c.0].name.as_str())
+        .collect()
+}
+
 /// Every shared model: total mass (1e-12 relative), each coordinate's motion type, whole-body COM at the default pose and at a
 /// seeded pose, every body's ground transform at that pose, and inverse dynamics with gravity
 /// and inertia only.
@@ -95,24 +134,8 @@ fn models_match_opensim() {
 
         let q = by_name(&model, &r["pose"]["q"]);
         forward_kinematics_position(&model, &mut data, &q);
-        for (body, x) in r["pose"]["body_transforms"].as_object().unwrap() {
-            let b = model
-                .body_id(body)
-                .unwrap_or_else(|| panic!("{key}: no body {body}"));
-            let pose = data.world_from_body[b.0];
-            let p = vec3(&x["translation"]);
-            for k in 0..3 {
-                assert!(
-                    (pose.translation[k] - p[k]).abs() < tol_x,
-                    "{key}: {body} origin {:?} vs {p:?}",
-                    pose.translation
-                );
-                let row = vec3(&x["rotation"][k]);
-                for (got, want) in pose.rotation.m[k].iter().zip(row) {
-                    assert!((got - want).abs() < tol_x, "{key}: {body} rotation");
-                }
-            }
-        }
+        let worst = worst_transform_error(&model, &data, &r["pose"]["body_transforms"]);
+        assert!(worst < tol_x, "{key}: body transforms off by {worst:e}");
         let c = center_of_mass(&model, &data);
         let c_ref = vec3(&r["pose"]["com"]);
         for k in 0..3 {
@@ -192,18 +215,11 @@ fn distributed_models_match_opensim() {
             model.coordinates.len(),
             r["motion_types"].as_object().unwrap().len()
         );
-        let tree_order: Vec<&str> = model
-            .coordinates_in_tree_order()
-            .iter()
-            .map(|c| model.coordinates[c.0].name.as_str())
-            .collect();
-        let mobility_order: Vec<&str> = r["mobility_order"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|c| c.as_str().unwrap())
-            .collect();
-        assert_eq!(tree_order, mobility_order, "{key}: multibody-tree order");
+        assert_eq!(
+            tree_order(&model),
+            strings(&r["mobility_order"]),
+            "{key}: multibody-tree order"
+        );
 
         let mut data = Data::<f64>::new(&model);
         let q_default = model.default_q();
@@ -246,21 +262,8 @@ fn distributed_models_match_opensim() {
             let u = by_name(&model, &st["u"]);
             let udot = by_name(&model, &st["udot"]);
             forward_kinematics_position(&model, &mut data, &q);
-            if let Some(bodies) = st["body_transforms"].as_object() {
-                for (body, x) in bodies {
-                    let b = model
-                        .body_id(body)
-                        .unwrap_or_else(|| panic!("{key}: no body {body}"));
-                    let pose = data.world_from_body[b.0];
-                    let p = vec3(&x["translation"]);
-                    for k in 0..3 {
-                        worst_x = worst_x.max((pose.translation[k] - p[k]).abs());
-                        let row = vec3(&x["rotation"][k]);
-                        for (got, want) in pose.rotation.m[k].iter().zip(row) {
-                            worst_x = worst_x.max((got - want).abs());
-                        }
-                    }
-                }
+            if st["body_transforms"].is_object() {
+                worst_x = worst_x.max(worst_transform_error(&model, &data, &st["body_transforms"]));
             }
             if mass > 0.0 {
                 let c = center_of_mass(&model, &data);
@@ -303,13 +306,11 @@ fn distributed_models_match_opensim() {
                 .iter()
                 .map(|c| model.coordinates[c.0].generalized_force_label())
                 .collect();
-            let want: Vec<&str> = r["id_tool_labels"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|l| l.as_str().unwrap())
-                .collect();
-            assert_eq!(labels, want, "{key}: the ID tool's columns");
+            assert_eq!(
+                labels,
+                strings(&r["id_tool_labels"]),
+                "{key}: the ID tool's columns"
+            );
         } else {
             assert!(
                 worst_raw == worst_tau,
@@ -520,18 +521,11 @@ fn joint_features_match_opensim_at_several_states() {
             .unwrap_or_else(|e| panic!("{key}: {e}"));
         let zeroed = !r["zero_speeds"].as_array().unwrap().is_empty();
         // Reversed joints are mobilized bodies of the tree by their outboard body's depth.
-        let order: Vec<&str> = model
-            .coordinates_in_tree_order()
-            .iter()
-            .map(|c| model.coordinates[c.0].name.as_str())
-            .collect();
-        let order_ref: Vec<&str> = r["tree_order"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_str().unwrap())
-            .collect();
-        assert_eq!(order, order_ref, "{key}: multibody-tree order");
+        assert_eq!(
+            tree_order(&model),
+            strings(&r["tree_order"]),
+            "{key}: multibody-tree order"
+        );
         let info = format_model_info(&model);
         if key == "joint_features" {
             let line = |name: &str| {
@@ -552,12 +546,12 @@ fn joint_features_match_opensim_at_several_states() {
             assert!(info.contains("2 axis(es) of several coordinates"), "{info}");
         }
         for c in &model.coordinates {
-            let want = match r["motion_types"][&c.name].as_str().unwrap() {
-                "rotational" => MotionType::Rotational,
-                "translational" => MotionType::Translational,
-                _ => MotionType::Coupled,
-            };
-            assert_eq!(c.motion_type, want, "{key}: motion type of {}", c.name);
+            assert!(
+                motion_type_name(c.motion_type)
+                    .eq_ignore_ascii_case(r["motion_types"][&c.name].as_str().unwrap()),
+                "{key}: motion type of {}",
+                c.name
+            );
         }
         let mut data = Data::<f64>::new(&model);
         let states = r["states"].as_array().unwrap();
@@ -565,24 +559,11 @@ fn joint_features_match_opensim_at_several_states() {
         for (n, st) in states.iter().enumerate() {
             let q = by_name(&model, &st["q"]);
             forward_kinematics_position(&model, &mut data, &q);
-            for (body, x) in st["body_transforms"].as_object().unwrap() {
-                let pose = data.world_from_body[model.body_id(body).unwrap().0];
-                let p = vec3(&x["translation"]);
-                for k in 0..3 {
-                    assert!(
-                        (pose.translation[k] - p[k]).abs() < 1e-10,
-                        "{key} state {n}: {body} origin {:?} vs {p:?}",
-                        pose.translation
-                    );
-                    let row = vec3(&x["rotation"][k]);
-                    for (got, want) in pose.rotation.m[k].iter().zip(row) {
-                        assert!(
-                            (got - want).abs() < 1e-10,
-                            "{key} state {n}: {body} rotation"
-                        );
-                    }
-                }
-            }
+            let worst = worst_transform_error(&model, &data, &st["body_transforms"]);
+            assert!(
+                worst < 1e-10,
+                "{key} state {n}: body transforms off by {worst:e}"
+            );
             let c = center_of_mass(&model, &data);
             let c_ref = vec3(&st["com"]);
             for k in 0..3 {

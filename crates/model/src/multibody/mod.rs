@@ -171,6 +171,16 @@ pub struct Coordinate {
     pub joint: JointId,
 }
 
+/// An enabled coordinate coupler of one independent coordinate ([`Model::couplers`]):
+/// `dependent = function(independent)`.
+#[derive(Clone, Copy, Debug)]
+pub struct Coupler<'a> {
+    pub name: &'a str,
+    pub independent: CoordId,
+    pub dependent: CoordId,
+    pub function: &'a Function,
+}
+
 impl Coordinate {
     /// The coordinate's column in OpenSim's inverse-dynamics output (`knee_angle_r_moment`,
     /// `pelvis_tx_force`, `knee_angle_r_beta_force`).
@@ -376,21 +386,41 @@ impl Model {
     /// chain (a dependent coordinate that is another coupler's independent one) settles.
     pub fn default_q(&self) -> Vec<f64> {
         let mut q: Vec<f64> = self.coordinates.iter().map(|c| c.default_value).collect();
-        for _ in 0..self.constraints.len() {
-            for constraint in &self.constraints {
-                let Constraint::CoordinateCoupler {
-                    independent,
-                    dependent,
-                    function,
-                    enabled,
-                    ..
-                } = constraint;
-                if let ([x], true) = (independent.as_slice(), *enabled) {
-                    q[dependent.0] = function.eval(q[x.0]).0;
-                }
+        let couplers: Vec<Coupler<'_>> = self.couplers().filter_map(Result::ok).collect();
+        for _ in 0..couplers.len() {
+            for c in &couplers {
+                q[c.dependent.0] = c.function.eval(q[c.independent.0]).0;
             }
         }
         q
+    }
+
+    /// The enabled `CoordinateCouplerConstraint`s in file order, each as `dependent =
+    /// function(independent)`; one with several independent coordinates (which OpenSim allows
+    /// and no algorithm here handles) comes as `Err` with its name and their number, for the
+    /// caller to refuse or skip.
+    pub fn couplers(&self) -> impl Iterator<Item = Result<Coupler<'_>, (&str, usize)>> {
+        self.constraints.iter().filter_map(|c| {
+            let Constraint::CoordinateCoupler {
+                name,
+                independent,
+                dependent,
+                function,
+                enabled,
+            } = c;
+            if !enabled {
+                return None;
+            }
+            Some(match independent[..] {
+                [independent] => Ok(Coupler {
+                    name,
+                    independent,
+                    dependent: *dependent,
+                    function,
+                }),
+                _ => Err((name.as_str(), independent.len())),
+            })
+        })
     }
 
     /// Each coordinate's `default_value` as the file states it (see [`Model::default_q`] for

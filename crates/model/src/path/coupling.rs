@@ -17,7 +17,7 @@
 //! no distributed model couples one.
 
 use super::PathError;
-use crate::multibody::{Constraint, CoordId, Model};
+use crate::multibody::{CoordId, Model};
 use spatial::Scalar;
 
 /// OpenSim's coupling vector for `coordinate` at `q` (dim `nq`): the speeds of all coordinates
@@ -33,30 +33,15 @@ pub fn coupling_vector<T: Scalar>(
     let n = model.nq();
     // Rows of the velocity-constraint matrix G, sparse: (dependent, independent, f′).
     let mut rows: Vec<(usize, usize, T)> = Vec::new();
-    for c in &model.constraints {
-        let Constraint::CoordinateCoupler {
-            name,
-            independent,
-            dependent,
-            function,
-            enabled,
-        } = c;
-        if !enabled {
-            continue;
-        }
-        let [independent] = independent[..] else {
-            return Err(PathError::Coupler {
-                constraint: name.clone(),
-                what: format!(
-                    "{} independent coordinates; only one is supported",
-                    independent.len()
-                ),
-            });
-        };
+    for coupler in model.couplers() {
+        let c = coupler.map_err(|(name, count)| PathError::Coupler {
+            constraint: name.to_string(),
+            what: format!("{count} independent coordinates; only one is supported"),
+        })?;
         rows.push((
-            dependent.0,
-            independent.0,
-            function.eval(q[independent.0]).1,
+            c.dependent.0,
+            c.independent.0,
+            c.function.eval(q[c.independent.0]).1,
         ));
     }
     let mut u = vec![T::zero(); n];
@@ -142,7 +127,7 @@ pub fn coupled_moment_arm<T: Scalar>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::multibody::{test_models::mixed_tree, Function};
+    use crate::multibody::{test_models::mixed_tree, Constraint, Function};
 
     /// A chain `q1 = 2 q0` and `q2 = q1²`: about q0 the speeds follow the chain (1, 2, 2·2q1);
     /// about the dependent q1 they are that direction scaled to 1 at q1 (OpenSim's division by

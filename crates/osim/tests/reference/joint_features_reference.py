@@ -24,7 +24,7 @@ import os
 
 import opensim as osim
 
-from opensim_reference import reference
+from opensim_reference import reference, without_forces
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 MODELS = {
@@ -70,12 +70,7 @@ def main():
 def zero_speed_inverse_dynamics(path, state, zero_speeds):
     """τ at the state's q and u̇ with the speeds of `zero_speeds` set to zero (forces off, as
     in opensim_reference.py)."""
-    model = osim.Model(path)
-    model.finalizeFromProperties()
-    for c in model.getComponentsList():
-        force = osim.Force.safeDownCast(c)
-        if force is not None:
-            force.set_appliesForce(False)
+    model = without_forces(path)
     s = model.initSystem()
     coords = model.getCoordinateSet()
     u = {k: (0.0 if k in zero_speeds else v) for k, v in state["u"].items()}

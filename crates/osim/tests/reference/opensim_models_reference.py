@@ -24,6 +24,8 @@ import tempfile
 import numpy as np
 import opensim as osim
 
+from opensim_reference import without_forces
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "../../../../../shared/data")
 MODELS = {
@@ -47,17 +49,6 @@ def g(x):
 
 def vec(v):
     return [g(v.get(i)) for i in range(3)]
-
-
-def without_forces(path):
-    model = osim.Model(path)
-    # Forces may sit in the ForceSet or (4.x) directly in the model's <components>.
-    model.finalizeFromProperties()
-    for c in model.getComponentsList():
-        force = osim.Force.safeDownCast(c)
-        if force is not None:
-            force.set_appliesForce(False)
-    return model
 
 
 def mobility_order(state, coords):

@@ -34,7 +34,9 @@ def vec(v):
     return [v.get(i) for i in range(3)]
 
 
-def reference(path, seed):
+def without_forces(path):
+    """The model at `path` with every force disabled, so that inverse dynamics holds gravity
+    and inertia only (shared by the reference scripts of this directory)."""
     model = osim.Model(path)
     # Forces may sit in the ForceSet or (4.x) directly in the model's <components>.
     model.finalizeFromProperties()
@@ -42,6 +44,11 @@ def reference(path, seed):
         force = osim.Force.safeDownCast(c)
         if force is not None:
             force.set_appliesForce(False)
+    return model
+
+
+def reference(path, seed):
+    model = without_forces(path)
     state = model.initSystem()
     out = {"total_mass": model.getTotalMass(state)}
     kinds = {1: "Rotational", 2: "Translational", 3: "Coupled"}
