@@ -59,6 +59,25 @@ fn worst_transform_error(model: &Model, data: &Data<f64>, bodies: &serde_json::V
     worst
 }
 
+/// Total mass to 1e-12 relative (the same sums in double precision) and every coordinate's
+/// motion type as OpenSim reports it (`total_mass`, `motion_types` of a reference entry).
+fn assert_mass_and_motion_types(key: &str, model: &Model, r: &serde_json::Value) {
+    let mass = r["total_mass"].as_f64().unwrap();
+    assert!(
+        (model.total_mass() - mass).abs() <= 1e-12 * mass,
+        "{key}: mass {} vs {mass}",
+        model.total_mass()
+    );
+    for c in &model.coordinates {
+        assert_eq!(
+            motion_type_name(c.motion_type),
+            r["motion_types"][&c.name].as_str().unwrap(),
+            "{key}: motion type of {}",
+            c.name
+        );
+    }
+}
+
 /// A JSON array of strings.
 fn strings(v: &serde_json::Value) -> Vec<&str> {
     v.as_array()
@@ -106,20 +125,7 @@ fn models_match_opensim() {
         } else {
             (1e-10, 1e-8)
         };
-        let mass = r["total_mass"].as_f64().unwrap();
-        assert!(
-            (model.total_mass() - mass).abs() < 1e-12 * mass,
-            "{key}: mass {}",
-            model.total_mass()
-        );
-        for c in &model.coordinates {
-            assert_eq!(
-                motion_type_name(c.motion_type),
-                r["motion_types"][&c.name].as_str().unwrap(),
-                "{key}: motion type of {}",
-                c.name
-            );
-        }
+        assert_mass_and_motion_types(key, &model, r);
 
         let mut data = Data::<f64>::new(&model);
         forward_kinematics_position(&model, &mut data, &model.default_q());
@@ -198,19 +204,7 @@ fn distributed_models_match_opensim() {
         let path = data_dir().join(r["file"].as_str().unwrap());
         let model = read_model(&path).unwrap_or_else(|e| panic!("{key}: {e}"));
         let mass = r["total_mass"].as_f64().unwrap();
-        assert!(
-            (model.total_mass() - mass).abs() <= 1e-12 * mass,
-            "{key}: mass {} vs {mass}",
-            model.total_mass()
-        );
-        for c in &model.coordinates {
-            assert_eq!(
-                motion_type_name(c.motion_type),
-                r["motion_types"][&c.name].as_str().unwrap(),
-                "{key}: motion type of {}",
-                c.name
-            );
-        }
+        assert_mass_and_motion_types(key, &model, r);
         assert_eq!(
             model.coordinates.len(),
             r["motion_types"].as_object().unwrap().len()
