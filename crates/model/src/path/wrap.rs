@@ -452,11 +452,12 @@ fn cylinder<T: Scalar>(
 /// about the axis by the signed angle θ = atan2((u × v)·z, u·v) between the radial vectors (the
 /// far-side wrap turns 2π − θ the other way, so with θ < 0 it winds 2π + |θ|, a full turn more
 /// than the 2π − |θ| of releases before 4.6: `tests/wrap.rs`, reversed cylinder) while rising
-/// the signed axial distance; its length by Pythagoras on the unrolled cylinder. With several wraps on the path, r1/r2 slide axially
-/// for tangency within 0.1°. OpenSim 4.6 samples the helix through a closure that reads r1 as
-/// it is when called, so the point near r2 is taken after r1 has been slid in the same
-/// iteration; earlier releases took both from the helix before sliding, which converges to
-/// other tangent points (0.1 mm apart on `RajagopalLaiUhlrich2023`'s gastrocnemii).
+/// the signed axial distance; its length by Pythagoras on the unrolled cylinder. With several
+/// wraps on the path, r1/r2 slide axially for tangency within 0.1°. OpenSim 4.6 samples the
+/// helix through a closure that reads r1 as it is when called, so the point near r2 is taken
+/// after r1 has been slid in the same iteration; earlier releases took both from the helix
+/// before sliding, which converges to other tangent points (`tests/wrap.rs` and
+/// `osim/tests/opensim_models_paths.rs` hold the 4.6 answers).
 fn cylinder_spiral<T: Scalar>(
     p1: Vec3<T>,
     p2: Vec3<T>,

@@ -24,7 +24,7 @@ import tempfile
 import numpy as np
 import opensim as osim
 
-from opensim_reference import without_forces
+from opensim_reference import set_coordinates, without_forces
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 DATA = os.path.join(HERE, "../../../../../shared/data")
@@ -102,11 +102,7 @@ def reference(path, seed):
             u[c.getName()] = float("%.6g" % rng.uniform(-5, 5))
             udot[c.getName()] = float("%.6g" % rng.uniform(-20, 20))
             c.setLocked(state, False)
-        for i in range(n):
-            c = coords.get(i)
-            c.setValue(state, q[c.getName()], False)
-            c.setSpeedValue(state, u[c.getName()])
-        model.realizeVelocity(state)
+        set_coordinates(model, state, q, u)
         bodies = {}
         for b in model.getBodySet():
             x = b.getTransformInGround(state)

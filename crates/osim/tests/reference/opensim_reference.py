@@ -47,6 +47,17 @@ def without_forces(path):
     return model
 
 
+def set_coordinates(model, state, q, u):
+    """Sets every coordinate's value and speed by name, without assembling constraints, and
+    realizes the state to velocities."""
+    coords = model.getCoordinateSet()
+    for i in range(coords.getSize()):
+        c = coords.get(i)
+        c.setValue(state, q[c.getName()], False)
+        c.setSpeedValue(state, u[c.getName()])
+    model.realizeVelocity(state)
+
+
 def reference(path, seed):
     model = without_forces(path)
     state = model.initSystem()
@@ -72,11 +83,7 @@ def reference(path, seed):
         u[c.getName()] = float(rng.uniform(-2, 2))
         udot[c.getName()] = float(rng.uniform(-5, 5))
         c.setLocked(state, False)
-    for i in range(n):
-        c = coords.get(i)
-        c.setValue(state, q[c.getName()], False)
-        c.setSpeedValue(state, u[c.getName()])
-    model.realizeVelocity(state)
+    set_coordinates(model, state, q, u)
 
     bodies = {}
     for i in range(model.getBodySet().getSize()):
