@@ -29,8 +29,25 @@ pub struct StudySphere {
     pub foot: usize,
 }
 
-/// The spheres, the feet they belong to (names, e.g. `r`, `l`), each foot's floor and the
-/// parameters.
+/// Which ground reaction the skeletal dynamics (eq. 1.5) apply, and so what the GRF controls
+/// u_GRF are.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum GrfControls {
+    /// One u_GRF (x, y, z) per sphere, applied in eq. 1.5 at the sphere's contact point
+    /// (`Ext(u_GRF, AirDrag)` of eq. 1.5; the authors' code has 18 GRF controls per foot), and
+    /// eq. 1.9 per sphere. The stiff contact model then appears in eq. 1.9 alone and the
+    /// skeletal dynamics are linear in the controls that carry the ground: a lifted
+    /// formulation, on which Newton's method is known to converge faster than on the composed
+    /// function.
+    #[default]
+    PerSphere,
+    /// One u_GRF per foot, tied to the contact model by eq. 1.9 and tracked; eq. 1.5 applies the
+    /// contact model's sphere forces themselves (u_GRF then only carries the tracking).
+    PerFoot,
+}
+
+/// The spheres, the feet they belong to (names, e.g. `r`, `l`), each foot's floor, the
+/// parameters and the formulation of the GRF controls.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FootContact {
     pub feet: Vec<String>,
@@ -38,6 +55,7 @@ pub struct FootContact {
     /// Floor plane y = height (normal +y) under each foot of [`FootContact::feet`].
     pub floor_heights_m: Vec<f64>,
     pub parameters: SmoothContactParameters<f64>,
+    pub grf_controls: GrfControls,
 }
 
 /// One measured frame for [`FootContact::fit_floor_heights`]: coordinates, speeds and each
@@ -59,6 +77,24 @@ pub struct FloorFit {
 }
 
 impl FootContact {
+    /// The points that carry a GRF control (x, y, z each): the spheres' names
+    /// ([`GrfControls::PerSphere`]) or the feet's, and the foot of each.
+    pub fn grf_points(&self) -> Vec<(&str, usize)> {
+        match self.grf_controls {
+            GrfControls::PerSphere => self
+                .spheres
+                .iter()
+                .map(|s| (s.name.as_str(), s.foot))
+                .collect(),
+            GrfControls::PerFoot => self
+                .feet
+                .iter()
+                .enumerate()
+                .map(|(f, name)| (name.as_str(), f))
+                .collect(),
+        }
+    }
+
     /// Every sphere's wrench appended to `ext` and each foot's resultant force into `feet`,
     /// after a kinematics pass of `data` at (q, q̇).
     pub fn evaluate<T: Scalar>(

@@ -60,7 +60,8 @@ pub struct Layout {
     pub v: Block,
     pub tendon_force: Block,
     pub activation: Block,
-    /// Controls: coordinate actuators (model order), u_v̇, u_F̃T, u_ȧ, u_GRF (3 per foot: x, y, z).
+    /// Controls: coordinate actuators (model order), u_v̇, u_F̃T, u_ȧ, u_GRF (x, y, z of each
+    /// GRF point: each sphere or each foot, [`crate::GrfControls`]).
     pub actuators: Block,
     pub acceleration: Block,
     pub tendon_force_rate: Block,
@@ -79,7 +80,7 @@ pub struct Layout {
 }
 
 impl Layout {
-    pub fn new(nq: usize, n_muscles: usize, n_actuators: usize, n_feet: usize) -> Self {
+    pub fn new(nq: usize, n_muscles: usize, n_actuators: usize, n_grf_points: usize) -> Self {
         let mut s = Blocks::default();
         let (q, v) = (s.take(nq), s.take(nq));
         let (tendon_force, activation) = (s.take(n_muscles), s.take(n_muscles));
@@ -88,13 +89,13 @@ impl Layout {
         let acceleration = c.take(nq);
         let tendon_force_rate = c.take(n_muscles);
         let activation_rate = c.take(n_muscles);
-        let grf = c.take(3 * n_feet);
+        let grf = c.take(3 * n_grf_points);
         let mut p = Blocks::default();
         let skeletal = p.take(nq);
         let hill = p.take(n_muscles);
         let deactivation = p.take(n_muscles);
         let activation_bound = p.take(n_muscles);
-        let grf_consistency = p.take(3 * n_feet);
+        let grf_consistency = p.take(3 * n_grf_points);
         Self {
             q,
             v,

@@ -30,7 +30,7 @@ pub mod model;
 pub mod problem;
 pub mod reference;
 
-pub use contact::{FootContact, StudySphere};
+pub use contact::{FootContact, GrfControls, StudySphere};
 pub use goals::{Goal, Signal, Term};
 pub use layout::{Block, Layout};
 pub use model::{MskModel, MuscleActuator};

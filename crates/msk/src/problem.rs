@@ -3,9 +3,10 @@
 //! crate doc). Every name is OpenSim's: states `<coordinate>`, `<coordinate>_u`,
 //! `<muscle>_tendon_force` (F̃T), `<muscle>_activation`; controls `<actuator>`,
 //! `<coordinate>_accel` (u_v̇), `<muscle>_tendon_force_rate`, `<muscle>_activation_rate`,
-//! `grf_<foot>_<x|y|z>`; path rows `dynamics_<coordinate>`, `hill_<muscle>`,
-//! `deactivation_<muscle>`, `activation_<muscle>`, `contact_grf_<foot>_<axis>`.
+//! `grf_<sphere or foot>_<x|y|z>`; path rows `dynamics_<coordinate>`, `hill_<muscle>`,
+//! `deactivation_<muscle>`, `activation_<muscle>`, `contact_grf_<sphere or foot>_<axis>`.
 
+use crate::contact::GrfControls;
 use crate::goals::{Goal, GoalMode, Signal};
 use crate::{Block, Layout, MskError, MskModel, Reference};
 use model::multibody::{forward_kinematics, rnea, Data, ExternalWrench};
@@ -127,6 +128,9 @@ pub struct MskProblem {
     final_bounds: Vec<Bounds>,
     control_bounds: Vec<Bounds>,
     path_bounds: Vec<Bounds>,
+    /// The foot of each GRF point (x, y, z of [`Layout::grf`] each), and the number of feet.
+    grf_point_foot: Vec<usize>,
+    n_feet: usize,
     /// (goal, term) of each integral, in order.
     integrals: Vec<(usize, usize)>,
     needs_net_moments: bool,
@@ -148,7 +152,13 @@ impl MskProblem {
         let nq = model.nq();
         let nm = model.muscles.len();
         let n_feet = model.contact.as_ref().map_or(0, |c| c.feet.len());
-        let layout = Layout::new(nq, nm, model.actuators.len(), n_feet);
+        let grf_points: Vec<(String, usize)> = model.contact.as_ref().map_or(Vec::new(), |c| {
+            c.grf_points()
+                .into_iter()
+                .map(|(n, f)| (n.to_string(), f))
+                .collect()
+        });
+        let layout = Layout::new(nq, nm, model.actuators.len(), grf_points.len());
         let coords: Vec<&str> = model
             .multibody
             .coordinates
@@ -160,10 +170,6 @@ impl MskProblem {
             .iter()
             .map(|m| m.muscle.name.as_str())
             .collect();
-        let feet: Vec<String> = model
-            .contact
-            .as_ref()
-            .map_or(Vec::new(), |c| c.feet.clone());
         let settings = &model.muscle_settings;
         let (tau_a, tau_d) = (
             settings.activation_time_constant,
@@ -208,7 +214,7 @@ impl MskProblem {
             control_names.push(format!("{m}_activation_rate"));
             control_defaults.push(Bounds::new(-1.0 / tau_d, 1.0 / tau_a));
         }
-        for f in &feet {
+        for (f, _) in &grf_points {
             for axis in ["x", "y", "z"] {
                 control_names.push(format!("grf_{f}_{axis}"));
                 control_defaults.push(Bounds::FREE);
@@ -232,7 +238,7 @@ impl MskProblem {
             path_names.push(format!("activation_{m}"));
             path_bounds.push(Bounds::new(f64::NEG_INFINITY, 1.0 / tau_a));
         }
-        for f in &feet {
+        for (f, _) in &grf_points {
             for axis in ["x", "y", "z"] {
                 path_names.push(format!("contact_grf_{f}_{axis}"));
                 path_bounds.push(Bounds::fixed(0.0));
@@ -272,6 +278,8 @@ impl MskProblem {
             final_bounds,
             control_bounds,
             path_bounds,
+            grf_point_foot: grf_points.iter().map(|&(_, f)| f).collect(),
+            n_feet,
             integrals: Vec::new(),
             needs_net_moments: false,
             id: ocp::WorkspaceId::new(),
@@ -285,6 +293,7 @@ impl MskProblem {
             Signal::State(i) => i >= self.layout.n_states,
             Signal::Control(i) => i >= self.layout.n_controls,
             Signal::NetMoment(c) => c >= self.model.nq(),
+            Signal::FootGrf { foot, axis } => foot >= self.n_feet || axis > 2,
         }) {
             return Err(MskError::Goal {
                 goal: goal.name.clone(),
@@ -375,7 +384,7 @@ impl MskProblem {
                 Workspace::<T> {
                     data: Data::new(model),
                     ext: Vec::with_capacity(n_spheres + 1),
-                    feet: vec![Vec3::zero(); self.layout.grf.len / 3],
+                    feet: vec![Vec3::zero(); self.n_feet],
                     tau: vec![T::zero(); model.nq()],
                     arms: vec![T::zero(); self.model.max_spanned().max(1)],
                 }
@@ -425,6 +434,28 @@ impl MskProblem {
             self.external_loads(ws, l.q.of(x), l.v.of(x));
             ws.feet.iter().map(|f| f.to_array()).collect()
         })
+    }
+
+    /// Per-foot sums of the GRF controls u_GRF (N), in the order of the contact's feet.
+    pub fn foot_grf_controls(&self, u: &[f64]) -> Vec<[f64; 3]> {
+        let mut feet = vec![[0.0; 3]; self.n_feet];
+        for (k, &f) in self.grf_point_foot.iter().enumerate() {
+            for (axis, total) in feet[f].iter_mut().enumerate() {
+                *total += u[self.layout.grf.at(3 * k + axis)];
+            }
+        }
+        feet
+    }
+
+    /// Per-foot GRF control of one axis, summed over the foot's points (generic).
+    fn foot_grf<T: Scalar>(&self, u: &[T], foot: usize, axis: usize) -> T {
+        let mut total = T::zero();
+        for (k, &f) in self.grf_point_foot.iter().enumerate() {
+            if f == foot {
+                total += u[self.layout.grf.at(3 * k + axis)];
+            }
+        }
+        total
     }
 
     /// Each contact sphere's force and point of application (N, m; ground frame) at state `x`,
@@ -508,12 +539,28 @@ impl OcpFunctions for MskProblem {
         let model = &self.model;
         self.with_workspace::<T, _>(|ws| {
             self.external_loads(ws, q, v);
-            // Eq. 1.9.
-            for (f, force) in ws.feet.iter().enumerate() {
-                for (axis, component) in force.to_array().into_iter().enumerate() {
-                    let k = 3 * f + axis;
-                    out[l.grf_consistency.at(k)] = component - pt.u[l.grf.at(k)];
+            // Eq. 1.9; with a control per sphere, eq. 1.5 applies the controls.
+            let u_grf = l.grf.of(pt.u);
+            let mut consistency = |k: usize, force: [T; 3]| {
+                for (axis, component) in force.into_iter().enumerate() {
+                    let i = 3 * k + axis;
+                    out[l.grf_consistency.at(i)] = component - u_grf[i];
                 }
+            };
+            match model.contact.as_ref().map(|c| c.grf_controls) {
+                Some(GrfControls::PerSphere) => {
+                    for (k, wrench) in ws.ext[..self.grf_point_foot.len()].iter_mut().enumerate() {
+                        consistency(k, wrench.force_in_world.to_array());
+                        wrench.force_in_world =
+                            Vec3::new(u_grf[3 * k], u_grf[3 * k + 1], u_grf[3 * k + 2]);
+                    }
+                }
+                Some(GrfControls::PerFoot) => {
+                    for (f, force) in ws.feet.iter().enumerate() {
+                        consistency(f, force.to_array());
+                    }
+                }
+                None => {}
             }
             let ext = std::mem::take(&mut ws.ext);
             let id = rnea(
@@ -572,6 +619,7 @@ impl OcpFunctions for MskProblem {
                     Signal::State(i) => pt.x[i],
                     Signal::Control(i) => pt.u[i],
                     Signal::NetMoment(c) => tau[c],
+                    Signal::FootGrf { foot, axis } => self.foot_grf(pt.u, foot, axis),
                 };
                 let e = match term.target {
                     Some(c) => s - target[c],

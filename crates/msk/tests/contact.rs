@@ -36,6 +36,7 @@ fn fitted_floor_heights_recover_each_foots_known_floor() {
         spheres,
         floor_heights_m: vec![0.0, 0.0],
         parameters: SmoothContactParameters::haralabidis2022(1602213.46, 0.0725),
+        grf_controls: msk::contact::GrfControls::PerSphere,
     };
     // Frames: the default pose lowered by a few millimetres each, with small velocities.
     let ty = model.coordinate_id("pelvis_ty").unwrap().0;

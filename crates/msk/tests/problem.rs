@@ -144,3 +144,172 @@ fn rows_equal_the_model_functions_called_directly() {
         ]
     );
 }
+
+/// Eq. 1.5 with a GRF control per sphere (the paper's `Ext(u_GRF)`): at u_GRF equal to the
+/// contact model's sphere forces the rows are the rows of the formulation that applies the
+/// contact model itself, eq. 1.9 is zero per sphere, a change of one sphere's control moves
+/// the skeletal rows by exactly that force applied at the sphere's contact point, and the GRF
+/// tracking sees each foot's sum.
+#[test]
+fn grf_controls_per_sphere_carry_the_ground_in_the_skeletal_dynamics() {
+    use model::contact::SmoothContactParameters;
+    use msk::goals::{grf_tracking, TrackedGrf};
+    use msk::{FootContact, GrfControls, StudySphere};
+
+    let multibody = sprinter();
+    let nq = multibody.nq();
+    let spheres: Vec<StudySphere> = [
+        ("calcn_r", [0.12, -0.028245, 0.0], 0),
+        ("toes_r", [0.07, -0.03, -0.0286], 0),
+        ("calcn_l", [0.12, -0.028245, 0.0], 1),
+        ("toes_l", [0.07, -0.03, 0.0286], 1),
+    ]
+    .iter()
+    .map(|(body, location, foot)| StudySphere {
+        name: format!("{body}_sphere"),
+        body: multibody.body_id(body).unwrap(),
+        location: *location,
+        radius: 0.02,
+        foot: *foot,
+    })
+    .collect();
+    let q: Vec<f64> = (0..nq).map(|i| 0.05 * ((i as f64) * 0.7).sin()).collect();
+    let v: Vec<f64> = (0..nq).map(|i| 0.3 * ((i as f64) * 1.3).cos()).collect();
+    // Each foot's floor 8 mm into its lowest sphere, so that every foot is loaded.
+    let mut data = Data::<f64>::new(&multibody);
+    forward_kinematics(&multibody, &mut data, &q, &v);
+    let lowest = |foot: usize| {
+        spheres
+            .iter()
+            .filter(|s| s.foot == foot)
+            .map(|s| station_position(&data, s.body, &Vec3::from_array(s.location)).y - s.radius)
+            .fold(f64::INFINITY, f64::min)
+    };
+    let floors = vec![lowest(0) + 0.008, lowest(1) + 0.008];
+    let problem_with = |controls: GrfControls| {
+        let mut m = MskModel::new(multibody.clone(), DeGrooteSettings::haralabidis2022());
+        m.contact = Some(FootContact {
+            feet: vec!["r".into(), "l".into()],
+            spheres: spheres.clone(),
+            floor_heights_m: floors.clone(),
+            parameters: SmoothContactParameters::haralabidis2022(1602213.46, 0.0725),
+            grf_controls: controls,
+        });
+        let mut reference = Reference::new(vec![0.0, 1.0]).unwrap();
+        reference.add_column("zero", &[0.0, 0.0]).unwrap();
+        let mut p = MskProblem::new(
+            m,
+            reference,
+            0.0,
+            FinalTime::Fixed(1.0),
+            &BoundsRules::default(),
+        )
+        .unwrap();
+        let tracked: Vec<TrackedGrf> = (0..2)
+            .map(|foot| TrackedGrf {
+                foot,
+                axis: 1,
+                name: format!("grf_{foot}_y"),
+                column: "zero".into(),
+                normalisation: 1.0,
+            })
+            .collect();
+        let goal = grf_tracking("grf", 1.0, &p.reference, &tracked).unwrap();
+        p.add_goal(goal).unwrap();
+        p
+    };
+    let per_foot = problem_with(GrfControls::PerFoot);
+    let per_sphere = problem_with(GrfControls::PerSphere);
+    let (lf, ls) = (per_foot.layout.clone(), per_sphere.layout.clone());
+    assert_eq!((lf.grf.len, ls.grf.len), (6, 12));
+    assert_eq!(
+        per_sphere.control_names[ls.grf.at(3)],
+        "grf_toes_r_sphere_x"
+    );
+
+    let accel: Vec<f64> = (0..nq).map(|i| ((i as f64) * 0.4).sin()).collect();
+    let state = |l: &msk::Layout| {
+        let mut x = vec![0.0; l.n_states];
+        l.q.of_mut(&mut x).copy_from_slice(&q);
+        l.v.of_mut(&mut x).copy_from_slice(&v);
+        x
+    };
+    let (xf, xs) = (state(&lf), state(&ls));
+    let mut uf = vec![0.0; lf.n_controls];
+    lf.acceleration.of_mut(&mut uf).copy_from_slice(&accel);
+    let sphere_forces = per_sphere.sphere_forces(&xs);
+    assert!(
+        sphere_forces.iter().all(|(f, _)| f[1] > 1.0),
+        "{sphere_forces:?}"
+    );
+    let mut us = vec![0.0; ls.n_controls];
+    ls.acceleration.of_mut(&mut us).copy_from_slice(&accel);
+    for (k, (f, _)) in sphere_forces.iter().enumerate() {
+        for axis in 0..3 {
+            us[ls.grf.at(3 * k + axis)] = f[axis];
+        }
+    }
+    let rows_f = per_foot.path_values(0.5, &xf, &uf);
+    let rows_s = per_sphere.path_values(0.5, &xs, &us);
+    for c in 0..nq {
+        let (a, b) = (rows_s[ls.skeletal.at(c)], rows_f[lf.skeletal.at(c)]);
+        assert!((a - b).abs() < 1e-9 * (1.0 + b.abs()), "{c}: {a} vs {b}");
+    }
+    assert!(ls
+        .grf_consistency
+        .of(&rows_s)
+        .iter()
+        .all(|r| r.abs() < 1e-9));
+
+    // One sphere's control changed by δ: its eq. 1.9 rows by −δ, the skeletal rows by the RNEA
+    // of δ applied at that sphere's contact point (RNEA is linear in the external forces).
+    let delta = [30.0, -50.0, 20.0];
+    let mut moved = us.clone();
+    for axis in 0..3 {
+        moved[ls.grf.at(3 + axis)] += delta[axis];
+    }
+    let rows_m = per_sphere.path_values(0.5, &xs, &moved);
+    for axis in 0..3 {
+        let r = rows_m[ls.grf_consistency.at(3 + axis)];
+        assert!((r + delta[axis]).abs() < 1e-9, "{axis}: {r}");
+    }
+    let wrench = |force: [f64; 3]| ExternalWrench {
+        body: spheres[1].body,
+        force_in_world: Vec3::from_array(force),
+        point_in_world: Vec3::from_array(sphere_forces[1].1),
+        torque_in_world: Vec3::zero(),
+    };
+    let zero = vec![0.0; nq];
+    let with_delta = rnea(&multibody, &mut data, &q, &zero, &zero, &[wrench(delta)]).to_vec();
+    let without = rnea(&multibody, &mut data, &q, &zero, &zero, &[wrench([0.0; 3])]).to_vec();
+    let mut changed = 0;
+    for c in 0..nq {
+        let expected = rows_s[ls.skeletal.at(c)] + with_delta[c] - without[c];
+        let got = rows_m[ls.skeletal.at(c)];
+        assert!(
+            (got - expected).abs() < 1e-9 * (1.0 + expected.abs()),
+            "{c}: {got} vs {expected}"
+        );
+        changed += usize::from((with_delta[c] - without[c]).abs() > 1e-6);
+    }
+    assert!(changed >= 6, "the pelvis and the right leg feel the force");
+
+    // The tracking's term of each foot is the square of the sum of its spheres' controls.
+    let pt = Point {
+        t: 0.5,
+        tau: 0.5,
+        x: &xs,
+        xdot: &[],
+        u: &us,
+        p: &[],
+    };
+    let mut integrand = vec![0.0; 2];
+    per_sphere.integrand(&pt, &mut integrand);
+    for foot in 0..2 {
+        let fy: f64 = (0..4)
+            .filter(|&k| spheres[k].foot == foot)
+            .map(|k| us[ls.grf.at(3 * k + 1)])
+            .sum();
+        assert!((integrand[foot] - fy * fy).abs() < 1e-9 * fy * fy, "{foot}");
+    }
+}

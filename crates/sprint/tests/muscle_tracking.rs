@@ -45,6 +45,14 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
     for (coordinate, r) in &out.pelvis_residual_max {
         assert!(*r < 1e-2, "pelvis row `{coordinate}` = {r}");
     }
+    // The data's own pelvis residuals: every pelvis coordinate, and the vertical one carries
+    // at least the body weight's share that the plates do not (the window starts before the
+    // plate registers the touchdown).
+    assert_eq!(out.data_pelvis_residuals.len(), 6);
+    for (c, r) in &out.data_pelvis_residuals {
+        assert!(r.peak >= r.rms && r.rms > 0.0, "{c}: {r:?}");
+    }
+    assert!(out.data_pelvis_residuals["pelvis_ty"].peak > 100.0);
     assert!(out.rmsd.joint_angles_deg < 2.0, "{:?}", out.rmsd);
     assert!(out.rmsd.pelvis_translations_cm < 1.0, "{:?}", out.rmsd);
 
@@ -63,6 +71,32 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
             .position(|s| (s - t).abs() < 1e-9)
             .unwrap()
     };
+    // The run as the guess of the same study (`[guess] solution`): every state at the state
+    // nodes and every control of each node's interval, as written.
+    let mut again = study.clone();
+    again.guess.solution = Some(dir.clone());
+    let guess = sprint::muscle_tracking::prepare(&again, &mut QuietProgress)
+        .unwrap()
+        .guess;
+    // (Within IPOPT's bound relaxation: the guess is clamped into the bounds.)
+    let same = |a: f64, b: f64| (a - b).abs() <= 1e-7 * (1.0 + b.abs());
+    assert_eq!(guess.time, states.time);
+    for name in ["pelvis_ty", "knee_angle_r_u", "soleus_r_activation"] {
+        let written = column(&states, name);
+        assert!(
+            guess.columns[name]
+                .iter()
+                .zip(&written)
+                .all(|(a, b)| same(*a, *b)),
+            "{name}"
+        );
+    }
+    for name in ["soleus_r_tendon_force_rate", "grf_right_3_y"] {
+        for (k, &t) in controls.time.iter().enumerate() {
+            let (a, b) = (guess.columns[name][row_of(t)], column(&controls, name)[k]);
+            assert!(same(a, b), "{name} at {t}: {a} vs {b}");
+        }
+    }
     let (tau_a, tau_d) = (
         study.muscles.activation_time_constant,
         study.muscles.deactivation_time_constant,
@@ -101,14 +135,23 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
         }
     }
     assert!(worst_hill < 1e-4, "Hill residual {worst_hill}");
-    // GRF consistency from the written table (contact model against u_GRF at interval starts).
+    // GRF consistency from the written table (contact model against u_GRF at interval starts):
+    // the example has a GRF control per sphere (`right_1` … `left_6`), summed here per foot.
+    assert_eq!(study.contact.spheres.len(), 12);
     let grf = osim::table::read_table(&dir.join("reduced_grf.mot")).unwrap();
     for (k, &t) in controls.time.iter().enumerate() {
         let r = grf.time.iter().position(|s| (s - t).abs() < 1e-9).unwrap();
-        for f in ["r", "l"] {
+        for (f, side) in [("r", "right"), ("l", "left")] {
             for a in ["x", "y", "z"] {
                 let name = format!("grf_{f}_{a}");
-                let (model_force, control) = (column(&grf, &name)[r], column(&controls, &name)[k]);
+                let control: f64 = study
+                    .contact
+                    .spheres
+                    .iter()
+                    .filter(|s| s.starts_with(side))
+                    .map(|s| column(&controls, &format!("grf_{s}_{a}"))[k])
+                    .sum();
+                let model_force = column(&grf, &name)[r];
                 assert!(
                     (model_force - control).abs() < 1e-2,
                     "{name} at {t}: {model_force} vs {control}"

@@ -60,6 +60,9 @@ pub enum Signal {
     /// The net generalised force of the force elements on a coordinate (muscles, coordinate
     /// actuators, springs; τ of eq. 1.5), by model coordinate index.
     NetMoment(usize),
+    /// A foot's ground reaction force along an axis (0 x, 1 y, 2 z) as the GRF controls carry
+    /// it: the sum of the foot's u_GRF ([`crate::GrfControls`]), by foot index.
+    FootGrf { foot: usize, axis: usize },
 }
 
 /// One weighted squared signal of a goal.

@@ -21,7 +21,8 @@
 //! [springs]     mtp_stiffness_nm_per_rad = 65.0, mtp_damping_nms_per_rad = 0.0
 //! [drag]        enabled = true, drag_coefficient = 0.9, height_m = 1.79, ...
 //! [contact]     parameters = "calibration.json", spheres = [...], floor_height_m = 0.0,
-//!               fit_floor_heights = true, friction coefficients, transition_velocity
+//!               fit_floor_heights = true, friction coefficients, transition_velocity,
+//!               grf_controls = "sphere"      # or "foot"
 //! [weights]     kinematics = 0.1, grf = 0.05, moments = 0.01, effort = 0.01,
 //!               reserves = 0.001, accelerations = 0.001, muscle_rates = 0.001
 //! [normalisation] range_fraction = 0.1, pelvis_tx_m = 0.01
@@ -155,6 +156,27 @@ pub struct Contact2022 {
     pub dynamic_friction: f64,
     pub viscous_friction: f64,
     pub transition_velocity: f64,
+    /// `"sphere"` (eq. 1.5 applies a GRF control per sphere, the paper's `Ext(u_GRF)`) or
+    /// `"foot"` (eq. 1.5 applies the contact model's forces; a GRF control per foot).
+    pub grf_controls: GrfControlsKey,
+}
+
+/// The `contact.grf_controls` key ([`msk::GrfControls`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GrfControlsKey {
+    #[default]
+    Sphere,
+    Foot,
+}
+
+impl From<GrfControlsKey> for msk::GrfControls {
+    fn from(k: GrfControlsKey) -> Self {
+        match k {
+            GrfControlsKey::Sphere => msk::GrfControls::PerSphere,
+            GrfControlsKey::Foot => msk::GrfControls::PerFoot,
+        }
+    }
 }
 
 /// w1…w7 of eq. 2–4 (w8, the final-time weight, belongs to the predictive simulations).
@@ -194,6 +216,10 @@ pub struct GuessSection {
     pub activation: f64,
     /// u_GRF guess: `"zero"` (the paper) or `"measured"` (the filtered plate forces).
     pub grf: GrfGuess,
+    /// The output folder of a finished run of this study (same name and variables, any mesh):
+    /// its states and controls are the guess, instead of the data (a solve on a coarse mesh
+    /// as the start of a finer one).
+    pub solution: Option<PathBuf>,
 }
 
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -324,6 +350,7 @@ impl Default for Contact2022 {
             dynamic_friction: 0.3,
             viscous_friction: 0.3,
             transition_velocity: 0.001,
+            grf_controls: GrfControlsKey::Sphere,
         }
     }
 }
@@ -365,6 +392,7 @@ impl Default for GuessSection {
         Self {
             activation: 0.1,
             grf: GrfGuess::Zero,
+            solution: None,
         }
     }
 }
@@ -401,7 +429,17 @@ impl MuscleTrackingStudy {
                 .unwrap_or_default();
         }
         s.validate()?;
-        for (key, file) in s.files() {
+        let run_files: Vec<PathBuf> = s
+            .guess
+            .solution
+            .iter()
+            .flat_map(|dir| ["states", "controls"].map(|f| dir.join(format!("{}_{f}.sto", s.name))))
+            .collect();
+        for (key, file) in s
+            .files()
+            .into_iter()
+            .chain(run_files.iter().map(|f| ("guess.solution", f.as_path())))
+        {
             if !file.is_file() {
                 return Err(StudyError::MissingFile {
                     path: s.source.clone(),
@@ -421,9 +459,13 @@ impl MuscleTrackingStudy {
         ]
         .into_iter()
         .chain(
-            [&mut self.motion.ik, &mut self.muscles.polynomials]
-                .into_iter()
-                .flatten(),
+            [
+                &mut self.motion.ik,
+                &mut self.muscles.polynomials,
+                &mut self.guess.solution,
+            ]
+            .into_iter()
+            .flatten(),
         )
     }
 

@@ -14,8 +14,11 @@
 
 pub mod config;
 mod data;
+mod saved_run;
 
 pub use config::MuscleTrackingStudy;
+
+pub use saved_run::{read_saved_run, SavedRun};
 
 use crate::plot::{spans_above, Figure, Series, Span};
 use crate::study::{apply_ipopt_options, Foot};
@@ -87,12 +90,39 @@ pub struct MuscleTrackingOutcome {
     /// The pelvis rows of the skeletal dynamics (no actuators there): their largest value, the
     /// force or moment the ground would have to be helped with (N, N·m).
     pub pelvis_residual_max: BTreeMap<String, f64>,
+    /// The pelvis rows of the data's own inverse dynamics (filtered kinematics and plate
+    /// forces, N or N·m): how far the measurement is from a motion the ground alone could
+    /// produce, which bounds how closely a solution without pelvis actuators can track both
+    /// the kinematics and the GRF.
+    pub data_pelvis_residuals: BTreeMap<String, PeakRms>,
     /// Each goal's weighted value.
     pub goals: BTreeMap<String, f64>,
     pub polynomial_fit: PolynomialFitSummary,
     pub floor: FloorSummary,
     #[serde(skip)]
     pub files: Vec<PathBuf>,
+}
+
+/// Peak |value| and RMS of a signal over its samples.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct PeakRms {
+    pub peak: f64,
+    pub rms: f64,
+}
+
+impl PeakRms {
+    fn of(values: impl Iterator<Item = f64>) -> Self {
+        let (mut peak, mut sum, mut n) = (0.0f64, 0.0, 0usize);
+        for v in values {
+            peak = peak.max(v.abs());
+            sum += v * v;
+            n += 1;
+        }
+        Self {
+            peak,
+            rms: if n == 0 { 0.0 } else { (sum / n as f64).sqrt() },
+        }
+    }
 }
 
 /// The floor under each foot (`summary.json` `floor`): its height (m) and, when fitted, the RMS
@@ -509,6 +539,7 @@ pub fn build_model(
             .collect(),
         floor_heights_m: vec![exp.contact.floor_height_m; feet.len()],
         parameters: exp.contact.parameters,
+        grf_controls: study.contact.grf_controls.into(),
     };
     let floor_fit = if study.contact.fit_floor_heights {
         progress.status(
@@ -700,7 +731,7 @@ pub fn prepare(
             &problem.reference,
             &tracked_q,
         ),
-        grf_tracking("grf", w.grf, &l, &problem.reference, &tracked_grf),
+        grf_tracking("grf", w.grf, &problem.reference, &tracked_grf),
         net_moment_tracking("moments", w.moments, &problem.reference, &tracked_tau),
     ];
     for g in goals {
@@ -737,9 +768,21 @@ pub fn prepare(
         columns.push((a.name.clone(), values));
     }
     if study.guess.grf == config::GrfGuess::Measured {
-        for (f, foot) in foot_names.iter().enumerate() {
+        // Each foot's measured force shared equally among its GRF points.
+        let points: Vec<(String, usize)> = problem.model.contact.as_ref().map_or(Vec::new(), |c| {
+            c.grf_points()
+                .into_iter()
+                .map(|(n, f)| (n.to_string(), f))
+                .collect()
+        });
+        for (point, f) in &points {
+            let share = 1.0 / points.iter().filter(|(_, g)| g == f).count() as f64;
             for (axis, a) in ["x", "y", "z"].iter().enumerate() {
-                columns.push((format!("grf_{foot}_{a}"), col(3 * nq + 3 * f + axis)));
+                let values = col(3 * nq + 3 * f + axis)
+                    .iter()
+                    .map(|v| v * share)
+                    .collect();
+                columns.push((format!("grf_{point}_{a}"), values));
             }
         }
     }
@@ -764,7 +807,10 @@ pub fn prepare(
             vec![a0; times.len()],
         ));
     }
-    let guess = problem.guess(times, columns);
+    let guess = match &study.guess.solution {
+        Some(dir) => read_saved_run(dir, &study.name, &problem)?.guess(&problem),
+        None => problem.guess(times, columns),
+    };
     Ok(Prepared {
         exp,
         problem,
@@ -1214,6 +1260,13 @@ fn write_outputs(
         solver,
         constraint_violation,
         pelvis_residual_max,
+        data_pelvis_residuals: pelvis
+            .iter()
+            .map(|&c| {
+                let rows = prepared.id_moments.iter().map(|r| r[c]);
+                (coord_names[c].clone(), PeakRms::of(rows))
+            })
+            .collect(),
         goals,
         polynomial_fit,
         floor: floor_summary(prepared),
@@ -1448,6 +1501,15 @@ fn report_data(
                 .pelvis_residual_max
                 .iter()
                 .map(|(k, v)| (k.clone(), format!("{v:.3e}")))
+                .collect(),
+        },
+        Section {
+            title: "Pelvis rows of the data's inverse dynamics (measured kinematics and GRF): peak, RMS"
+                .into(),
+            rows: outcome
+                .data_pelvis_residuals
+                .iter()
+                .map(|(k, v)| (k.clone(), format!("{:.1}, {:.1}", v.peak, v.rms)))
                 .collect(),
         },
         Section {

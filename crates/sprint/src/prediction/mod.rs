@@ -23,7 +23,8 @@ pub use config::PredictionStudy;
 
 use crate::muscle_tracking::{
     acceleration_normalisations, add_effort_and_control_goals, build_model, data_bounds,
-    ipopt_settings, net_moment_labels, ocp_settings, ModelParts, MuscleTrackingStudy,
+    ipopt_settings, net_moment_labels, ocp_settings, read_saved_run, ModelParts,
+    MuscleTrackingStudy,
 };
 use crate::outcomes::{FootSeries, Outcomes, Trajectory};
 use crate::study::apply_ipopt_options;
@@ -134,88 +135,11 @@ pub struct PredictionOutcome {
     pub files: Vec<PathBuf>,
 }
 
-/// A tracking run's solution, read back from its folder, as the prediction's rows.
-struct TrackingRun {
-    /// State rows at the state nodes and the control of each node's interval, in the problem's
-    /// variable order.
-    time: Vec<f64>,
-    x: Vec<Vec<f64>>,
-    u: Vec<Vec<f64>>,
-}
-
 fn input_err(file: &Path, message: impl Into<String>) -> TrackingError {
     TrackingError::Input {
         file: file.to_path_buf(),
         message: message.into(),
     }
-}
-
-/// The columns `names` of `table`, row by row (an error names the missing column).
-fn columns_in_order(
-    table: &Table,
-    names: &[String],
-    file: &Path,
-) -> Result<Vec<Vec<f64>>, TrackingError> {
-    let idx: Vec<usize> = names
-        .iter()
-        .map(|n| {
-            table
-                .column_labels
-                .iter()
-                .position(|l| l == n)
-                .ok_or_else(|| input_err(file, format!("has no column `{n}`")))
-        })
-        .collect::<Result<_, _>>()?;
-    Ok(table
-        .data
-        .iter()
-        .map(|r| idx.iter().map(|&i| r[i]).collect())
-        .collect())
-}
-
-fn read_tracking_run(dir: &Path, name: &str, p: &MskProblem) -> Result<TrackingRun, TrackingError> {
-    let states_path = dir.join(format!("{name}_states.sto"));
-    let controls_path = dir.join(format!("{name}_controls.sto"));
-    let read = |path: &Path| {
-        osim::table::read_table(path).map_err(|e| {
-            input_err(
-                path,
-                format!(
-                    "{e} (give --tracking the output folder of a finished `sprintsim track` run)"
-                ),
-            )
-        })
-    };
-    let states = read(&states_path)?;
-    let controls = read(&controls_path)?;
-    if states.in_degrees == Some(true) || controls.in_degrees == Some(true) {
-        return Err(input_err(
-            &states_path,
-            "is in degrees; sprintsim writes radians here",
-        ));
-    }
-    let x = columns_in_order(&states, &p.state_names, &states_path)?;
-    let u_starts = columns_in_order(&controls, &p.control_names, &controls_path)?;
-    if u_starts.is_empty() || x.len() < 2 {
-        return Err(input_err(&states_path, "has fewer than two rows"));
-    }
-    // Each node's interval: the last interval start at or before it (the final node belongs
-    // to the last interval).
-    let u = states
-        .time
-        .iter()
-        .map(|&t| {
-            let k = controls
-                .time
-                .partition_point(|&s| s <= t + 1e-9 * (1.0 + t.abs()));
-            u_starts[k.clamp(1, u_starts.len()) - 1].clone()
-        })
-        .collect();
-    Ok(TrackingRun {
-        time: states.time,
-        x,
-        u,
-    })
 }
 
 /// The outcome measures of rows (x, u) at `time` of problem `p`.
@@ -314,7 +238,7 @@ pub fn run_prediction(
     let placeholder = Reference::new(vec![0.0, 1.0]).map_err(msk_err)?;
     let probe =
         MskProblem::new(model.clone(), placeholder, t0, final_time, &rules).map_err(msk_err)?;
-    let run = read_tracking_run(tracking_dir, &tracking.name, &probe)?;
+    let run = read_saved_run(tracking_dir, &tracking.name, &probe)?;
     let l = probe.layout.clone();
     let (x0, xf) = (&run.x[0], &run.x[run.x.len() - 1]);
     if (run.time[0] - t0).abs() > 1e-6 || (run.time[run.time.len() - 1] - t1).abs() > 1e-6 {
