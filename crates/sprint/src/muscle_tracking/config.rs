@@ -26,7 +26,7 @@
 //! [weights]     kinematics = 0.1, grf = 0.05, moments = 0.01, effort = 0.01,
 //!               reserves = 0.001, accelerations = 0.001, muscle_rates = 0.001
 //! [normalisation] range_fraction = 0.1, pelvis_tx_m = 0.01
-//! [bounds]      state_margin = 0.25, grf_max_n = 2500.0
+//! [bounds]      state_margin = 0.25, rule = "range" (or "extremes"), grf_max_n = 2500.0
 //! [guess]       activation = 0.1
 //! [ipopt]       tol = 1e-3, ...
 //! ```
@@ -204,9 +204,25 @@ pub struct NormalisationSection {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Bounds2022 {
-    /// q, v, u_v̇ within the splined data's range widened by this fraction on each side.
+    /// q, v, u_v̇ within the splined data's extremes widened by this fraction (of what,
+    /// `rule` says).
     pub state_margin: f64,
+    /// How `state_margin` widens the extremes.
+    pub rule: BoundsRule,
     pub grf_max_n: f64,
+}
+
+/// The `bounds.rule` key: what the paper's "±25 % beyond the extremes" is a fraction of.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BoundsRule {
+    /// [min − m (max − min), max + m (max − min)]: every variable gets room in proportion to
+    /// how much it moves, including one whose extremes are near zero.
+    #[default]
+    Range,
+    /// [min − m |min|, max + m |max|], as the authors' code (`nicos1993/SprintingSimulations`):
+    /// a variable whose extreme is near zero gets almost no room beyond it.
+    Extremes,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -382,6 +398,7 @@ impl Default for Bounds2022 {
     fn default() -> Self {
         Self {
             state_margin: 0.25,
+            rule: BoundsRule::Range,
             grf_max_n: 2500.0,
         }
     }

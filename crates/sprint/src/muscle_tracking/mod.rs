@@ -16,7 +16,7 @@ pub mod config;
 mod data;
 mod saved_run;
 
-pub use config::MuscleTrackingStudy;
+pub use config::{BoundsRule, MuscleTrackingStudy};
 
 pub use saved_run::{read_saved_run, SavedRun};
 
@@ -230,15 +230,14 @@ pub struct ModelParts {
     pub floor_fit: Option<FloorFit>,
 }
 
-/// Bounds from the data: q, v and u_v̇ within the data's range widened by `bounds.state_margin`
-/// of it on each side, GRF controls within ± `bounds.grf_max_n` (the paper's).
+/// Bounds from the data: q, v and u_v̇ within the data's extremes widened by
+/// `bounds.state_margin` as `bounds.rule` says, GRF controls within ± `bounds.grf_max_n` (the
+/// paper's).
 pub fn data_bounds(study: &MuscleTrackingStudy, exp: &Experiment) -> BoundsRules {
     let mut rules = BoundsRules::default();
+    let rule = study.bounds.rule;
     let m = study.bounds.state_margin;
-    let widen = |lo: f64, hi: f64, min: f64| {
-        let r = (hi - lo).max(min);
-        Bounds::new(lo - m * r, hi + m * r)
-    };
+    let widen = |lo: f64, hi: f64, min: f64| widened(lo, hi, m, rule, min);
     for (c, coordinate) in exp.model.coordinates.iter().enumerate() {
         let name = &coordinate.name;
         rules.set(name, widen(exp.q_min[c], exp.q_max[c], 1e-2));
@@ -256,6 +255,23 @@ pub fn data_bounds(study: &MuscleTrackingStudy, exp: &Experiment) -> BoundsRules
         Bounds::new(-study.bounds.grf_max_n, study.bounds.grf_max_n),
     );
     rules
+}
+
+/// [lo, hi] widened by the fraction `m` as `rule` says. `min` (in the variable's units) keeps a
+/// variable the data hold constant from being fixed by its bounds: the range rule widens by at
+/// least `m min` on each side, the extremes rule gives at least the span `min`, centred.
+pub fn widened(lo: f64, hi: f64, m: f64, rule: BoundsRule, min: f64) -> Bounds {
+    match rule {
+        BoundsRule::Range => {
+            let r = (hi - lo).max(min);
+            Bounds::new(lo - m * r, hi + m * r)
+        }
+        BoundsRule::Extremes => {
+            let (a, b) = (lo - m * lo.abs(), hi + m * hi.abs());
+            let c = 0.5 * (lo + hi);
+            Bounds::new(a.min(c - 0.5 * min), b.max(c + 0.5 * min))
+        }
+    }
 }
 
 /// u_v̇'s normalisations (eq. 4 and 12): `normalisation.range_fraction` of each coordinate's
@@ -1818,4 +1834,30 @@ fn figures(
     .into_iter()
     .map(|(stem, fig)| (stem, fig.with_spans(stances.to_vec())))
     .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{widened, BoundsRule};
+
+    fn pair(lo: f64, hi: f64, rule: BoundsRule, min: f64) -> (f64, f64) {
+        let b = widened(lo, hi, 0.25, rule, min);
+        (b.lower, b.upper)
+    }
+
+    #[test]
+    fn the_range_rule_widens_by_a_fraction_of_the_span() {
+        assert_eq!(pair(-1.0, 3.0, BoundsRule::Range, 0.1), (-2.0, 4.0));
+        // A constant variable gets the least span on each side.
+        assert_eq!(pair(2.0, 2.0, BoundsRule::Range, 0.1), (1.975, 2.025));
+    }
+
+    #[test]
+    fn the_extremes_rule_widens_each_extreme_by_a_fraction_of_itself() {
+        assert_eq!(pair(-1.0, 3.0, BoundsRule::Extremes, 0.1), (-1.25, 3.75));
+        // Both extremes positive: the lower bound moves towards zero.
+        assert_eq!(pair(0.5, 1.0, BoundsRule::Extremes, 0.1), (0.375, 1.25));
+        // Extremes at zero would fix the variable: the least span, centred.
+        assert_eq!(pair(0.0, 0.0, BoundsRule::Extremes, 0.01), (-0.005, 0.005));
+    }
 }
