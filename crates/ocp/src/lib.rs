@@ -75,7 +75,7 @@ pub use problem::{
     Bounds, ConstraintInfo, DynamicsForm, Endpoints, FinalTime, Guess, OcpFunctions, OcpProblem,
     Point, StateInfo, VariableInfo,
 };
-pub use solution::{write_atomic, Solution, SolveTiming, Table};
+pub use solution::{Solution, SolveTiming, Table};
 pub use transcription::{
     EvalTiming, HessianCheck, HessianMode, OcpSettings, RowViolation, Transcribed, Transcription,
     LANES,

@@ -6,7 +6,6 @@ use crate::problem::{DynamicsForm, OcpFunctions};
 use crate::transcription::{EvalTiming, RowGroup, RowViolation, Transcribed};
 use crate::OcpError;
 use serde::Serialize;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// A table over time: a time column and named data columns (row-major).
@@ -48,28 +47,12 @@ impl Table {
     }
 }
 
-/// Writes `contents` to `path` through a temporary file in the same directory and a rename.
-pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), OcpError> {
-    let io = |source| OcpError::Io {
+/// Writes `contents` to `path` atomically ([`atomic_file::write`]), the error naming the file.
+fn write_file(path: &Path, contents: &[u8]) -> Result<(), OcpError> {
+    atomic_file::write(path, contents).map_err(|source| OcpError::Io {
         path: path.to_path_buf(),
         source,
-    };
-    let file_name = path
-        .file_name()
-        .map(|f| f.to_string_lossy().to_string())
-        .unwrap_or_default();
-    let tmp: PathBuf = path.with_file_name(format!(".{file_name}.tmp{}", std::process::id()));
-    let result = std::fs::File::create(&tmp)
-        .and_then(|mut f| {
-            f.write_all(contents)?;
-            f.sync_all()
-        })
-        .and_then(|()| std::fs::rename(&tmp, path));
-    if result.is_err() {
-        // The temporary file may not exist if its creation failed; nothing else to undo.
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io)
+    })
 }
 
 /// The solution of an optimal control problem, in physical units.
@@ -380,14 +363,14 @@ impl Solution {
         let mut paths = Vec::new();
         for (name, table) in tables {
             let path = dir.join(format!("{prefix}_{name}.sto"));
-            write_atomic(
+            write_file(
                 &path,
                 table.to_sto(&format!("{prefix}_{name}{tag}")).as_bytes(),
             )?;
             paths.push(path);
         }
         let path = dir.join(format!("{prefix}_summary.json"));
-        write_atomic(&path, self.summary_json().as_bytes())?;
+        write_file(&path, self.summary_json().as_bytes())?;
         paths.push(path);
         Ok(paths)
     }

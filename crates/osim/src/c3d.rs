@@ -7,7 +7,7 @@
 //! with the processor type (84 Intel, 85 DEC, 86 MIPS); data frames hold `(x, y, z, residual)` per
 //! point then the analog samples, as `i16` (scale > 0) or `f32` (scale < 0).
 
-use crate::table::{write_atomic, Table, TableError};
+use crate::table::{Table, TableError};
 use crate::trc::{format_trc, LengthUnit, MarkerTable};
 use std::path::{Path, PathBuf};
 
@@ -1115,7 +1115,7 @@ pub fn convert_c3d_with(
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let text = format_trc(&markers, &name)?;
-    write_atomic(markers_out, text.as_bytes()).map_err(|source| C3dError::Write {
+    atomic_file::write(markers_out, text.as_bytes()).map_err(|source| C3dError::Write {
         path: markers_out.to_path_buf(),
         source,
     })?;

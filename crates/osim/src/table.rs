@@ -11,7 +11,6 @@
 
 use crate::text::decode_utf8_or_latin1;
 use std::fmt::Write as _;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// A time series: one time column plus named data columns, stored row-major.
@@ -627,7 +626,7 @@ fn write_rows(s: &mut String, table: &Table, sep: char) {
 /// Writes a `.sto`/`.mot` file atomically.
 pub fn write_sto(path: &Path, table: &Table) -> Result<(), TableError> {
     let text = format_sto(table)?;
-    write_atomic(path, text.as_bytes()).map_err(|source| TableError::Write {
+    atomic_file::write(path, text.as_bytes()).map_err(|source| TableError::Write {
         path: path.to_path_buf(),
         source,
     })
@@ -636,39 +635,10 @@ pub fn write_sto(path: &Path, table: &Table) -> Result<(), TableError> {
 /// Writes a CSV file atomically.
 pub fn write_csv(path: &Path, table: &Table) -> Result<(), TableError> {
     let text = format_csv(table)?;
-    write_atomic(path, text.as_bytes()).map_err(|source| TableError::Write {
+    atomic_file::write(path, text.as_bytes()).map_err(|source| TableError::Write {
         path: path.to_path_buf(),
         source,
     })
-}
-
-/// Writes `contents` to `path` atomically: a temporary file in the same directory, flushed and
-/// synced, then renamed over `path`, so a reader never sees a half-written file and a failed
-/// write leaves the old file and no temporary one. Missing parent folders are created, as
-/// OpenSim's tools create their `results_directory`.
-pub fn write_atomic(path: &Path, contents: &[u8]) -> std::io::Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    std::fs::create_dir_all(&dir)?;
-    let file_name = path.file_name().ok_or_else(|| {
-        std::io::Error::new(std::io::ErrorKind::InvalidInput, "path has no file name")
-    })?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(file_name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
-    let tmp = dir.join(tmp_name);
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(contents)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
 }
 
 #[cfg(test)]

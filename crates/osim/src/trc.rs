@@ -6,7 +6,6 @@
 //! Missing markers are empty cells or `NaN` and are held here as `NaN`. A row may end early when
 //! its last markers are missing (exporters drop trailing empty cells).
 
-use crate::table::write_atomic;
 use crate::text::decode_utf8_or_latin1;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -518,7 +517,7 @@ pub fn write_trc(path: &Path, table: &MarkerTable) -> Result<(), TrcError> {
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     let text = format_trc(table, &name)?;
-    write_atomic(path, text.as_bytes()).map_err(|source| TrcError::Write {
+    atomic_file::write(path, text.as_bytes()).map_err(|source| TrcError::Write {
         path: path.to_path_buf(),
         source,
     })

@@ -1639,7 +1639,7 @@ pub fn solve_and_write(
     })?;
     let file = output_dir.join("moco_2d_walking_solution.sto");
     let text = moco_trajectory_sto(problem, &solution);
-    osim::table::write_atomic(&file, text.as_bytes()).map_err(|source| Moco2dError::Write {
+    atomic_file::write(&file, text.as_bytes()).map_err(|source| Moco2dError::Write {
         path: file.clone(),
         source,
     })?;
@@ -1715,7 +1715,7 @@ pub fn solve_and_write(
         path: summary.clone(),
         source: std::io::Error::other(e),
     })?;
-    osim::table::write_atomic(&summary, json.as_bytes()).map_err(|source| Moco2dError::Write {
+    atomic_file::write(&summary, json.as_bytes()).map_err(|source| Moco2dError::Write {
         path: summary,
         source,
     })?;
@@ -1737,7 +1737,7 @@ fn write_report(
     };
     let write = |name: &str, text: &str| {
         let path = dir.join(name);
-        osim::table::write_atomic(&path, text.as_bytes())
+        atomic_file::write(&path, text.as_bytes())
             .map_err(|source| Moco2dError::Write { path, source })
     };
     write(

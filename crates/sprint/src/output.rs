@@ -1,5 +1,7 @@
-//! Atomic file output: write to a temporary file in the destination folder, then rename, so a
-//! reader never sees a half-written file and an interrupted run leaves the old file intact.
+//! The studies' file output: atomic writes ([`atomic_file::write`]: a temporary file in the
+//! destination folder, then a rename, so a reader never sees a half-written file and an
+//! interrupted run leaves the old file intact) with this crate's error naming the file, and
+//! figures.
 
 use std::path::{Path, PathBuf};
 use thiserror::Error;
@@ -12,10 +14,10 @@ pub struct WriteError {
     pub source: std::io::Error,
 }
 
-/// Writes `contents` to `path` atomically ([`osim::table::write_atomic`]: temporary sibling
-/// file, `sync_all`, rename; missing folders created).
+/// Writes `contents` to `path` atomically ([`atomic_file::write`]: temporary file beside it,
+/// `sync_all`, rename; missing folders created).
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), WriteError> {
-    osim::table::write_atomic(path, contents).map_err(|source| WriteError {
+    atomic_file::write(path, contents).map_err(|source| WriteError {
         path: path.to_path_buf(),
         source,
     })
@@ -46,19 +48,7 @@ pub fn write_figure(
 mod tests {
     use super::*;
 
-    #[test]
-    fn replaces_contents_and_leaves_no_temporary_file() {
-        let dir = std::env::temp_dir().join(format!("sprint_output_test_{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("a.txt");
-        write_atomic(&path, b"first").unwrap();
-        write_atomic(&path, b"second").unwrap();
-        assert_eq!(std::fs::read(&path).unwrap(), b"second");
-        let entries: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
-        assert_eq!(entries.len(), 1, "temporary file left behind");
-        std::fs::remove_dir_all(&dir).unwrap();
-    }
-
+    /// The atomic behaviour is tested in `atomic_file`; here, that the error names the file.
     #[test]
     fn missing_folders_are_created_and_a_file_in_the_way_is_an_error_naming_the_path() {
         let dir = std::env::temp_dir().join(format!("sprint_output_dirs_{}", std::process::id()));

@@ -329,7 +329,8 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
                 )
             })
             .collect();
-        osim::table::write_atomic(path, serde_json::to_string_pretty(&map)?.as_bytes())?;
+        atomic_file::write(path, serde_json::to_string_pretty(&map)?.as_bytes())
+            .with_context(|| format!("failed to write `{}`", path.display()))?;
     }
     Ok(0)
 }

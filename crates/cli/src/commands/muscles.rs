@@ -7,7 +7,6 @@ use model::path::polynomial::{
     fit_polynomials, ranges_covering_motion, PolynomialFitSettings, PolynomialSet,
 };
 use model::path::{geometry_over_frames, write_geometry_csv, MusclePaths, PathOptions};
-use osim::table::write_atomic;
 use std::path::PathBuf;
 
 #[derive(Subcommand)]
@@ -98,7 +97,7 @@ fn curve(a: CurveArgs, shell: &mut Shell) -> anyhow::Result<i32> {
     let rows = curve_table(name, a.from, a.to, a.step, constants, a.tendon_stiffness)?;
     let mut bytes = Vec::new();
     write_curve_csv(&rows, &mut bytes)?;
-    write_atomic(&a.output, &bytes)
+    atomic_file::write(&a.output, &bytes)
         .with_context(|| format!("failed to write `{}`", a.output.display()))?;
     shell.status(
         "Wrote",
@@ -177,7 +176,7 @@ fn geometry(a: GeometryArgs, shell: &mut Shell) -> anyhow::Result<i32> {
             write_geometry_csv(&model, &paths.layout(), &frames, &mut bytes)?;
         }
     }
-    write_atomic(&a.output, &bytes)
+    atomic_file::write(&a.output, &bytes)
         .with_context(|| format!("failed to write `{}`", a.output.display()))?;
     shell.status(
         "Wrote",
@@ -206,7 +205,7 @@ fn fit(a: FitArgs, shell: &mut Shell) -> anyhow::Result<i32> {
         &PolynomialFitSettings::default(),
         &name,
     )?;
-    write_atomic(&a.output, set.to_json().as_bytes())
+    atomic_file::write(&a.output, set.to_json().as_bytes())
         .with_context(|| format!("failed to write `{}`", a.output.display()))?;
     print!("{}", set.fit_quality_table());
     shell.status("Wrote", a.output.display());
