@@ -27,6 +27,9 @@ struct Cli {
 }
 
 fn main() {
+    // The process-wide tuning of the libraries under IPOPT, once, before any other thread
+    // starts; a study's `[ipopt] blas_threads` is applied by its command before it solves.
+    ocp::process::tune(&ocp::process::ProcessTuning::default());
     let cli = Cli::parse();
     let verbosity = if cli.quiet {
         Verbosity::Quiet

@@ -947,6 +947,7 @@ mod tests {
     /// inequalities (eq. 1.7–1.8 of the 2022 paper) among them, held to that tolerance (scaled
     /// rows).
     fn solve_short(mut settings: IpoptSettings) -> crate::NlpResult {
+        crate::process::tune_once(&crate::process::ProcessTuning::default());
         let chain = Chain::new(7, 4, Formulation::Paper);
         let mut tr = transcribe(&chain, 5);
         let x0 = tr.initial_point().to_vec();

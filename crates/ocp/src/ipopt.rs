@@ -124,47 +124,26 @@ pub enum IpoptValue {
 /// IPOPT options by IPOPT's own names (any option IPOPT knows can be set; IPOPT rejects
 /// unknown names, reported as [`OcpError::IpoptOption`]). Defaults: limited-memory Hessian (the
 /// papers' choice), adaptive μ, MUMPS, no IPOPT scaling (the transcription scales, Betts), no
-/// output from IPOPT (the library prints nothing; progress goes to the caller's sink), and a
-/// single-threaded MUMPS ordering so that a solve gives the same iterates every run.
+/// output from IPOPT (the library prints nothing; progress goes to the caller's sink).
+///
+/// What is the process's rather than one solve's (the BLAS's threads, Scotch's threads behind
+/// the MUMPS ordering, glibc's allocator) is not here: a program sets it once at its start with
+/// [`crate::process::tune`], and a solve changes none of it.
 ///
 /// On paper-sized problems (a KKT matrix of ~10⁵ rows) set `limited_memory_aug_solver` to
 /// `"extended"`: IPOPT 3.11's MUMPS interface solves one right-hand side per call, and its
-/// default Sherman–Morrison–Woodbury update needs 2m + 1 of them per iteration; see
-/// [`crate::bench::bench_ipopt_settings`], and `docs/performance.md` for what was measured.
+/// default Sherman–Morrison–Woodbury update needs 2m + 1 of them per iteration; see the `bench`
+/// crate's `bench_ipopt_settings`, and `docs/performance.md` for what was measured.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(default)]
 pub struct IpoptSettings {
     pub options: Vec<(String, IpoptValue)>,
-    /// Threads of the BLAS under MUMPS (OpenBLAS's `openblas_set_num_threads`, looked up at run
-    /// time; ignored when the loaded BLAS has no such function). The setting is the process's:
-    /// it stays for later solves, and `None` leaves whatever is current (at start, OpenBLAS's
-    /// one thread per core). On KKT systems of a few thousand rows, threads cost more in
-    /// hand-offs than they gain; on the paper-sized ones they pay.
-    pub blas_threads: Option<usize>,
-    /// Threads of the Scotch graph partitioner behind MUMPS's nested-dissection orderings
-    /// (Debian's MUMPS reaches METIS through Scotch's METIS layer, and Scotch 7 partitions with
-    /// one thread per core, so the ordering, and with it every iterate, changed from run to
-    /// run; `docs/performance.md` has the measurements). Set through Scotch's
-    /// `SCOTCH_PTHREAD_NUMBER` unless the environment already sets it; `None` leaves Scotch's
-    /// default. Default 1: reproducible solves (the ordering is done once per solve, so its
-    /// cost does not matter).
-    pub ordering_threads: Option<usize>,
-    /// Keep the memory MUMPS frees in the process's heap rather than returning it to the
-    /// operating system ([`retain_freed_memory`]). MUMPS allocates its factor workspace afresh
-    /// at every factorisation; given back to the system each time, it is faulted in again page
-    /// by page. Kept, far fewer page faults and a little less time on the paper-sized problem
-    /// (`docs/performance.md`). The setting is the process's and stays for later solves.
-    /// Default true.
-    pub retain_freed_memory: bool,
 }
 
 impl Default for IpoptSettings {
     fn default() -> Self {
         let mut s = Self {
             options: Vec::new(),
-            blas_threads: None,
-            ordering_threads: Some(1),
-            retain_freed_memory: true,
         };
         s.set_str("hessian_approximation", "limited-memory")
             .set_str("mu_strategy", "adaptive")
@@ -225,64 +204,6 @@ impl IpoptSolver {
             warm: None,
             iteration_limit: None,
         }
-    }
-}
-
-/// Sets OpenBLAS's thread count if the process has OpenBLAS loaded (Debian's IPOPT links the
-/// `libblas.so.3` alternative, which may be OpenBLAS or the reference BLAS); returns whether
-/// it did.
-pub fn set_blas_threads(threads: usize) -> bool {
-    extern "C" {
-        fn dlsym(handle: *mut c_void, symbol: *const std::ffi::c_char) -> *mut c_void;
-    }
-    // glibc's RTLD_DEFAULT: search the global scope of the process.
-    const RTLD_DEFAULT: *mut c_void = std::ptr::null_mut();
-    // SAFETY: a NUL-terminated name; dlsym only reads it.
-    let f = unsafe { dlsym(RTLD_DEFAULT, c"openblas_set_num_threads".as_ptr()) };
-    if f.is_null() {
-        return false;
-    }
-    // SAFETY: OpenBLAS exports `void openblas_set_num_threads(int)`.
-    let f: extern "C" fn(c_int) = unsafe { std::mem::transmute(f) };
-    f(threads.clamp(1, c_int::MAX as usize) as c_int);
-    true
-}
-
-/// Sets Scotch's thread count (`SCOTCH_PTHREAD_NUMBER`, read when MUMPS orders) unless the
-/// environment already has it; returns whether it did.
-pub fn set_ordering_threads(threads: usize) -> bool {
-    const VAR: &str = "SCOTCH_PTHREAD_NUMBER";
-    if std::env::var_os(VAR).is_some() {
-        return false;
-    }
-    // The variable is written before IPOPT starts, from the solving thread, while the
-    // evaluation pool is idle: nothing reads the environment concurrently.
-    std::env::set_var(VAR, threads.max(1).to_string());
-    true
-}
-
-/// Makes glibc's allocator keep freed memory for reuse: large blocks come from the heap instead
-/// of their own `mmap` (`M_MMAP_MAX` 0), and the heap's free top is given back only above
-/// 2 GiB (`M_TRIM_THRESHOLD`). Either part alone leaves most page faults: a freed `mmap` block
-/// is unmapped at once, and a freed heap top is trimmed. It helps solves on the main thread
-/// (as the CLI runs them): glibc gives other threads heaps of 64 MB, and blocks larger than that
-/// are mapped on their own whatever the setting. Returns whether both were set (false off glibc,
-/// where nothing is changed).
-pub fn retain_freed_memory() -> bool {
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    {
-        extern "C" {
-            fn mallopt(param: c_int, value: c_int) -> c_int;
-        }
-        const M_TRIM_THRESHOLD: c_int = -1;
-        const M_MMAP_MAX: c_int = -4;
-        // SAFETY: mallopt changes glibc's allocation thresholds only; blocks already mapped
-        // are still freed correctly.
-        unsafe { mallopt(M_MMAP_MAX, 0) == 1 && mallopt(M_TRIM_THRESHOLD, c_int::MAX) == 1 }
-    }
-    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
-    {
-        false
     }
 }
 
@@ -520,15 +441,6 @@ impl NlpSolver for IpoptSolver {
         control: SolveControl<'_>,
     ) -> Result<NlpResult, OcpError> {
         let _serial = SOLVE_LOCK.lock().unwrap_or_else(|e| e.into_inner());
-        if let Some(threads) = self.settings.blas_threads {
-            set_blas_threads(threads);
-        }
-        if let Some(threads) = self.settings.ordering_threads {
-            set_ordering_threads(threads);
-        }
-        if self.settings.retain_freed_memory {
-            retain_freed_memory();
-        }
         let n = nlp.num_variables();
         let m = nlp.num_constraints();
         assert_eq!(x0.len(), n, "starting point length");
@@ -688,16 +600,5 @@ impl NlpSolver for IpoptSolver {
     }
     fn limit_iterations(&mut self, max: Option<usize>) {
         self.iteration_limit = max;
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    /// glibc reports a refused setting only through mallopt's return value, and a refused one
-    /// would leave the page faults in place: both must be taken.
-    #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    #[test]
-    fn glibc_takes_both_retention_settings() {
-        assert!(super::retain_freed_memory());
     }
 }

@@ -63,6 +63,7 @@ pub mod interrupt;
 mod ipopt;
 mod nlp;
 mod problem;
+pub mod process;
 mod solution;
 mod transcription;
 pub mod workspace;

@@ -1,6 +1,7 @@
 //! Problems with known answers (Moco's testMocoAnalytic ladder), order of accuracy, derivative
 //! checks against finite differences and bad-input errors.
 
+use ocp::process::ProcessTuning;
 use ocp::{
     solve, Bounds, ConstraintInfo, DynamicsForm, Endpoints, FinalTime, Guess, HessianMode,
     IpoptSettings, IpoptSolver, Nlp, NoProgress, OcpError, OcpFunctions, OcpProblem, OcpSettings,
@@ -115,6 +116,7 @@ fn double_integrator(d: f64, u_max: f64) -> OcpProblem {
 /// the switch.
 #[test]
 fn minimum_time_double_integrator() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let (d, u_max) = (3.0, 1.5);
     let exact = 2.0 * (d / u_max).sqrt();
     for t in [Transcription::Trapezoidal, RADAU3] {
@@ -198,6 +200,7 @@ const STEADY_LQR: Lqr = Lqr {
 /// follows x₀ e^{−1.5t} to 5e-3 absolute.
 #[test]
 fn lqr_matches_riccati() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let f = STEADY_LQR;
     let (x0, horizon) = (1.0, 2.0);
     let p_ss = 1.0;
@@ -241,6 +244,7 @@ fn lqr_matches_riccati() {
 /// that reaches IPOPT's own `max_iter` before then ends the solve there.
 #[test]
 fn the_solvers_own_iteration_limit_ends_the_limited_memory_phase_without_a_switch() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let mut s = settings(RADAU3, 20);
     s.hessian = HessianMode::Exact;
     s.limited_memory_iterations = 5;
@@ -305,6 +309,7 @@ fn pendulum_problem(horizon: f64) -> (OcpProblem, Guess) {
 /// stop asked for during the limited-memory phase still ends the solve there.
 #[test]
 fn the_exact_hessian_takes_over_once_the_iterates_are_nearly_feasible() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let (p, guess) = pendulum_problem(2.0);
     let f = Pendulum { g_over_l: 9.81 };
     let mut s = settings(RADAU3, 50);
@@ -402,6 +407,7 @@ impl OcpFunctions for ControlPair {
 
 #[test]
 fn boundary_constraints_pair_controls() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let mut p = OcpProblem::new(0.0, FinalTime::Fixed(1.0));
     p.add_state(
         "x",
@@ -485,6 +491,7 @@ fn cycloid_time(xf: f64, yf: f64, g: f64) -> f64 {
 /// 1e-4 with trapezoidal on 60 intervals (measured 3.0e-5); energy v² = 2gy holds to 1e-3 of 2g·y_f.
 #[test]
 fn brachistochrone_matches_cycloid() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let (xf, yf, g) = (1.0, 0.6, 9.81);
     let exact = cycloid_time(xf, yf, g);
     let mut p = OcpProblem::new(
@@ -588,6 +595,7 @@ fn simulate_pendulum(g_over_l: f64, horizon: f64, u: impl Fn(f64) -> f64) -> (f6
 /// the unstable upright equilibrium over the swing); the two schemes' costs agree to 1e-2.
 #[test]
 fn pendulum_swing_up() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let f = Pendulum { g_over_l: 9.81 };
     let horizon = 2.0;
     let pi = std::f64::consts::PI;
@@ -705,6 +713,7 @@ fn slope(h: &[f64], e: &[f64]) -> f64 {
 /// The implicit and semi-implicit forms give the same states to 1e-9 (same collocation equations).
 #[test]
 fn order_of_accuracy() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let horizon: f64 = 2.0;
     let exact_end = [horizon.cos(), -horizon.sin()];
     let exact_integral = horizon / 2.0 + (2.0 * horizon).sin() / 4.0;
@@ -870,6 +879,7 @@ fn random_point(xl: &[f64], xu: &[f64], rng: &mut impl rand::Rng) -> Vec<f64> {
 /// nonzero.
 #[test]
 fn jacobian_and_gradient_match_finite_differences() {
+    ocp::process::tune_once(&ProcessTuning::default());
     use rand::SeedableRng;
     let mut rng = rand::rngs::StdRng::seed_from_u64(0);
     for form in [Form::Explicit, Form::Implicit, Form::SemiImplicit] {
@@ -938,6 +948,7 @@ fn jacobian_and_gradient_match_finite_differences() {
 /// pattern must have zero finite difference.
 #[test]
 fn hessian_matches_finite_differences_of_the_lagrangian_gradient() {
+    ocp::process::tune_once(&ProcessTuning::default());
     use rand::{Rng, SeedableRng};
     let mut rng = rand::rngs::StdRng::seed_from_u64(1);
     for form in [Form::Explicit, Form::Implicit, Form::SemiImplicit] {
@@ -1017,6 +1028,7 @@ fn hessian_matches_finite_differences_of_the_lagrangian_gradient() {
 /// The Jacobian is bit-identical with 1 and 2 threads (fixed slots, fixed-order assembly).
 #[test]
 fn parallel_evaluation_is_deterministic() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let p = rich(Form::SemiImplicit);
     let mut values = vec![];
     for threads in [1, 2] {
@@ -1043,6 +1055,7 @@ fn parallel_evaluation_is_deterministic() {
 
 #[test]
 fn inconsistent_bounds_are_named() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let mut p = double_integrator(1.0, 1.0);
     p.states[1].bounds = Bounds::new(2.0, -2.0);
     let err = Transcribed::new(
@@ -1089,6 +1102,7 @@ fn inconsistent_bounds_are_named() {
 
 #[test]
 fn guess_outside_bounds_is_named() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let p = double_integrator(1.0, 1.0);
     let mut guess = Guess {
         time: vec![0.0, 1.0, 2.0],
@@ -1136,6 +1150,7 @@ impl OcpFunctions for Faulty {
 
 #[test]
 fn non_finite_user_output_is_named() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let p = double_integrator(1.0, 1.0);
     for forget in [false, true] {
         let err = Transcribed::new(
@@ -1163,6 +1178,7 @@ fn non_finite_user_output_is_named() {
 /// rejected by name.
 #[test]
 fn solver_failures_are_typed() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let mut p = double_integrator(3.0, 1.0);
     p.final_time = FinalTime::Free {
         bounds: Bounds::new(0.2, 1.0),
@@ -1219,6 +1235,7 @@ fn solver_failures_are_typed() {
 /// write `mu_init = 1`), and the solve is the same as with the number.
 #[test]
 fn integer_value_for_a_number_option_is_that_number() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let run = |ipopt: IpoptSettings| {
         let mut sink = NoProgress;
         solve(
@@ -1247,6 +1264,7 @@ fn integer_value_for_a_number_option_is_that_number() {
 /// `UserRequestedStop`; the progress stream carried iterations with finite μ.
 #[test]
 fn stop_flag_and_progress() {
+    ocp::process::tune_once(&ProcessTuning::default());
     use std::sync::atomic::{AtomicBool, Ordering};
     let stop = AtomicBool::new(false);
     let mut seen = vec![];
@@ -1286,6 +1304,7 @@ fn stop_flag_and_progress() {
 /// parses and holds the status.
 #[test]
 fn solution_files() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let sol = run(
         &double_integrator(3.0, 1.5),
         &DoubleIntegrator,
@@ -1342,6 +1361,7 @@ impl OcpFunctions for Vanishing {
 
 #[test]
 fn dependences_that_vanish_at_the_samples_stay_in_the_pattern() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let mut p = OcpProblem::new(0.0, FinalTime::Fixed(1.0));
     p.add_state("x", Bounds::new(1.0, 2.0), Bounds::FREE, Bounds::FREE);
     p.add_control("u", Bounds::new(-1.0, 1.0));
@@ -1425,12 +1445,14 @@ fn reproducibility_config() -> ocp::bench::BenchConfig {
 /// Two solves of one problem in two fresh processes give the same iterates bit for bit: every
 /// iteration's objective, primal and dual infeasibility and barrier parameter, compared as the
 /// bits of the f64s. Each process orders the KKT matrix afresh, so an ordering that depends on
-/// thread timing (Scotch's default of one thread per core) changes them; the library's default
-/// `IpoptSettings::ordering_threads` pins it. The children get no `SCOTCH_PTHREAD_NUMBER` from
-/// this process (whose other tests' solves set it), so only the library's setting can pin them.
+/// thread timing (Scotch's default of one thread per core) changes them; the default
+/// `ocp::process::ProcessTuning::ordering_threads`, which each child applies at its start as
+/// `sprintsim` does, pins it. The children get no `SCOTCH_PTHREAD_NUMBER` from this process, so
+/// only that tuning can pin them.
 #[test]
 fn repeated_solves_in_separate_processes_are_bit_identical() {
     if std::env::var_os(REPRODUCIBILITY_CHILD).is_some() {
+        ocp::process::tune_once(&ocp::process::ProcessTuning::default());
         let config = reproducibility_config();
         let mut lines = Vec::new();
         let mut sink = |i: &ocp::IterationInfo| {
@@ -1499,6 +1521,7 @@ fn repeated_solves_in_separate_processes_are_bit_identical() {
 /// violates only x's trapezoidal defects, each by d/N (x_{k+1} − x_k − h(v_k + v_{k+1})/2).
 #[test]
 fn largest_violations_name_the_rows_and_their_size() {
+    ocp::process::tune_once(&ProcessTuning::default());
     let (d, n) = (3.0, 6);
     let p = double_integrator(d, 1.0);
     let mut guess = Guess {

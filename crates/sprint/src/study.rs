@@ -94,7 +94,8 @@
 //! [ipopt]                          # passed to IPOPT verbatim: name = integer, number or string;
 //! # tol = 1e-4                     #   empty by default: absent options keep the solver's own
 //! # max_iter = 3000
-//! # blas_threads = 1               #   sprintsim's own key: threads of the BLAS under MUMPS
+//! # blas_threads = 1               #   sprintsim's own key: threads of the BLAS under MUMPS,
+//!                                  #   set for the process before the solve (`blas_threads`)
 //! ```
 //!
 //! The values shown are the defaults ([`Study::default`]; a unit test parses this block). The
@@ -604,15 +605,15 @@ pub use ocp::IpoptValue;
 
 /// Sets IPOPT options from a TOML table (`[ipopt]` of a study, `[solver.ipopt]` of the Moco
 /// example). A TOML integer goes to IPOPT as an integer, which the engine passes as a number
-/// to a Number option ([`ocp::IpoptSolver`]). One key is sprintsim's, not
-/// IPOPT's: `blas_threads`, the thread count of the BLAS under MUMPS
-/// ([`ocp::IpoptSettings::blas_threads`]).
+/// to a Number option ([`ocp::IpoptSolver`]). One key is sprintsim's, not IPOPT's, and is not
+/// passed on: `blas_threads`, the thread count of the BLAS under MUMPS, which is the process's
+/// rather than a solve's ([`blas_threads`]).
 pub fn apply_ipopt_options(s: &mut ocp::IpoptSettings, options: &BTreeMap<String, IpoptValue>) {
     for (name, value) in options {
+        if name == BLAS_THREADS {
+            continue;
+        }
         match value {
-            IpoptValue::Int(n) if name == "blas_threads" => {
-                s.blas_threads = Some((*n).max(1) as usize);
-            }
             IpoptValue::Int(n) => {
                 s.set_int(name, *n);
             }
@@ -623,6 +624,21 @@ pub fn apply_ipopt_options(s: &mut ocp::IpoptSettings, options: &BTreeMap<String
                 s.set_str(name, t);
             }
         }
+    }
+}
+
+/// sprintsim's own key of an `[ipopt]` table (see [`blas_threads`]).
+const BLAS_THREADS: &str = "blas_threads";
+
+/// The `blas_threads` key of an `[ipopt]` table: the thread count of the BLAS under MUMPS
+/// ([`ocp::process::ProcessTuning::blas_threads`]). The BLAS's threads are the process's, so no
+/// solve sets them: the program applies this once before it solves (the `sprintsim` binary
+/// does, through [`ocp::process::tune`]). `None` when the key is absent or not an integer
+/// ([`Study::load`] rejects those); values below 1 count as 1.
+pub fn blas_threads(options: &BTreeMap<String, IpoptValue>) -> Option<usize> {
+    match options.get(BLAS_THREADS) {
+        Some(IpoptValue::Int(n)) => Some((*n).max(1) as usize),
+        _ => None,
     }
 }
 
@@ -1366,5 +1382,20 @@ mod tests {
         assert_eq!(study.model.path, dir.join("data/m.osim"));
         assert_eq!(study.name, "s");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// `blas_threads` is the process's: read by [`blas_threads`], never handed to IPOPT (which
+    /// would reject it as an unknown option).
+    #[test]
+    fn blas_threads_is_read_for_the_process_and_not_passed_to_ipopt() {
+        let mut options = BTreeMap::new();
+        options.insert("blas_threads".to_string(), IpoptValue::Int(1));
+        options.insert("tol".to_string(), IpoptValue::Num(1e-4));
+        assert_eq!(blas_threads(&options), Some(1));
+        let mut s = ocp::IpoptSettings::default();
+        apply_ipopt_options(&mut s, &options);
+        assert_eq!(s.get("blas_threads"), None);
+        assert_eq!(s.get("tol"), Some(&IpoptValue::Num(1e-4)));
+        assert_eq!(blas_threads(&BTreeMap::new()), None);
     }
 }

@@ -363,6 +363,12 @@ fn bad_problem_files_name_the_file_and_the_key() {
 /// no worse than Moco's + 0.5 % (measured: coordinates 0.2 % better, GRF 0.02 % worse).
 #[test]
 fn example_ends_feasible_and_tracks_like_moco() {
+    // As `sprintsim` before it solves the example: its start-up tuning and the example's
+    // `[ipopt] blas_threads = 1`.
+    ocp::process::tune_once(&ocp::process::ProcessTuning {
+        blas_threads: Some(1),
+        ..Default::default()
+    });
     let p = problem_with(|_| {});
     let out_dir =
         std::env::temp_dir().join(format!("sprintsim_moco2d_test_{}", std::process::id()));

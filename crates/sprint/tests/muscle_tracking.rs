@@ -24,6 +24,12 @@ fn column(t: &osim::table::Table, name: &str) -> Vec<f64> {
 
 #[test]
 fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start() {
+    // As `sprintsim` before it solves the example: its start-up tuning and the example's
+    // `[ipopt] blas_threads = 1`.
+    ocp::process::tune_once(&ocp::process::ProcessTuning {
+        blas_threads: Some(1),
+        ..Default::default()
+    });
     let mut study = MuscleTrackingStudy::load(&example()).unwrap();
     study.name = "reduced".into();
     study.window.time = sprint::study::TimeWindow::Explicit {

@@ -184,6 +184,8 @@ fn twin_experiment_recovers_contact_and_motion_and_every_output_opens() {
 #[test]
 #[ignore = "run in a fresh process by twin_experiment_recovers_contact_and_motion_and_every_output_opens"]
 fn twin_experiment_in_a_fresh_process() {
+    // As `sprintsim` at its start (the demo study sets no `blas_threads`).
+    ocp::process::tune_once(&ocp::process::ProcessTuning::default());
     let dir = temp_dir("twin");
     let out = dir.join("out");
     // The demo itself: the committed twin data tracked from stiffness ×1.3, dissipation ×1.5
@@ -560,6 +562,12 @@ fn exact_hessian_of_the_stance_problem_matches_finite_differences() {
 /// the plates' 1.77 BW peak, which the vertical row and the peak and impulse checks catch.
 #[test]
 fn real_trial_stance_at_reduced_size_tracks_like_table_1() {
+    // As `sprintsim` before it solves the example: its start-up tuning and the example's
+    // `[ipopt] blas_threads = 1`.
+    ocp::process::tune_once(&ocp::process::ProcessTuning {
+        blas_threads: Some(1),
+        ..Default::default()
+    });
     let path = example("haralabidis2022_stance.toml");
     let mut study = Study::load(&path).unwrap_or_else(|e| {
         panic!("{e} (the tests read ../shared/data beside the checkout, as CI does)")

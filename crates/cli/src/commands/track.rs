@@ -101,6 +101,8 @@ pub fn exec_track(args: TrackArgs, shell: &mut Shell) -> anyhow::Result<i32> {
     let stop = ocp::interrupt::sigint_flag();
     match kind {
         StudyKind::Moco2dWalking => {
+            let config = sprint::moco2d::Moco2dConfig::read(&args.study)?;
+            set_blas_threads(sprint::study::blas_threads(&config.solver.ipopt));
             let mut sink = |info: &ocp::IterationInfo| shell.progress(iteration_line(info));
             let outcome =
                 sprint::moco2d::run_moco2d(&args.study, &args.output, &mut sink, Some(stop))?;
@@ -119,6 +121,7 @@ pub fn exec_track(args: TrackArgs, shell: &mut Shell) -> anyhow::Result<i32> {
         }
         StudyKind::MuscleDrivenTracking => {
             let study = sprint::muscle_tracking::MuscleTrackingStudy::load(&args.study)?;
+            set_blas_threads(sprint::study::blas_threads(&study.ipopt));
             let outcome = sprint::muscle_tracking::run_muscle_tracking(
                 &study,
                 &args.output,
@@ -138,6 +141,7 @@ pub fn exec_track(args: TrackArgs, shell: &mut Shell) -> anyhow::Result<i32> {
         ),
         StudyKind::TorqueDrivenStance => {
             let study = Study::load(&args.study)?;
+            set_blas_threads(sprint::study::blas_threads(&study.ipopt));
             let outcome =
                 sprint::run_tracking(&study, &args.output, &mut ShellProgress(shell), Some(stop))?;
             print!("{}", outcome.rmse.format(Some(&RmseTable::ABSTRACT_2018)));
@@ -155,6 +159,7 @@ pub fn exec_predict(args: PredictArgs, shell: &mut Shell) -> anyhow::Result<i32>
         .with_context(|| format!("cannot create `{}`", args.output.display()))?;
     let stop = ocp::interrupt::sigint_flag();
     let tracking = study.tracking_study()?;
+    set_blas_threads(prediction_blas_threads(&study, &tracking));
     let outcome = sprint::prediction::run_prediction(
         &study,
         &tracking,
@@ -188,6 +193,7 @@ pub fn exec_predict(args: PredictArgs, shell: &mut Shell) -> anyhow::Result<i32>
 pub fn exec_study(args: StudyArgs, shell: &mut Shell) -> anyhow::Result<i32> {
     let study = sprint::prediction::PredictionStudy::load(&args.study)?;
     let tracking = study.tracking_study()?;
+    set_blas_threads(prediction_blas_threads(&study, &tracking));
     std::fs::create_dir_all(&args.output)
         .with_context(|| format!("cannot create `{}`", args.output.display()))?;
     let stop = ocp::interrupt::sigint_flag();
@@ -217,6 +223,23 @@ pub fn exec_study(args: StudyArgs, shell: &mut Shell) -> anyhow::Result<i32> {
         &args.output,
         shell,
     ))
+}
+
+/// Sets the BLAS's threads that a study's `[ipopt] blas_threads` asks for, once, before its
+/// solves (the BLAS's threads are the process's, so the solver does not set them).
+fn set_blas_threads(threads: Option<usize>) {
+    if let Some(threads) = threads {
+        ocp::process::set_blas_threads(threads);
+    }
+}
+
+/// A prediction's `blas_threads`: the predictive study's, else its tracking study's (whose
+/// IPOPT options the prediction starts from).
+fn prediction_blas_threads(
+    study: &sprint::prediction::PredictionStudy,
+    tracking: &sprint::muscle_tracking::MuscleTrackingStudy,
+) -> Option<usize> {
+    sprint::study::blas_threads(&study.ipopt).or(sprint::study::blas_threads(&tracking.ipopt))
 }
 
 fn finish(
