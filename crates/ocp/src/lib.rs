@@ -57,7 +57,6 @@
 // Index loops over parallel arrays (rows, columns, lanes) read as the equations they implement.
 #![allow(clippy::needless_range_loop)]
 
-pub mod bench;
 pub mod collocation;
 pub mod interrupt;
 mod ipopt;

@@ -59,7 +59,7 @@ pub enum Hessian {
     Exact,
 }
 
-/// `--formulation` values (see [`ocp::bench::Formulation`]).
+/// `--formulation` values (see [`::bench::Formulation`]).
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
 pub enum Formulation {
     Paper,
@@ -67,7 +67,7 @@ pub enum Formulation {
     Implicit,
 }
 
-impl From<Formulation> for ocp::bench::Formulation {
+impl From<Formulation> for ::bench::Formulation {
     fn from(f: Formulation) -> Self {
         match f {
             Formulation::Paper => Self::Paper,
@@ -198,7 +198,7 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
             args.intervals, args.muscles, args.formulation, args.ocp_iterations
         ),
     );
-    let mut config = ocp::bench::BenchConfig {
+    let mut config = ::bench::BenchConfig {
         iterations: args.ocp_iterations,
         intervals: args.intervals,
         muscles: args.muscles,
@@ -223,7 +223,7 @@ pub fn exec(args: Args, shell: &mut Shell) -> anyhow::Result<i32> {
             info.elapsed_s
         ))
     };
-    let r = ocp::bench::run_benchmark(&config, &mut sink)?;
+    let r = ::bench::run_benchmark(&config, &mut sink)?;
     figures.push(Figure {
         name: "OCP: variables",
         value: r.variables as f64,

@@ -16,13 +16,14 @@
 //! comparison (q̈ variables with inverse-dynamics residuals at every collocation point; every ẋ a
 //! variable with a residual).
 
-use crate::nlp::{IterationInfo, ProgressSink, SolveControl};
-use crate::problem::{
-    Bounds, ConstraintInfo, DynamicsForm, Endpoints, FinalTime, Guess, OcpFunctions, OcpProblem,
-    Point,
+// Index loops over parallel arrays (dofs, muscles, lanes) read as the equations they implement.
+#![allow(clippy::needless_range_loop)]
+
+use ocp::{
+    Bounds, ConstraintInfo, DynamicsForm, Endpoints, FinalTime, Guess, HessianMode, IpoptSettings,
+    IpoptSolver, IterationInfo, Nlp, NlpSolver, OcpError, OcpFunctions, OcpProblem, OcpSettings,
+    Point, ProgressSink, SolveControl, Transcribed, Transcription,
 };
-use crate::transcription::{HessianMode, OcpSettings, Transcribed, Transcription};
-use crate::{IpoptSettings, IpoptSolver, Nlp, NlpSolver, OcpError};
 use serde::Serialize;
 use spatial::Scalar;
 use std::time::Instant;
@@ -91,7 +92,7 @@ pub struct BenchConfig {
 /// - the limited-memory Hessian's low-rank part as 2m extra rows of the KKT matrix
 ///   (`limited_memory_aug_solver extended`) instead of IPOPT's Sherman–Morrison–Woodbury
 ///   update, which costs 2m + 1 = 13 single right-hand-side MUMPS solves per iteration (IPOPT
-///   3.11's MUMPS interface solves one at a time). Extended: 3–4 solves and a larger factor
+///   3.11's MUMPS interface solves one at a time). Extended: fewer solves and a larger factor
 ///   (the 2m dense columns); the same iterates. On KKT systems of a few thousand rows (the
 ///   studies in `examples/`) it does not pay, so it is not the library's default.
 pub fn bench_ipopt_settings() -> IpoptSettings {
@@ -857,8 +858,7 @@ pub fn run_benchmark(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::transcription::RowGroup;
-    use crate::NoProgress;
+    use ocp::NoProgress;
 
     fn transcribe<'a>(chain: &'a Chain, intervals: usize) -> Transcribed<'a, Chain> {
         let settings = OcpSettings {
@@ -903,14 +903,19 @@ mod tests {
         );
         assert_eq!(tr.num_variables(), (3 * n_int + 1) * nx + n_int * nu + np);
         assert_eq!(tr.num_constraints(), n_int * 3 * nx + n_int * nc);
-        let layout = tr.layout();
         let mut path_points = vec![0usize; n_int];
         let mut defects = vec![false; tr.num_constraints()];
+        // Rows by their descriptions (`Transcribed::constraint_name`): "defect of state `…` at
+        // k" and "path constraint `…` at point".
         for r in 0..tr.num_constraints() {
-            match layout.row_group(r) {
-                RowGroup::Path { point, .. } => path_points[point] += 1,
-                RowGroup::Defect { .. } => defects[r] = true,
-                RowGroup::Residual { .. } | RowGroup::Boundary(_) => panic!("row {r}"),
+            let name = tr.constraint_name(r);
+            if name.starts_with("defect of state") {
+                defects[r] = true;
+            } else if let Some(rest) = name.strip_prefix("path constraint") {
+                let point: usize = rest.rsplit(' ').next().unwrap().parse().unwrap();
+                path_points[point] += 1;
+            } else {
+                panic!("row {r}: {name}");
             }
         }
         assert!(path_points.iter().all(|&c| c == nc), "{path_points:?}");
@@ -941,13 +946,13 @@ mod tests {
 
     /// Solves the short paper-formulation problem (5 intervals, 7 muscles, 4 contact
     /// parameters) with `settings` plus `tol` 1e-4: the limited-memory Hessian's tail on this
-    /// synthetic problem is slow (the old formulations also stall near 1e-3 dual
-    /// infeasibility), so the overall scaled error asked for is IPOPT's default
+    /// synthetic problem is slow (the old formulations also stall short of IPOPT's default
+    /// tolerance), so the overall scaled error asked for is IPOPT's default
     /// constraint-violation tolerance. It must converge with every row, the activation
     /// inequalities (eq. 1.7–1.8 of the 2022 paper) among them, held to that tolerance (scaled
     /// rows).
-    fn solve_short(mut settings: IpoptSettings) -> crate::NlpResult {
-        crate::process::tune_once(&crate::process::ProcessTuning::default());
+    fn solve_short(mut settings: IpoptSettings) -> ocp::NlpResult {
+        ocp::process::tune_once(&ocp::process::ProcessTuning::default());
         let chain = Chain::new(7, 4, Formulation::Paper);
         let mut tr = transcribe(&chain, 5);
         let x0 = tr.initial_point().to_vec();
@@ -974,8 +979,8 @@ mod tests {
     /// defaults and with the benchmark's settings. Those solve the limited-memory system
     /// another way (the low-rank part as extra KKT rows, not Sherman–Morrison–Woodbury), with
     /// MUMPS options of their own; it is the same Newton system, so both must reach the same
-    /// optimum: the objectives agree to 5e-9 relative (measured; 343 against 262 iterations),
-    /// asserted to 1e-6.
+    /// optimum: the objectives are asserted to agree to 1e-6 relative (what they reached is in
+    /// `docs/performance.md`).
     #[test]
     fn paper_formulation_short_solve_converges_with_either_kkt_form() {
         let smw = solve_short(IpoptSettings::default());
