@@ -147,7 +147,7 @@ impl Solution {
         let lay = tr.layout();
         let t0 = problem.initial_time;
         let tf = match lay.tf_var {
-            Some(j) => x[j],
+            Some(j) => x[j as usize],
             None => match problem.final_time {
                 crate::FinalTime::Fixed(tf) => tf,
                 crate::FinalTime::Free { guess, .. } => guess,
@@ -159,7 +159,7 @@ impl Solution {
         let state_names: Vec<String> = problem.states.iter().map(|s| s.name.clone()).collect();
         let states = Table {
             labels: state_names.clone(),
-            time: tr.node_tau.iter().map(|&t| at(t)).collect(),
+            time: lay.node_tau.iter().map(|&t| at(t)).collect(),
             rows: lay
                 .x_node
                 .iter()
@@ -168,7 +168,7 @@ impl Solution {
         };
         let controls = Table {
             labels: problem.controls.iter().map(|c| c.name.clone()).collect(),
-            time: tr.control_tau.iter().map(|&t| at(t)).collect(),
+            time: lay.control_tau.iter().map(|&t| at(t)).collect(),
             rows: lay
                 .u_at
                 .iter()
@@ -187,7 +187,7 @@ impl Solution {
                 .iter()
                 .map(|&s| crate::Guess::derivative_column(&state_names[s]))
                 .collect(),
-            time: tr.dyn_tau.iter().map(|&t| at(t)).collect(),
+            time: lay.dyn_tau.iter().map(|&t| at(t)).collect(),
             rows: lay
                 .xd_at
                 .iter()
@@ -198,9 +198,9 @@ impl Solution {
             .parameters
             .iter()
             .enumerate()
-            .map(|(k, p)| (p.name.clone(), x[lay.p_start + k]))
+            .map(|(k, p)| (p.name.clone(), x[lay.p_start as usize + k]))
             .collect();
-        let mut defect = vec![vec![0.0; nx]; tr.defect_tau.len()];
+        let mut defect = vec![vec![0.0; nx]; lay.defect_tau.len()];
         let (nres, res_names) = match &problem.dynamics {
             DynamicsForm::Implicit { residuals, .. } => (
                 residuals.len(),
@@ -208,13 +208,13 @@ impl Solution {
             ),
             DynamicsForm::Explicit => (0, vec![]),
         };
-        let mut residual = vec![vec![0.0; nres]; tr.dyn_tau.len()];
+        let mut residual = vec![vec![0.0; nres]; lay.dyn_tau.len()];
         let mut path = vec![
             vec![0.0; problem.path.len()];
-            if tr.path_tau.is_empty() {
-                tr.dyn_tau.len()
+            if lay.path_tau.is_empty() {
+                lay.dyn_tau.len()
             } else {
-                tr.path_tau.len()
+                lay.path_tau.len()
             }
         ];
         let mut boundary = vec![0.0; problem.boundary.len()];
@@ -226,10 +226,10 @@ impl Solution {
                 RowGroup::Boundary(b) => boundary[b] = l,
             }
         }
-        let path_time: Vec<f64> = if tr.path_tau.is_empty() {
-            tr.dyn_tau.clone()
+        let path_time: Vec<f64> = if lay.path_tau.is_empty() {
+            lay.dyn_tau.clone()
         } else {
-            tr.path_tau.clone()
+            lay.path_tau.clone()
         };
         let mut objective_terms: Vec<(String, f64)> = problem
             .integrals
@@ -258,7 +258,7 @@ impl Solution {
                     .iter()
                     .map(|n| format!("lambda_defect_{n}"))
                     .collect(),
-                time: tr.defect_tau.iter().map(|&t| at(t)).collect(),
+                time: lay.defect_tau.iter().map(|&t| at(t)).collect(),
                 rows: defect,
             },
             residual_multipliers: (nres > 0).then(|| Table {
@@ -266,7 +266,7 @@ impl Solution {
                     .iter()
                     .map(|n: &String| format!("lambda_{n}"))
                     .collect(),
-                time: tr.dyn_tau.iter().map(|&t| at(t)).collect(),
+                time: lay.dyn_tau.iter().map(|&t| at(t)).collect(),
                 rows: residual,
             }),
             path_multipliers: (!problem.path.is_empty()).then(|| Table {

@@ -241,7 +241,7 @@ impl<F: OcpFunctions> Transcribed<'_, F> {
                 }
             }
         }
-        let duration_pairs: Vec<u64> = match self.tf_var {
+        let duration_pairs: Vec<u64> = match self.layout.tf_var {
             Some(tf) => self
                 .outs
                 .iter()
@@ -344,7 +344,7 @@ impl<F: OcpFunctions> Transcribed<'_, F> {
         let Some(mut h) = self.hessian.take() else {
             return false;
         };
-        let m = self.rows.len();
+        let m = self.layout.rows.len();
         let dur = self.duration();
         let row_weight = |r: usize| {
             if r < m {
@@ -430,7 +430,7 @@ impl<F: OcpFunctions> Transcribed<'_, F> {
             }
             let mut it = h.duration_targets.iter();
             for t in self.outs.iter().filter(|t| t.duration) {
-                if self.tf_var.is_none() {
+                if self.layout.tf_var.is_none() {
                     break;
                 }
                 let k = &self.kinds[t.kind as usize];
@@ -484,7 +484,7 @@ impl<F: OcpFunctions> Transcribed<'_, F> {
         h: f64,
     ) -> Option<HessianCheck> {
         use crate::nlp::Nlp;
-        let n = self.vars.len();
+        let n = self.layout.vars.len();
         let (hr, hc) = {
             let (r, c) = self.hessian_pattern()?;
             (r.to_vec(), c.to_vec())
@@ -559,7 +559,7 @@ impl<F: OcpFunctions> Transcribed<'_, F> {
         let x: Vec<f64> = (0..xl.len())
             .map(|j| (self.x0_scaled[j] + noise * next()).clamp(xl[j], xu[j]))
             .collect();
-        let lambda: Vec<f64> = (0..self.rows.len()).map(|_| next()).collect();
+        let lambda: Vec<f64> = (0..self.layout.rows.len()).map(|_| next()).collect();
         let mut worst: Option<HessianCheck> = None;
         for _ in 0..directions {
             let d: Vec<f64> = (0..xl.len())
