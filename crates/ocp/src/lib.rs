@@ -128,6 +128,9 @@ pub enum OcpError {
         #[source]
         source: std::io::Error,
     },
+    /// A solution table that could not be written (the error names the file or the table).
+    #[error(transparent)]
+    Table(#[from] table::TableError),
 }
 
 /// Transcribes `problem` with `settings`, solves it with `solver` from `guess`, and returns the

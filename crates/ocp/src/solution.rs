@@ -1,5 +1,6 @@
-//! Solutions: tables over time in physical units, the `.sto` writer (OpenSim's storage format,
-//! version 1) and the JSON summary. Files are written atomically (temp file + rename).
+//! Solutions: tables over time in physical units ([`Table`], the workspace's one table type,
+//! from the `table` crate, whose `write_sto` writes them as OpenSim storage files, version 1) and
+//! the JSON summary. Files are written atomically (`atomic_file`).
 
 use crate::nlp::{NlpResult, SolveStatus};
 use crate::problem::{DynamicsForm, OcpFunctions};
@@ -7,45 +8,7 @@ use crate::transcription::{EvalTiming, RowGroup, RowViolation, Transcribed};
 use crate::OcpError;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-
-/// A table over time: a time column and named data columns (row-major).
-#[derive(Clone, Debug, Default, Serialize)]
-pub struct Table {
-    pub labels: Vec<String>,
-    pub time: Vec<f64>,
-    pub rows: Vec<Vec<f64>>,
-}
-
-impl Table {
-    /// Column `name`, if present.
-    pub fn column(&self, name: &str) -> Option<Vec<f64>> {
-        let k = self.labels.iter().position(|l| l == name)?;
-        Some(self.rows.iter().map(|r| r[k]).collect())
-    }
-    /// The `.sto` text: `name`, `version=1`, `nRows`, `nColumns` (time included),
-    /// `inDegrees=no`, `endheader`, then a tab-separated label row and data.
-    pub fn to_sto(&self, name: &str) -> String {
-        let mut s = String::new();
-        s.push_str(&format!(
-            "{name}\nversion=1\nnRows={}\nnColumns={}\ninDegrees=no\nendheader\ntime",
-            self.time.len(),
-            self.labels.len() + 1
-        ));
-        for l in &self.labels {
-            s.push('\t');
-            s.push_str(l);
-        }
-        s.push('\n');
-        for (t, row) in self.time.iter().zip(&self.rows) {
-            s.push_str(&format!("{t:.17e}"));
-            for v in row {
-                s.push_str(&format!("\t{v:.17e}"));
-            }
-            s.push('\n');
-        }
-        s
-    }
-}
+pub use table::Table;
 
 /// Writes `contents` to `path` atomically ([`atomic_file::write`]), the error naming the file.
 fn write_file(path: &Path, contents: &[u8]) -> Result<(), OcpError> {
@@ -158,22 +121,24 @@ impl Solution {
         let nu = problem.controls.len();
         let state_names: Vec<String> = problem.states.iter().map(|s| s.name.clone()).collect();
         let states = Table {
-            labels: state_names.clone(),
+            column_labels: state_names.clone(),
             time: lay.node_tau.iter().map(|&t| at(t)).collect(),
-            rows: lay
+            data: lay
                 .x_node
                 .iter()
                 .map(|&j| x[j as usize..j as usize + nx].to_vec())
                 .collect(),
+            ..Table::default()
         };
         let controls = Table {
-            labels: problem.controls.iter().map(|c| c.name.clone()).collect(),
+            column_labels: problem.controls.iter().map(|c| c.name.clone()).collect(),
             time: lay.control_tau.iter().map(|&t| at(t)).collect(),
-            rows: lay
+            data: lay
                 .u_at
                 .iter()
                 .map(|&j| x[j as usize..j as usize + nu].to_vec())
                 .collect(),
+            ..Table::default()
         };
         let implicit_states: Vec<usize> = match &problem.dynamics {
             DynamicsForm::Implicit { explicit, .. } => {
@@ -183,16 +148,17 @@ impl Solution {
         };
         let nxd = implicit_states.len();
         let state_derivatives = (nxd > 0).then(|| Table {
-            labels: implicit_states
+            column_labels: implicit_states
                 .iter()
                 .map(|&s| crate::Guess::derivative_column(&state_names[s]))
                 .collect(),
             time: lay.dyn_tau.iter().map(|&t| at(t)).collect(),
-            rows: lay
+            data: lay
                 .xd_at
                 .iter()
                 .map(|&j| x[j as usize..j as usize + nxd].to_vec())
                 .collect(),
+            ..Table::default()
         });
         let parameters = problem
             .parameters
@@ -254,29 +220,32 @@ impl Solution {
             state_derivatives,
             parameters,
             defect_multipliers: Table {
-                labels: state_names
+                column_labels: state_names
                     .iter()
                     .map(|n| format!("lambda_defect_{n}"))
                     .collect(),
                 time: lay.defect_tau.iter().map(|&t| at(t)).collect(),
-                rows: defect,
+                data: defect,
+                ..Table::default()
             },
             residual_multipliers: (nres > 0).then(|| Table {
-                labels: res_names
+                column_labels: res_names
                     .iter()
                     .map(|n: &String| format!("lambda_{n}"))
                     .collect(),
                 time: lay.dyn_tau.iter().map(|&t| at(t)).collect(),
-                rows: residual,
+                data: residual,
+                ..Table::default()
             }),
             path_multipliers: (!problem.path.is_empty()).then(|| Table {
-                labels: problem
+                column_labels: problem
                     .path
                     .iter()
                     .map(|c| format!("lambda_{}", c.name))
                     .collect(),
                 time: path_time.iter().map(|&t| at(t)).collect(),
-                rows: path,
+                data: path,
+                ..Table::default()
             }),
             boundary_multipliers: problem
                 .boundary
@@ -341,9 +310,10 @@ impl Solution {
             ""
         };
         let params = Table {
-            labels: self.parameters.iter().map(|(n, _)| n.clone()).collect(),
+            column_labels: self.parameters.iter().map(|(n, _)| n.clone()).collect(),
             time: vec![self.states.time.first().copied().unwrap_or(0.0)],
-            rows: vec![self.parameters.iter().map(|(_, v)| *v).collect()],
+            data: vec![self.parameters.iter().map(|(_, v)| *v).collect()],
+            ..Table::default()
         };
         let mut tables: Vec<(&str, &Table)> = vec![
             ("states", &self.states),
@@ -363,10 +333,12 @@ impl Solution {
         let mut paths = Vec::new();
         for (name, table) in tables {
             let path = dir.join(format!("{prefix}_{name}.sto"));
-            write_file(
-                &path,
-                table.to_sto(&format!("{prefix}_{name}{tag}")).as_bytes(),
-            )?;
+            let named = Table {
+                name: format!("{prefix}_{name}{tag}"),
+                in_degrees: Some(false),
+                ..table.clone()
+            };
+            table::write_sto(&path, &named)?;
             paths.push(path);
         }
         let path = dir.join(format!("{prefix}_summary.json"));

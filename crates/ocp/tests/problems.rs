@@ -731,7 +731,7 @@ fn order_of_accuracy() {
                 &settings(t, n),
             )
             .unwrap();
-            let last = sol.states.rows.last().unwrap();
+            let last = sol.states.data.last().unwrap();
             let e = (last[0] - exact_end[0]).abs() + (last[1] - exact_end[1]).abs();
             hs.push(horizon / n as f64);
             es.push(e);
@@ -744,7 +744,7 @@ fn order_of_accuracy() {
                     &settings(t, n),
                 )
                 .unwrap();
-                for (a, b) in sol.states.rows.iter().zip(&imp.states.rows) {
+                for (a, b) in sol.states.data.iter().zip(&imp.states.data) {
                     assert!(
                         (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9,
                         "implicit differs"

@@ -35,19 +35,9 @@ pub struct InvalidUtf8 {
 
 const BOM: &[u8] = b"\xEF\xBB\xBF";
 
-/// Decodes a text table: UTF-8 when valid (a leading byte-order mark dropped), otherwise
-/// Latin-1 (see the module doc).
-pub fn decode_utf8_or_latin1(bytes: Vec<u8>) -> String {
-    match String::from_utf8(bytes) {
-        Ok(mut s) => {
-            if s.starts_with('\u{feff}') {
-                s.drain(..'\u{feff}'.len_utf8());
-            }
-            s
-        }
-        Err(e) => e.into_bytes().iter().map(|&b| char::from(b)).collect(),
-    }
-}
+/// Decodes a text table (`table::decode_utf8_or_latin1`, the one decoder of tables, `.trc`
+/// files and XML): UTF-8 when valid, otherwise Latin-1 (see the module doc).
+pub use ::table::decode_utf8_or_latin1;
 
 /// Decodes an XML file: UTF-8 (a leading byte-order mark dropped), or Latin-1 when the XML
 /// declaration says `ISO-8859-1` (or `latin1`); any other file with a byte that is not UTF-8

@@ -1638,17 +1638,20 @@ pub fn solve_and_write(
         source,
     })?;
     let file = output_dir.join("moco_2d_walking_solution.sto");
-    let text = moco_trajectory_sto(problem, &solution);
-    atomic_file::write(&file, text.as_bytes()).map_err(|source| Moco2dError::Write {
-        path: file.clone(),
-        source,
+    let trajectory = moco_trajectory("moco_2d_walking_solution", problem, &solution);
+    osim::table::write_sto(&file, &trajectory).map_err(|e| match e {
+        osim::table::TableError::Write { path, source } => Moco2dError::Write { path, source },
+        e => Moco2dError::Table {
+            path: file.clone(),
+            message: e.to_string(),
+        },
     })?;
     // The simulated GRF of each contact group with its centre of pressure, as OpenSim's
     // external loads, applied to the body of the group's first sphere.
     let grf_name = "moco_2d_walking_grf.mot";
     let wrenches: Vec<Vec<crate::tracking::FootWrench>> = solution
         .states
-        .rows
+        .data
         .iter()
         .map(|x| problem.ground_reactions(x))
         .collect();
@@ -1680,7 +1683,7 @@ pub fn solve_and_write(
     let lumbar_index = problem.lumbar_control();
     let lumbar = solution
         .controls
-        .rows
+        .data
         .iter()
         .map(|r| r[lumbar_index])
         .collect::<Vec<_>>();
@@ -1693,7 +1696,7 @@ pub fn solve_and_write(
         objective: solution.objective,
         objective_terms: solution.objective_terms.iter().cloned().collect(),
         wall_time_s: wall,
-        tracking: tracking_errors(problem, &solution.states.time, &solution.states.rows),
+        tracking: tracking_errors(problem, &solution.states.time, &solution.states.data),
         max_constraint_violation: max_violation(problem, &solution, transcription),
         final_primal_infeasibility: recorder.last.primal_infeasibility,
         lumbar_control_periodicity_gap: match (lumbar.first(), lumbar.last()) {
@@ -1704,7 +1707,7 @@ pub fn solve_and_write(
         timing: solution.timing,
         max_speed: solution
             .states
-            .rows
+            .data
             .iter()
             .flat_map(|r| r[problem.nq()..2 * problem.nq()].iter())
             .fold(0.0f64, |m, v| m.max(v.abs())),
@@ -1779,14 +1782,14 @@ fn write_report(
                     line(
                         "simulated",
                         LineKind::Simulated,
-                        st.rows.iter().map(|r| r[c] * scale).collect(),
+                        st.data.iter().map(|r| r[c] * scale).collect(),
                     ),
                 ],
             }
         })
         .collect();
     let forces: Vec<Vec<[f64; 3]>> = st
-        .rows
+        .data
         .iter()
         .map(|r| problem.group_forces(&r[..nq], &r[nq..2 * nq]))
         .collect();
@@ -1853,8 +1856,8 @@ fn write_report(
         residuals: None,
         solver: crate::tracking::SolverSummary::of(
             solution,
-            st.labels.len() * st.time.len()
-                + solution.controls.labels.len() * solution.controls.time.len()
+            st.column_labels.len() * st.time.len()
+                + solution.controls.column_labels.len() * solution.controls.time.len()
                 + solution.parameters.len(),
             st.time.len(),
             &outcome.transcription,
@@ -1877,7 +1880,7 @@ fn write_report(
             crate::html_report::Animation::from_motion(
                 &problem.model,
                 &st.time,
-                &st.rows.iter().map(|r| r[..nq].to_vec()).collect::<Vec<_>>(),
+                &st.data.iter().map(|r| r[..nq].to_vec()).collect::<Vec<_>>(),
                 0.0,
             )
             .with_forces(
@@ -1887,7 +1890,7 @@ fn write_report(
                         .iter()
                         .map(|(name, _, _)| name.clone())
                         .collect::<Vec<_>>(),
-                    &st.rows
+                    &st.data
                         .iter()
                         .map(|x| problem.ground_reactions(x))
                         .collect::<Vec<_>>(),
@@ -1936,43 +1939,68 @@ fn write_report(
 /// 2022 study's stance threshold).
 const ARROW_THRESHOLD_N: f64 = 20.0;
 
-/// The solution as a MocoTrajectory `.sto` (header keys as `MocoTrajectory::write`), states then
-/// controls; controls sampled at the state times (held within an interval for Radau).
-pub fn moco_trajectory_sto(problem: &Moco2dProblem, solution: &ocp::Solution) -> String {
+/// The solution as a MocoTrajectory table named `name` (header keys as `MocoTrajectory::write`,
+/// written by [`osim::table::write_sto`] with its `version=1` header, which
+/// `MocoTrajectory(filepath)` reads), states then controls; controls sampled at the state times
+/// (held within an interval for Radau). A column the solution lacks is NaN.
+pub fn moco_trajectory(
+    name: &str,
+    problem: &Moco2dProblem,
+    solution: &ocp::Solution,
+) -> osim::table::Table {
     let names = problem.names();
     let st = &solution.states;
     let ct = &solution.controls;
-    let mut s = String::new();
-    s.push_str(&format!(
-        "num_controls={}\nnum_derivatives=0\nnum_input_controls=0\nnum_multipliers=0\nnum_parameters=0\nnum_slacks=0\nnum_states={}\nDataType=double\nversion=3\nOpenSimVersion=4.6\nendheader\ntime",
-        names.controls.len(),
-        names.states.len()
-    ));
-    for n in names.states.iter().chain(&names.controls) {
-        s.push('\t');
-        s.push_str(n);
-    }
-    s.push('\n');
-    let col = |table: &ocp::Table, name: &str| table.labels.iter().position(|l| l == name);
-    let state_cols: Vec<Option<usize>> = names.states.iter().map(|n| col(st, n)).collect();
-    let control_cols: Vec<Option<usize>> = names.controls.iter().map(|n| col(ct, n)).collect();
-    for (r, &t) in st.time.iter().enumerate() {
-        s.push_str(&format!("{t:.15e}"));
-        for c in &state_cols {
-            let v = c.map(|k| st.rows[r][k]).unwrap_or(f64::NAN);
-            s.push_str(&format!("\t{v:.15e}"));
-        }
-        let cr = control_row(ct, t);
-        for c in &control_cols {
-            let v = match (c, cr) {
-                (Some(k), Some(row)) => ct.rows[row][*k],
+    let state_cols: Vec<Option<usize>> = names.states.iter().map(|n| st.column_index(n)).collect();
+    let control_cols: Vec<Option<usize>> =
+        names.controls.iter().map(|n| ct.column_index(n)).collect();
+    let data = st
+        .time
+        .iter()
+        .zip(&st.data)
+        .map(|(&t, x)| {
+            let cr = control_row(ct, t);
+            let states = state_cols.iter().map(|c| c.map_or(f64::NAN, |k| x[k]));
+            let controls = control_cols.iter().map(|c| match (c, cr) {
+                (Some(k), Some(row)) => ct.data[row][*k],
                 _ => f64::NAN,
-            };
-            s.push_str(&format!("\t{v:.15e}"));
-        }
-        s.push('\n');
+            });
+            states.chain(controls).collect()
+        })
+        .collect();
+    let metadata = moco_header(names.controls.len(), 0, 0, names.states.len());
+    osim::table::Table {
+        name: name.to_string(),
+        column_labels: names.states.into_iter().chain(names.controls).collect(),
+        time: st.time.clone(),
+        data,
+        in_degrees: Some(false),
+        metadata,
     }
-    s
+}
+
+/// The header entries of a MocoTrajectory after OpenSim's own (`MocoTrajectory::write`): the
+/// `num_*` counts `MocoTrajectory(filepath)` reads, the data type and the OpenSim version.
+pub(crate) fn moco_header(
+    controls: usize,
+    derivatives: usize,
+    parameters: usize,
+    states: usize,
+) -> Vec<(String, String)> {
+    [
+        ("num_controls", controls.to_string()),
+        ("num_derivatives", derivatives.to_string()),
+        ("num_input_controls", "0".into()),
+        ("num_multipliers", "0".into()),
+        ("num_parameters", parameters.to_string()),
+        ("num_slacks", "0".into()),
+        ("num_states", states.to_string()),
+        ("DataType", "double".into()),
+        ("OpenSimVersion", "4.6".into()),
+    ]
+    .into_iter()
+    .map(|(k, v)| (k.to_string(), v))
+    .collect()
 }
 
 /// The control row in effect at `t`: the exact time if present, else the last row at or before.
@@ -2050,7 +2078,7 @@ fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcri
     let st = &solution.states;
     let ct = &solution.controls;
     let nx = problem.names().states.len();
-    let (Some(first), Some(last)) = (st.rows.first(), st.rows.last()) else {
+    let (Some(first), Some(last)) = (st.data.first(), st.data.last()) else {
         return f64::NAN;
     };
     let mut worst: f64 = 0.0;
@@ -2060,13 +2088,13 @@ fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcri
         }
     }
     let lumbar = problem.lumbar_control();
-    if let (Some(u0), Some(uf)) = (ct.rows.first(), ct.rows.last()) {
+    if let (Some(u0), Some(uf)) = (ct.data.first(), ct.data.last()) {
         worst = worst.max((u0[lumbar] - uf[lumbar]).abs());
     }
     let f = |r: usize, t: f64| -> Vec<f64> {
         let mut out = vec![0.0; nx];
         let row = control_row(ct, t)
-            .map(|k| ct.rows[k].clone())
+            .map(|k| ct.data[k].clone())
             .unwrap_or_default();
         if row.is_empty() {
             return vec![f64::NAN; nx];
@@ -2075,7 +2103,7 @@ fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcri
             &Point {
                 t,
                 tau: (t - st.time[0]) / (st.time[st.time.len() - 1] - st.time[0]),
-                x: &st.rows[r],
+                x: &st.data[r],
                 xdot: &[],
                 u: &row,
                 p: &[],
@@ -2091,7 +2119,7 @@ fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcri
                 let next = f(r, st.time[r]);
                 let h = st.time[r] - st.time[r - 1];
                 for i in 0..nx {
-                    let d = st.rows[r][i] - st.rows[r - 1][i] - 0.5 * h * (prev[i] + next[i]);
+                    let d = st.data[r][i] - st.data[r - 1][i] - 0.5 * h * (prev[i] + next[i]);
                     worst = worst.max(d.abs());
                 }
                 prev = next;
@@ -2107,7 +2135,7 @@ fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcri
                     // Controls are constant per interval: take the row at the interval start.
                     let mut out = vec![0.0; nx];
                     let row = control_row(ct, st.time[start])
-                        .map(|k| ct.rows[k].clone())
+                        .map(|k| ct.data[k].clone())
                         .unwrap_or_default();
                     if row.is_empty() {
                         return f64::NAN;
@@ -2117,7 +2145,7 @@ fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcri
                             t: st.time[start + j],
                             tau: (st.time[start + j] - st.time[0])
                                 / (st.time[rows - 1] - st.time[0]),
-                            x: &st.rows[start + j],
+                            x: &st.data[start + j],
                             xdot: &[],
                             u: &row,
                             p: &[],
@@ -2127,7 +2155,7 @@ fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcri
                     for (i, f) in out.iter().enumerate() {
                         let mut d = -h * f;
                         for m in 0..=degree {
-                            d += col.diff[j - 1][m] * st.rows[start + m][i];
+                            d += col.diff[j - 1][m] * st.data[start + m][i];
                         }
                         worst = worst.max(d.abs());
                     }

@@ -944,14 +944,16 @@ fn write_outputs(
         path: path.to_path_buf(),
         message,
     };
-    if solution.states.labels != p.state_names || solution.controls.labels != p.control_names {
+    if solution.states.column_labels != p.state_names
+        || solution.controls.column_labels != p.control_names
+    {
         return Err(out_err(
             dir,
             "the solution's columns are not the problem's".into(),
         ));
     }
-    let xs = &solution.states.rows;
-    let us = &solution.controls.rows;
+    let xs = &solution.states.data;
+    let us = &solution.controls.data;
     let t_x = &solution.states.time;
     let t_u = &solution.controls.time;
     let name = &study.name;
@@ -1672,19 +1674,19 @@ pub(crate) fn write_opensim_files(
         }))
         .collect();
     let mut files = Vec::new();
-    let path = dir.join(format!("{name}_solution.sto"));
-    crate::output::write_atomic(
-        &path,
-        crate::tracking::moco_trajectory_sto(
-            &moco_states,
-            &moco_controls,
-            &moco_derivatives,
-            solution,
-        )
-        .as_bytes(),
+    let trajectory = crate::tracking::moco_trajectory(
+        &format!("{name}_solution"),
+        &moco_states,
+        &moco_controls,
+        &moco_derivatives,
+        solution,
+    );
+    crate::tracking::write_table(
+        &dir.join(format!("{name}_solution.sto")),
+        &trajectory,
+        &mut files,
     )?;
-    files.push(path);
-    let wrenches = foot_wrenches(p, &solution.states.rows);
+    let wrenches = foot_wrenches(p, &solution.states.data);
     let loads: Vec<(String, String, String)> = p
         .model
         .contact

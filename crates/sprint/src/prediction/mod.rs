@@ -344,7 +344,9 @@ pub fn run_prediction(
         progress,
         stop,
     )?;
-    if solution.states.labels != p.state_names || solution.controls.labels != p.control_names {
+    if solution.states.column_labels != p.state_names
+        || solution.controls.column_labels != p.control_names
+    {
         return Err(TrackingError::Output {
             path: output_dir.to_path_buf(),
             message: "the solution's columns are not the problem's".into(),
@@ -354,12 +356,12 @@ pub fn run_prediction(
     // Rows of the prediction at its nodes, each with its interval's control.
     let t_x = &solution.states.time;
     let t_u = &solution.controls.time;
-    let xs = &solution.states.rows;
+    let xs = &solution.states.data;
     let us: Vec<Vec<f64>> = t_x
         .iter()
         .map(|&t| {
             let k = t_u.partition_point(|&s| s <= t + 1e-9 * (1.0 + t.abs()));
-            solution.controls.rows[k.clamp(1, t_u.len()) - 1].clone()
+            solution.controls.data[k.clamp(1, t_u.len()) - 1].clone()
         })
         .collect();
     let threshold = tracking.window.threshold_n;
@@ -399,7 +401,7 @@ pub fn run_prediction(
             .iter()
             .position(|&s| (s - t).abs() <= 1e-9 * (1.0 + t.abs()))
             .unwrap_or(0);
-        for (g, v) in p.path_violations(t, &xs[r], &solution.controls.rows[k]) {
+        for (g, v) in p.path_violations(t, &xs[r], &solution.controls.data[k]) {
             let e = constraint_violation
                 .entry(g.key().to_string())
                 .or_insert(0.0);
@@ -481,7 +483,7 @@ fn write_prediction(
     rows: SolvedRows<'_>,
     dir: &Path,
 ) -> Result<Vec<PathBuf>, TrackingError> {
-    let (t_x, xs) = (&rows.solution.states.time, &rows.solution.states.rows);
+    let (t_x, xs) = (&rows.solution.states.time, &rows.solution.states.data);
     let (us, tau_track, history) = (rows.us, rows.tau_track, rows.history);
     let model = &p.model.multibody;
     let l = &p.layout;
@@ -596,7 +598,7 @@ fn report_data(
     rows: SolvedRows<'_>,
     wrenches: &[Vec<crate::tracking::FootWrench>],
 ) -> crate::html_report::ReportData {
-    let (t_x, xs) = (&rows.solution.states.time, &rows.solution.states.rows);
+    let (t_x, xs) = (&rows.solution.states.time, &rows.solution.states.data);
     let (us, tau_track) = (rows.us, rows.tau_track);
     let (history, threshold_n) = (rows.history, rows.threshold_n);
     use crate::html_report::{Animation, Line, LineKind, Panel, PlotGroup, ReportData, Section};

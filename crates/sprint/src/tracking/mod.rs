@@ -359,19 +359,19 @@ fn unpack(exp: &Experiment, solution: &Solution) -> Solved {
         time: solution.states.time.clone(),
         q: solution
             .states
-            .rows
+            .data
             .iter()
             .map(|r| r[..nq].to_vec())
             .collect(),
         qdot: solution
             .states
-            .rows
+            .data
             .iter()
             .map(|r| r[nq..2 * nq].to_vec())
             .collect(),
         tau: solution
             .controls
-            .rows
+            .data
             .iter()
             .map(|r| r[..nq].to_vec())
             .collect(),
@@ -397,7 +397,7 @@ fn table(
     }
 }
 
-fn write_table(
+pub(crate) fn write_table(
     path: &Path,
     t: &osim::table::Table,
     files: &mut Vec<PathBuf>,
@@ -707,7 +707,13 @@ fn write_outputs(
             })
         })
         .collect();
-    let column = |label: &str| solution.controls.labels.iter().position(|l| l == label);
+    let column = |label: &str| {
+        solution
+            .controls
+            .column_labels
+            .iter()
+            .position(|l| l == label)
+    };
     let moco_controls: Vec<(usize, String)> = tau_labels
         .iter()
         .filter_map(|l| Some((column(l)?, format!("/forceset/{l}"))))
@@ -723,12 +729,18 @@ fn write_outputs(
             ))
         })
         .collect();
-    let path = dir.join(format!("{name}_solution.sto"));
-    write_atomic(
-        &path,
-        moco_trajectory_sto(&state_labels, &moco_controls, &moco_derivatives, solution).as_bytes(),
+    let trajectory = moco_trajectory(
+        &format!("{name}_solution"),
+        &state_labels,
+        &moco_controls,
+        &moco_derivatives,
+        solution,
+    );
+    write_table(
+        &dir.join(format!("{name}_solution.sto")),
+        &trajectory,
+        &mut files,
     )?;
-    files.push(path);
 
     // RMSE (Table 1).
     let sim_grf: Vec<[f64; 3]> = wrenches
@@ -1190,57 +1202,63 @@ fn to_json<T: Serialize>(value: &T) -> String {
     serde_json::to_string_pretty(value).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
 }
 
-/// The solution as an OpenSim Moco trajectory, as `MocoTrajectory::write` lays it out and
-/// `MocoTrajectory(const std::string& filepath)` reads it: the `num_*` header keys, then
+/// The solution as an OpenSim Moco trajectory named `name`, as `MocoTrajectory::write` lays it
+/// out and `MocoTrajectory(const std::string& filepath)` reads it: the `num_*` header keys, then
 /// `time`, the states, the controls and the parameters (a parameter's value on the first
 /// row, NaN below, as `MocoTrajectory::convertToTable` writes them). Controls are sampled at
-/// the state times (the row in effect for LGR, whose controls lie at other points).
+/// the state times (the row in effect for LGR, whose controls lie at other points). Written by
+/// [`osim::table::write_sto`] (its `version=1` header, which Moco reads).
 ///
 /// `states` names the columns of `solution.states` in order; `controls` and `derivatives`
 /// are (column of `solution.controls`, Moco name) pairs (derivatives: the accelerations of
 /// implicit dynamics, `…/accel`).
-pub fn moco_trajectory_sto(
+pub fn moco_trajectory(
+    name: &str,
     state_labels: &[String],
     controls: &[(usize, String)],
     derivatives: &[(usize, String)],
     solution: &Solution,
-) -> String {
+) -> osim::table::Table {
     let st = &solution.states;
     let ct = &solution.controls;
-    let mut s = format!(
-        "inDegrees=no\nnum_controls={}\nnum_derivatives={}\nnum_input_controls=0\nnum_multipliers=0\nnum_parameters={}\nnum_slacks=0\nnum_states={}\nDataType=double\nversion=3\nOpenSimVersion=4.6\nendheader\ntime",
-        controls.len(),
-        derivatives.len(),
-        solution.parameters.len(),
-        state_labels.len()
-    );
     let control_columns: Vec<&(usize, String)> = controls.iter().chain(derivatives).collect();
-    for label in state_labels
+    let column_labels = state_labels
         .iter()
         .chain(control_columns.iter().map(|(_, n)| n))
         .chain(solution.parameters.iter().map(|(n, _)| n))
-    {
-        s.push('\t');
-        s.push_str(label);
+        .cloned()
+        .collect();
+    let data = st
+        .time
+        .iter()
+        .zip(&st.data)
+        .enumerate()
+        .map(|(r, (&t, x))| {
+            let cr = crate::moco2d::control_row(ct, t);
+            let states = x.iter().take(state_labels.len()).copied();
+            let controls = control_columns
+                .iter()
+                .map(|(k, _)| cr.map_or(f64::NAN, |row| ct.data[row][*k]));
+            let parameters = solution
+                .parameters
+                .iter()
+                .map(|(_, v)| if r == 0 { *v } else { f64::NAN });
+            states.chain(controls).chain(parameters).collect()
+        })
+        .collect();
+    osim::table::Table {
+        name: name.to_string(),
+        column_labels,
+        time: st.time.clone(),
+        data,
+        in_degrees: Some(false),
+        metadata: crate::moco2d::moco_header(
+            controls.len(),
+            derivatives.len(),
+            solution.parameters.len(),
+            state_labels.len(),
+        ),
     }
-    s.push('\n');
-    for (r, &t) in st.time.iter().enumerate() {
-        let _ = write!(s, "{t:.15e}");
-        for v in st.rows[r].iter().take(state_labels.len()) {
-            let _ = write!(s, "\t{v:.15e}");
-        }
-        let cr = crate::moco2d::control_row(ct, t);
-        for (k, _) in &control_columns {
-            let v = cr.map(|row| ct.rows[row][*k]).unwrap_or(f64::NAN);
-            let _ = write!(s, "\t{v:.15e}");
-        }
-        for (_, v) in &solution.parameters {
-            let v = if r == 0 { *v } else { f64::NAN };
-            let _ = write!(s, "\t{v:.15e}");
-        }
-        s.push('\n');
-    }
-    s
 }
 
 /// An ExternalLoads file for the GRF table `datafile` (relative to the XML's folder): one
@@ -1271,9 +1289,10 @@ mod tests {
 
     fn table(labels: &[&str], time: &[f64], rows: Vec<Vec<f64>>) -> ocp::Table {
         ocp::Table {
-            labels: labels.iter().map(|l| l.to_string()).collect(),
+            column_labels: labels.iter().map(|l| l.to_string()).collect(),
             time: time.to_vec(),
-            rows,
+            data: rows,
+            ..ocp::Table::default()
         }
     }
 
@@ -1315,12 +1334,14 @@ mod tests {
             "/jointset/knee/knee_angle/value".to_string(),
             "/jointset/knee/knee_angle/speed".to_string(),
         ];
-        let text = moco_trajectory_sto(
+        let trajectory = moco_trajectory(
+            "s_solution",
             &states,
             &[(0, "/forceset/knee_moment".into())],
             &[(1, "/jointset/knee/knee_angle/accel".into())],
             &solution(),
         );
+        let text = osim::table::format_sto(&trajectory).unwrap();
         let nan_ok = TableReadSettings {
             allow_non_finite: true,
         };

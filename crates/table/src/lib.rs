@@ -1,4 +1,6 @@
-//! Tables: OpenSim `.sto`/`.mot` (all three header generations) and CSV.
+//! The one time-series table of the workspace ([`Table`]: a time column and named data columns)
+//! and its text formats: OpenSim `.sto`/`.mot` (all three header generations) and CSV, read and
+//! written here. `osim::table` re-exports this crate; `ocp`'s solutions are tables of this type.
 //!
 //! Header generations read here:
 //! - OpenSim 4.x: `[name]`, `version=1`, `nRows=`, `nColumns=`, `inDegrees=`, free text, `endheader`;
@@ -9,12 +11,11 @@
 //! labels. `nRows`/`datarows` is only a hint, as in OpenSim's `Storage` (which reads to the end of
 //! the file): Hamner's `subject02_running_grf.mot` declares 901 rows and holds 601.
 
-use crate::text::decode_utf8_or_latin1;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// A time series: one time column plus named data columns, stored row-major.
-#[derive(Debug, Clone, PartialEq, Default)]
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
 pub struct Table {
     /// The table name (first header line of a `.sto`, `name` of a SIMM `.mot`).
     pub name: String,
@@ -275,13 +276,29 @@ impl Table {
     }
 }
 
+/// Decodes a text table: UTF-8 when valid (a leading byte-order mark dropped), otherwise
+/// Latin-1, where every byte is the code point of the same value (motion-capture software
+/// writes Latin-1 headers, e.g. `°` or `µ` in units): total and lossless, so no byte is
+/// rejected or replaced, and the ASCII digits of the numeric data decode unchanged.
+pub fn decode_utf8_or_latin1(bytes: Vec<u8>) -> String {
+    match String::from_utf8(bytes) {
+        Ok(mut s) => {
+            if s.starts_with('\u{feff}') {
+                s.drain(..'\u{feff}'.len_utf8());
+            }
+            s
+        }
+        Err(e) => e.into_bytes().iter().map(|&b| char::from(b)).collect(),
+    }
+}
+
 /// Reads a `.sto`, `.mot` or `.csv` table (format by extension), rejecting non-finite values.
 pub fn read_table(path: &Path) -> Result<Table, TableError> {
     read_table_with(path, &TableReadSettings::default())
 }
 
 /// Reads a table with explicit settings. The text is UTF-8, or Latin-1 when it is not valid
-/// UTF-8 (see [`crate::text`]); the extension is checked before the file is read.
+/// UTF-8 (see [`decode_utf8_or_latin1`]); the extension is checked before the file is read.
 pub fn read_table_with(path: &Path, settings: &TableReadSettings) -> Result<Table, TableError> {
     let ext = path
         .extension()
@@ -554,7 +571,10 @@ fn fill_table(
     Ok(())
 }
 
-/// Formats a table as OpenSim 4 `.sto` text (`version=1` header; shortest round-trip numbers).
+/// Formats a table as OpenSim `.sto` text: the name line, `version=1`, `nRows`, `nColumns`
+/// (time included), `inDegrees` when set, the other header entries, `endheader`, then the
+/// tab-separated labels and rows, every number in the shortest text that reads back to the
+/// same bits. The workspace's one `.sto` formatter ([`write_sto`] writes it to a file).
 pub fn format_sto(table: &Table) -> Result<String, TableError> {
     table.validate()?;
     let mut s = String::new();
@@ -614,12 +634,27 @@ pub fn format_csv(table: &Table) -> Result<String, TableError> {
 }
 
 fn write_rows(s: &mut String, table: &Table, sep: char) {
-    for (t, row) in table.time.iter().zip(&table.data) {
-        let _ = write!(s, "{t}");
-        for v in row {
-            let _ = write!(s, "{sep}{v}");
+    for (&t, row) in table.time.iter().zip(&table.data) {
+        write_number(s, t);
+        for &v in row {
+            s.push(sep);
+            write_number(s, v);
         }
         s.push('\n');
+    }
+}
+
+/// Writes `v` in the fewest digits that parse back to the same bits (Rust's shortest
+/// round-trip formatting): positional for zero and magnitudes in [1e-5, 1e16), with an exponent
+/// otherwise (`1e-300`, not 300 zeros). `NaN`, `inf` and `-inf` as Rust writes them, which
+/// this crate's reader and OpenSim's (`std::stod`) both read.
+fn write_number(s: &mut String, v: f64) {
+    let a = v.abs();
+    // `write!` into a String cannot fail.
+    if a == 0.0 || !a.is_finite() || (1e-5..1e16).contains(&a) {
+        let _ = write!(s, "{v}");
+    } else {
+        let _ = write!(s, "{v:e}");
     }
 }
 
@@ -765,6 +800,61 @@ mod tests {
         let back = parse_csv(&format_csv(&t).unwrap(), Path::new("rt.csv"), &s).unwrap();
         assert_eq!(back.data, t.data);
         assert_eq!(back.time, t.time);
+    }
+
+    /// Bits of every time and value of `t`, for comparisons that tell `-0.0` from `0.0`.
+    fn bits(t: &Table) -> (Vec<u64>, Vec<Vec<u64>>) {
+        (
+            t.time.iter().map(|v| v.to_bits()).collect(),
+            t.data
+                .iter()
+                .map(|r| r.iter().map(|v| v.to_bits()).collect())
+                .collect(),
+        )
+    }
+
+    /// Through the files: the written header is OpenSim's, and every f64, from subnormal to
+    /// `f64::MAX`, reads back bit for bit from `.sto` and CSV.
+    #[test]
+    fn files_round_trip_every_bit_under_opensims_header() {
+        let mut t = Table::new("rt", vec!["a".into(), "b".into(), "c".into(), "d".into()]);
+        t.in_degrees = Some(false);
+        let rows = [
+            (1e-300, [0.1 + 0.2, 1e-300, -123456.789, -0.0]),
+            (0.1 + 0.2, [5e-324, f64::MAX, f64::MIN_POSITIVE, 1.0 / 3.0]),
+            (1.0 / 3.0, [1e16, 9.999999999999998e15, 1e-5, 9.99999e-6]),
+            (123456.789, [-2.5e-8, std::f64::consts::PI, -1e308, 0.0]),
+        ];
+        for (time, row) in rows {
+            t.push_row(time, row.to_vec()).unwrap();
+        }
+        let dir = std::env::temp_dir().join(format!("table_round_trip_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (sto, csv) = (dir.join("rt.sto"), dir.join("rt.csv"));
+        write_sto(&sto, &t).unwrap();
+        write_csv(&csv, &t).unwrap();
+        let text = std::fs::read_to_string(&sto).unwrap();
+        let back_sto = read_table(&sto).unwrap();
+        let back_csv = read_table(&csv).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let header: Vec<&str> = text.lines().take(7).collect();
+        assert_eq!(
+            header,
+            [
+                "rt",
+                "version=1",
+                "nRows=4",
+                "nColumns=5",
+                "inDegrees=no",
+                "endheader",
+                "time\ta\tb\tc\td"
+            ]
+        );
+        assert!(text.contains("\t1e-300\t"), "{text}");
+        assert_eq!(bits(&back_sto), bits(&t));
+        assert_eq!(bits(&back_csv), bits(&t));
+        assert_eq!(back_sto.column_labels, t.column_labels);
+        assert_eq!(back_sto.in_degrees, Some(false));
     }
 
     #[test]
