@@ -305,11 +305,11 @@ fn grf_controls_per_sphere_carry_the_ground_in_the_skeletal_dynamics() {
     };
     let mut integrand = vec![0.0; 2];
     per_sphere.integrand(&pt, &mut integrand);
-    for foot in 0..2 {
+    for (foot, term) in integrand.iter().enumerate() {
         let fy: f64 = (0..4)
             .filter(|&k| spheres[k].foot == foot)
             .map(|k| us[ls.grf.at(3 * k + 1)])
             .sum();
-        assert!((integrand[foot] - fy * fy).abs() < 1e-9 * fy * fy, "{foot}");
+        assert!((term - fy * fy).abs() < 1e-9 * fy * fy, "{foot}");
     }
 }

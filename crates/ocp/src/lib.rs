@@ -5,7 +5,8 @@
 //! ([`Transcribed`]: trapezoidal or flipped Legendre–Gauss–Radau of any degree) into a scaled,
 //! sparse NLP with exact derivatives from dual numbers, and solved by an [`NlpSolver`]
 //! ([`IpoptSolver`]). [`solve`] does all of it and returns a [`Solution`] with `.sto` tables
-//! and a JSON summary.
+//! and a JSON summary. The `add_*` methods return typed handles ([`StateId`], [`ControlId`],
+//! [`ParameterId`], ...) through which a solution is read ([`Solution::state`]).
 //!
 //! ```no_run
 //! use ocp::{solve, Bounds, FinalTime, Guess, IpoptSolver, NoProgress, OcpFunctions,
@@ -26,8 +27,8 @@
 //!
 //! let mut p = OcpProblem::new(0.0, FinalTime::Free { bounds: Bounds::new(0.1, 10.0), guess: 1.0 });
 //! p.add_state("x", Bounds::new(-10.0, 10.0), Bounds::fixed(0.0), Bounds::fixed(1.0));
-//! p.add_state("v", Bounds::new(-10.0, 10.0), Bounds::fixed(0.0), Bounds::fixed(0.0));
-//! p.add_control("u", Bounds::new(-1.0, 1.0));
+//! let v = p.add_state("v", Bounds::new(-10.0, 10.0), Bounds::fixed(0.0), Bounds::fixed(0.0));
+//! let u = p.add_control("u", Bounds::new(-1.0, 1.0));
 //! p.add_endpoint_term("final_time");
 //! let settings = OcpSettings { transcription: Transcription::Radau { degree: 3 }, intervals: 30, ..Default::default() };
 //! let mut progress = NoProgress;
@@ -35,6 +36,8 @@
 //! let solution = solve(&p, &DoubleIntegrator, &Guess::default(), &settings,
 //!                      &mut IpoptSolver::default(), control).expect("solved");
 //! assert!((solution.final_time - 2.0).abs() < 1e-3); // t_f = 2√(d/u_max)
+//! let (speed, force) = (solution.state(v), solution.control(u)); // read through the handles
+//! assert!(speed.iter().all(|s| *s >= -1e-6) && force[0] > 0.99);
 //! solution.write(std::path::Path::new("out"), "double_integrator").expect("written");
 //! ```
 //!
@@ -72,8 +75,9 @@ pub use nlp::{
     IterationInfo, Nlp, NlpResult, NlpSolver, NoProgress, ProgressSink, SolveControl, SolveStatus,
 };
 pub use problem::{
-    Bounds, ConstraintInfo, DynamicsForm, Endpoints, FinalTime, Guess, OcpFunctions, OcpProblem,
-    Point, StateInfo, VariableInfo,
+    BoundaryId, Bounds, ConstraintInfo, ControlId, DynamicsForm, EndpointTermId, Endpoints,
+    FinalTime, Guess, IntegralId, OcpFunctions, OcpProblem, ParameterId, PathId, Point, StateId,
+    StateInfo, VariableInfo,
 };
 pub use solution::{Solution, SolveTiming, Table};
 pub use transcription::{

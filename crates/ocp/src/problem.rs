@@ -97,6 +97,59 @@ pub enum FinalTime {
     Free { bounds: Bounds, guess: f64 },
 }
 
+/// Declares a handle type: a `Copy` newtype over a position in one of [`OcpProblem`]'s lists,
+/// made only by the matching `add_*` method.
+macro_rules! handle {
+    ($(#[$doc:meta])* $name:ident) => {
+        $(#[$doc])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+        pub struct $name(usize);
+
+        impl $name {
+            /// The position in the problem's list (and so the column in the solution's table).
+            pub fn index(self) -> usize {
+                self.0
+            }
+        }
+    };
+}
+
+handle! {
+    /// A state of an [`OcpProblem`], from [`OcpProblem::add_state`]; the position in `x` and
+    /// the column of [`crate::Solution::states`].
+    StateId
+}
+handle! {
+    /// A control of an [`OcpProblem`], from [`OcpProblem::add_control`]; the position in `u`
+    /// and the column of [`crate::Solution::controls`].
+    ControlId
+}
+handle! {
+    /// A static parameter of an [`OcpProblem`], from [`OcpProblem::add_parameter`]; the
+    /// position in `p` and in [`crate::Solution::parameters`].
+    ParameterId
+}
+handle! {
+    /// A path constraint of an [`OcpProblem`], from [`OcpProblem::add_path_constraint`]; the
+    /// row [`OcpFunctions::path`] writes.
+    PathId
+}
+handle! {
+    /// A boundary constraint of an [`OcpProblem`], from
+    /// [`OcpProblem::add_boundary_constraint`]; the row [`OcpFunctions::boundary`] writes.
+    BoundaryId
+}
+handle! {
+    /// A Lagrange term of an [`OcpProblem`], from [`OcpProblem::add_integral`]; the row
+    /// [`OcpFunctions::integrand`] writes.
+    IntegralId
+}
+handle! {
+    /// A Mayer term of an [`OcpProblem`], from [`OcpProblem::add_endpoint_term`]; the row
+    /// [`OcpFunctions::mayer`] writes.
+    EndpointTermId
+}
+
 /// An optimal control problem in physical units (serialisable; functions supplied separately).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct OcpProblem {
@@ -131,14 +184,14 @@ impl OcpProblem {
             endpoint_terms: Vec::new(),
         }
     }
-    /// Adds a state with phase bounds, initial and final bounds; returns its index.
+    /// Adds a state with phase bounds, initial and final bounds; returns its handle.
     pub fn add_state(
         &mut self,
         name: &str,
         bounds: Bounds,
         initial: Bounds,
         final_: Bounds,
-    ) -> usize {
+    ) -> StateId {
         self.states.push(StateInfo {
             name: name.into(),
             bounds,
@@ -146,45 +199,51 @@ impl OcpProblem {
             final_,
             scale: None,
         });
-        self.states.len() - 1
+        StateId(self.states.len() - 1)
     }
-    pub fn add_control(&mut self, name: &str, bounds: Bounds) -> usize {
+    /// Adds a control with its bounds; returns its handle.
+    pub fn add_control(&mut self, name: &str, bounds: Bounds) -> ControlId {
         self.controls.push(VariableInfo {
             name: name.into(),
             bounds,
             scale: None,
         });
-        self.controls.len() - 1
+        ControlId(self.controls.len() - 1)
     }
-    pub fn add_parameter(&mut self, name: &str, bounds: Bounds) -> usize {
+    /// Adds a static parameter with its bounds; returns its handle.
+    pub fn add_parameter(&mut self, name: &str, bounds: Bounds) -> ParameterId {
         self.parameters.push(VariableInfo {
             name: name.into(),
             bounds,
             scale: None,
         });
-        self.parameters.len() - 1
+        ParameterId(self.parameters.len() - 1)
     }
-    pub fn add_path_constraint(&mut self, name: &str, bounds: Bounds) -> usize {
+    /// Adds a path constraint row with its bounds; returns its handle.
+    pub fn add_path_constraint(&mut self, name: &str, bounds: Bounds) -> PathId {
         self.path.push(ConstraintInfo {
             name: name.into(),
             bounds,
         });
-        self.path.len() - 1
+        PathId(self.path.len() - 1)
     }
-    pub fn add_boundary_constraint(&mut self, name: &str, bounds: Bounds) -> usize {
+    /// Adds a boundary constraint row with its bounds; returns its handle.
+    pub fn add_boundary_constraint(&mut self, name: &str, bounds: Bounds) -> BoundaryId {
         self.boundary.push(ConstraintInfo {
             name: name.into(),
             bounds,
         });
-        self.boundary.len() - 1
+        BoundaryId(self.boundary.len() - 1)
     }
-    pub fn add_integral(&mut self, name: &str) -> usize {
+    /// Adds a Lagrange term; returns its handle.
+    pub fn add_integral(&mut self, name: &str) -> IntegralId {
         self.integrals.push(name.into());
-        self.integrals.len() - 1
+        IntegralId(self.integrals.len() - 1)
     }
-    pub fn add_endpoint_term(&mut self, name: &str) -> usize {
+    /// Adds a Mayer term; returns its handle.
+    pub fn add_endpoint_term(&mut self, name: &str) -> EndpointTermId {
         self.endpoint_terms.push(name.into());
-        self.endpoint_terms.len() - 1
+        EndpointTermId(self.endpoint_terms.len() - 1)
     }
     pub fn num_states(&self) -> usize {
         self.states.len()

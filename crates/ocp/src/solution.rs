@@ -3,7 +3,7 @@
 //! the JSON summary. Files are written atomically (`atomic_file`).
 
 use crate::nlp::{NlpResult, SolveStatus};
-use crate::problem::{DynamicsForm, OcpFunctions};
+use crate::problem::{ControlId, DynamicsForm, OcpFunctions, ParameterId, StateId};
 use crate::transcription::{EvalTiming, RowGroup, RowViolation, Transcribed};
 use crate::OcpError;
 use serde::Serialize;
@@ -258,6 +258,26 @@ impl Solution {
             largest_violations,
             exact_hessian_from: None,
         }
+    }
+
+    /// The state's column over [`Self::states`]' times (`id` from the solved problem).
+    pub fn state(&self, id: StateId) -> Vec<f64> {
+        self.states.rows.iter().map(|r| r[id.index()]).collect()
+    }
+
+    /// The control's column over [`Self::controls`]' times (`id` from the solved problem).
+    pub fn control(&self, id: ControlId) -> Vec<f64> {
+        self.controls.rows.iter().map(|r| r[id.index()]).collect()
+    }
+
+    /// The parameter's value (`id` from the solved problem).
+    pub fn parameter(&self, id: ParameterId) -> f64 {
+        self.parameters[id.index()].1
+    }
+
+    /// The most violated constraint rows of the returned point by name, largest (scaled) first.
+    pub fn constraint_violation(&self) -> &[RowViolation] {
+        &self.largest_violations
     }
 
     /// The JSON summary: status, partial flag, iterations, objective and its terms, final time,
