@@ -262,12 +262,12 @@ impl Solution {
 
     /// The state's column over [`Self::states`]' times (`id` from the solved problem).
     pub fn state(&self, id: StateId) -> Vec<f64> {
-        self.states.rows.iter().map(|r| r[id.index()]).collect()
+        self.states.data.iter().map(|r| r[id.index()]).collect()
     }
 
     /// The control's column over [`Self::controls`]' times (`id` from the solved problem).
     pub fn control(&self, id: ControlId) -> Vec<f64> {
-        self.controls.rows.iter().map(|r| r[id.index()]).collect()
+        self.controls.data.iter().map(|r| r[id.index()]).collect()
     }
 
     /// The parameter's value (`id` from the solved problem).
