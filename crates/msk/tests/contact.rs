@@ -5,32 +5,16 @@
 use model::contact::SmoothContactParameters;
 use model::multibody::{forward_kinematics, station_position, Data};
 use msk::contact::MeasuredFrame;
-use msk::{FootContact, StudySphere};
+use msk::FootContact;
 use spatial::Vec3;
-use std::path::Path;
+
+mod common;
 
 #[test]
 fn fitted_floor_heights_recover_each_foots_known_floor() {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/haralabidis2022_sprint/sprinter_hamner37dof_contact.osim");
-    let model = osim::model_reader::read_model(&path).unwrap();
+    let model = common::sprinter();
     let nq = model.nq();
-    // Two spheres per foot: a heel and a forefoot centre (the calibrated right_6 and right_1).
-    let spheres: Vec<StudySphere> = [
-        ("calcn_r", [0.12, -0.028245, 0.0], 0),
-        ("toes_r", [0.07, -0.03, -0.0286], 0),
-        ("calcn_l", [0.12, -0.028245, 0.0], 1),
-        ("toes_l", [0.07, -0.03, 0.0286], 1),
-    ]
-    .iter()
-    .map(|(body, location, foot)| StudySphere {
-        name: format!("{body}_sphere"),
-        body: model.body_id(body).unwrap(),
-        location: *location,
-        radius: 0.02,
-        foot: *foot,
-    })
-    .collect();
+    let spheres = common::heel_and_toe_spheres(&model);
     let mut contact = FootContact {
         feet: vec!["r".into(), "l".into()],
         spheres,

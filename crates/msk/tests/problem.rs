@@ -12,17 +12,12 @@ use msk::goals::{control_minimisation, coordinate_tracking, TrackedCoordinate};
 use msk::{BoundsRules, MskModel, MskProblem, Reference};
 use ocp::{FinalTime, OcpFunctions, Point};
 use spatial::Vec3;
-use std::path::Path;
 
-fn sprinter() -> model::Model {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/haralabidis2022_sprint/sprinter_hamner37dof_contact.osim");
-    osim::model_reader::read_model(&path).unwrap()
-}
+mod common;
 
 #[test]
 fn rows_equal_the_model_functions_called_directly() {
-    let multibody = sprinter();
+    let multibody = common::sprinter();
     let nq = multibody.nq();
     let mut m = MskModel::new(multibody.clone(), DeGrooteSettings::haralabidis2022());
     m.add_actuator(CoordinateActuator::reserve("knee_angle_r", 10.0).unwrap())
@@ -154,25 +149,11 @@ fn rows_equal_the_model_functions_called_directly() {
 fn grf_controls_per_sphere_carry_the_ground_in_the_skeletal_dynamics() {
     use model::contact::SmoothContactParameters;
     use msk::goals::{grf_tracking, TrackedGrf};
-    use msk::{FootContact, GrfControls, StudySphere};
+    use msk::{FootContact, GrfControls};
 
-    let multibody = sprinter();
+    let multibody = common::sprinter();
     let nq = multibody.nq();
-    let spheres: Vec<StudySphere> = [
-        ("calcn_r", [0.12, -0.028245, 0.0], 0),
-        ("toes_r", [0.07, -0.03, -0.0286], 0),
-        ("calcn_l", [0.12, -0.028245, 0.0], 1),
-        ("toes_l", [0.07, -0.03, 0.0286], 1),
-    ]
-    .iter()
-    .map(|(body, location, foot)| StudySphere {
-        name: format!("{body}_sphere"),
-        body: multibody.body_id(body).unwrap(),
-        location: *location,
-        radius: 0.02,
-        foot: *foot,
-    })
-    .collect();
+    let spheres = common::heel_and_toe_spheres(&multibody);
     let q: Vec<f64> = (0..nq).map(|i| 0.05 * ((i as f64) * 0.7).sin()).collect();
     let v: Vec<f64> = (0..nq).map(|i| 0.3 * ((i as f64) * 1.3).cos()).collect();
     // Each foot's floor 8 mm into its lowest sphere, so that every foot is loaded.
