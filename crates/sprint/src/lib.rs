@@ -6,7 +6,7 @@
 pub mod anthropometry;
 pub mod demo;
 pub mod html_report;
-pub mod moco2d;
+pub mod moco_trajectory;
 pub mod muscle_tracking;
 pub mod outcomes;
 pub mod output;

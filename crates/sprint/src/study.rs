@@ -9,7 +9,7 @@
 //!
 //! **`kind`** is the one key every study file may carry, whatever its kind ([`StudyKind`]):
 //! `"torque-driven-stance"` (this file's keys; the default when absent) or `"moco-2d-walking"`
-//! (OpenSim Moco's 2D walking example, keys in [`crate::moco2d`]). `sprintsim track` reads it
+//! (OpenSim Moco's 2D walking example, keys in `validation::moco2d`). `sprintsim track` reads it
 //! first ([`StudyKind::of_file`]) to choose the reader.
 //!
 //! ```toml
@@ -156,7 +156,7 @@ pub enum StudyKind {
     #[serde(rename = "torque-driven-stance")]
     TorqueDrivenStance,
     /// OpenSim Moco's 2D walking tracking example, a validation against Moco:
-    /// [`crate::moco2d::Moco2dConfig`].
+    /// `validation::moco2d::Moco2dConfig`.
     #[serde(rename = "moco-2d-walking")]
     Moco2dWalking,
     /// The 2022 paper's muscle-driven tracking: [`crate::muscle_tracking::MuscleTrackingStudy`].

@@ -101,11 +101,11 @@ pub fn exec_track(args: TrackArgs, shell: &mut Shell) -> anyhow::Result<i32> {
     let stop = ocp::interrupt::sigint_flag();
     match kind {
         StudyKind::Moco2dWalking => {
-            let config = sprint::moco2d::Moco2dConfig::read(&args.study)?;
+            let config = validation::moco2d::Moco2dConfig::read(&args.study)?;
             set_blas_threads(sprint::study::blas_threads(&config.solver.ipopt));
             let mut sink = |info: &ocp::IterationInfo| shell.progress(iteration_line(info));
             let outcome =
-                sprint::moco2d::run_moco2d(&args.study, &args.output, &mut sink, Some(stop))?;
+                validation::moco2d::run_moco2d(&args.study, &args.output, &mut sink, Some(stop))?;
             shell.status(
                 "Finished",
                 format!(

@@ -412,7 +412,7 @@ pub(crate) fn write_table(
 
 /// A foot's ground reaction: force (N), centre of pressure on its floor (m) and free moment
 /// (N·m), ground frame.
-pub(crate) type FootWrench = ([f64; 3], [f64; 3], [f64; 3]);
+pub type FootWrench = ([f64; 3], [f64; 3], [f64; 3]);
 
 /// OpenSim's GRF column labels for `n_feet` feet (`ground_force_v{x,y,z}`, `ground_force_p…`,
 /// `ground_torque_…`; the second foot's prefixed `1_`, and so on), as `ExternalLoads` reads them.
@@ -429,8 +429,8 @@ pub(crate) fn opensim_grf_labels(n_feet: usize) -> Vec<String> {
     labels
 }
 
-/// The column prefix of foot `fi` in [`opensim_grf_labels`].
-pub(crate) fn grf_prefix(fi: usize) -> String {
+/// The column prefix of foot `fi` in the labels of the OpenSim GRF table (`opensim_grf_labels`).
+pub fn grf_prefix(fi: usize) -> String {
     if fi == 0 {
         String::new()
     } else {
@@ -449,7 +449,7 @@ pub(crate) fn opensim_grf_row(wrenches: &[FootWrench]) -> Vec<f64> {
 /// Writes the simulated GRF `wrenches` (a row per `time`) as OpenSim's external-loads table
 /// `dir/grf_file` and, beside it, the ExternalLoads file `dir/xml_file` that applies each
 /// `(name, body, column prefix)` of `loads`; returns both paths.
-pub(crate) fn write_grf_external_loads(
+pub fn write_grf_external_loads(
     dir: &Path,
     grf_file: &str,
     xml_file: &str,
@@ -478,7 +478,7 @@ pub(crate) fn write_grf_external_loads(
 
 /// Each foot's arrow for the report's animation: its force from its centre of pressure while
 /// the vertical force exceeds `threshold_n`.
-pub(crate) fn force_tracks(
+pub fn force_tracks(
     labels: &[String],
     wrenches: &[Vec<FootWrench>],
     threshold_n: f64,
@@ -502,7 +502,7 @@ pub(crate) fn force_tracks(
 /// Per-foot resultant (force, centre of pressure on the floor, free moment about +y) of the
 /// spheres' (force, point) pairs, `feet_of_spheres` naming each sphere's foot, each foot on its
 /// own floor `y = floor_heights[foot]`.
-pub(crate) fn foot_wrench(
+pub fn foot_wrench(
     sphere_forces: &[([f64; 3], [f64; 3])],
     feet_of_spheres: &[usize],
     floor_heights: &[f64],
@@ -1111,7 +1111,7 @@ fn write_outputs(
 }
 
 /// `convergence.csv`: one row per IPOPT iteration.
-pub(crate) fn convergence_csv(history: &[IterationInfo]) -> String {
+pub fn convergence_csv(history: &[IterationInfo]) -> String {
     let mut out = String::from(
         "iteration,objective,primal_infeasibility,dual_infeasibility,mu,restoration,elapsed_s\n",
     );
@@ -1234,7 +1234,7 @@ pub fn moco_trajectory(
         .zip(&st.data)
         .enumerate()
         .map(|(r, (&t, x))| {
-            let cr = crate::moco2d::control_row(ct, t);
+            let cr = crate::moco_trajectory::control_row(ct, t);
             let states = x.iter().take(state_labels.len()).copied();
             let controls = control_columns
                 .iter()
@@ -1252,7 +1252,7 @@ pub fn moco_trajectory(
         time: st.time.clone(),
         data,
         in_degrees: Some(false),
-        metadata: crate::moco2d::moco_header(
+        metadata: crate::moco_trajectory::moco_header(
             controls.len(),
             derivatives.len(),
             solution.parameters.len(),

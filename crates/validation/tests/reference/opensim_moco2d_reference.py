@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Reference values for crates/sprint/tests/moco2d.rs, computed by OpenSim 4.6 on 2D_gait.osim.
+"""Reference values for crates/validation/tests/moco2d.rs, computed by OpenSim 4.6 on 2D_gait.osim.
 
 At three states of Moco's own trapezoidal solution of the 2D walking example (rows 0, 20, 40
 of moco_trapezoidal_solution.sto, written by benches/moco_2d_walking.py): every muscle's

@@ -58,7 +58,6 @@
 //!   to end at 0.47008934 s and MocoTrack then rejects the later time, so the file uses 0.47 s
 //!   (the value the data README's Moco timing used).
 
-use crate::study::StudyKind;
 use model::contact::{
     smooth_sphere_half_space_force, HalfSpace, SmoothContactParameters, SphereKinematics,
 };
@@ -74,6 +73,8 @@ use ocp::{
 use serde::{Deserialize, Serialize};
 use signal::gcv::{GcvCriterion, GcvSpline};
 use spatial::{Mat3, Scalar, Vec3};
+use sprint::moco_trajectory::{control_row, moco_header};
+use sprint::study::StudyKind;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
@@ -91,7 +92,7 @@ pub enum Moco2dError {
     /// Unreadable, not UTF-8, TOML syntax, an unknown key or a wrong type: names line,
     /// column and key.
     #[error(transparent)]
-    Toml(#[from] crate::toml_file::TomlFileError),
+    Toml(#[from] sprint::toml_file::TomlFileError),
     #[error("`{path}`: kind is `{found}`, expected `moco-2d-walking`")]
     WrongKind { path: PathBuf, found: StudyKind },
     #[error("`{path}`: {message}")]
@@ -184,7 +185,7 @@ pub struct SolverConfig {
     pub hand_over_infeasibility: f64,
     /// Further IPOPT options by name (`[solver.ipopt]`), set last.
     #[serde(default)]
-    pub ipopt: BTreeMap<String, crate::study::IpoptValue>,
+    pub ipopt: BTreeMap<String, sprint::study::IpoptValue>,
 }
 
 fn default_mu_strategy() -> String {
@@ -222,7 +223,7 @@ impl Moco2dConfig {
     /// Reads and checks a problem file. Errors name the file; an unknown or missing key, a
     /// value of the wrong type and malformed TOML also give toml's line, column and key.
     pub fn read(path: &Path) -> Result<Self, Moco2dError> {
-        let mut cfg: Moco2dConfig = crate::toml_file::load(path)?;
+        let mut cfg: Moco2dConfig = sprint::toml_file::load(path)?;
         cfg.source = path.to_path_buf();
         if cfg.kind != StudyKind::Moco2dWalking {
             return Err(Moco2dError::WrongKind {
@@ -1055,7 +1056,7 @@ impl Moco2dProblem {
 
     /// Each contact group's ground reaction (force, centre of pressure on the floor, free moment)
     /// at the state `x` (coordinates then speeds), for the report's animation.
-    pub fn ground_reactions(&self, x: &[f64]) -> Vec<crate::tracking::FootWrench> {
+    pub fn ground_reactions(&self, x: &[f64]) -> Vec<sprint::tracking::FootWrench> {
         let nq = self.model.nq();
         let mut data = Data::<f64>::new(&self.model);
         forward_kinematics(&self.model, &mut data, &x[..nq], &x[nq..2 * nq]);
@@ -1078,7 +1079,7 @@ impl Moco2dProblem {
             .contacts
             .first()
             .map_or(0.0, |c| c.half_space.point_in_world[1]);
-        crate::tracking::foot_wrench(&spheres, &group_of, &vec![floor; self.groups.len()])
+        sprint::tracking::foot_wrench(&spheres, &group_of, &vec![floor; self.groups.len()])
     }
 
     /// Muscle-tendon length and lengthening speed of muscle `m` (after forward kinematics);
@@ -1609,7 +1610,7 @@ pub fn solve_and_write(
     if cfg.solver.ipopt_gradient_scaling {
         s.set_str("nlp_scaling_method", "gradient-based");
     }
-    crate::study::apply_ipopt_options(s, &cfg.solver.ipopt);
+    sprint::study::apply_ipopt_options(s, &cfg.solver.ipopt);
     let mut recorder = Recorder {
         inner: progress,
         last: IterationInfo::default(),
@@ -1649,7 +1650,7 @@ pub fn solve_and_write(
     // The simulated GRF of each contact group with its centre of pressure, as OpenSim's
     // external loads, applied to the body of the group's first sphere.
     let grf_name = "moco_2d_walking_grf.mot";
-    let wrenches: Vec<Vec<crate::tracking::FootWrench>> = solution
+    let wrenches: Vec<Vec<sprint::tracking::FootWrench>> = solution
         .states
         .data
         .iter()
@@ -1664,11 +1665,11 @@ pub fn solve_and_write(
             Some((
                 name.clone(),
                 problem.model.bodies[sphere.body.0].name.clone(),
-                crate::tracking::grf_prefix(g),
+                sprint::tracking::grf_prefix(g),
             ))
         })
         .collect();
-    crate::tracking::write_grf_external_loads(
+    sprint::tracking::write_grf_external_loads(
         output_dir,
         grf_name,
         "moco_2d_walking_grf_external_loads.xml",
@@ -1735,7 +1736,7 @@ fn write_report(
     history: &[IterationInfo],
     dir: &Path,
 ) -> Result<(), Moco2dError> {
-    use crate::html_report::{
+    use sprint::html_report::{
         describe_file, Line, LineKind, Panel, PlotGroup, ReportData, Section,
     };
     let write = |name: &str, text: &str| {
@@ -1745,7 +1746,7 @@ fn write_report(
     };
     write(
         "convergence.csv",
-        &crate::tracking::convergence_csv(history),
+        &sprint::tracking::convergence_csv(history),
     )?;
     let names = problem.names();
     let nq = problem.nq();
@@ -1757,7 +1758,7 @@ fn write_report(
     };
     let coordinates = (0..nq)
         .map(|c| {
-            let rotational = crate::tracking::experiment::is_rotational(&problem.model, c);
+            let rotational = sprint::tracking::experiment::is_rotational(&problem.model, c);
             let (unit, scale, min_span) = if rotational {
                 ("deg", 180.0 / std::f64::consts::PI, 2.0)
             } else {
@@ -1852,9 +1853,9 @@ fn write_report(
             outcome.transcription, outcome.mesh_intervals
         ),
         rmse: None,
-        reference: crate::report::RmseTable::ABSTRACT_2018,
+        reference: sprint::report::RmseTable::ABSTRACT_2018,
         residuals: None,
-        solver: crate::tracking::SolverSummary::of(
+        solver: sprint::tracking::SolverSummary::of(
             solution,
             st.column_labels.len() * st.time.len()
                 + solution.controls.column_labels.len() * solution.controls.time.len()
@@ -1877,14 +1878,14 @@ fn write_report(
         ],
         stances: Vec::new(),
         animation: Some(
-            crate::html_report::Animation::from_motion(
+            sprint::html_report::Animation::from_motion(
                 &problem.model,
                 &st.time,
                 &st.data.iter().map(|r| r[..nq].to_vec()).collect::<Vec<_>>(),
                 0.0,
             )
             .with_forces(
-                crate::tracking::force_tracks(
+                sprint::tracking::force_tracks(
                     &problem
                         .groups
                         .iter()
@@ -1932,7 +1933,7 @@ fn write_report(
         ],
         files,
     };
-    write("report.html", &crate::html_report::render(&data))
+    write("report.html", &sprint::html_report::render(&data))
 }
 
 /// Vertical force (N) above which a contact group's reaction is drawn in the animation (the
@@ -1977,42 +1978,6 @@ pub fn moco_trajectory(
         in_degrees: Some(false),
         metadata,
     }
-}
-
-/// The header entries of a MocoTrajectory after OpenSim's own (`MocoTrajectory::write`): the
-/// `num_*` counts `MocoTrajectory(filepath)` reads, the data type and the OpenSim version.
-pub(crate) fn moco_header(
-    controls: usize,
-    derivatives: usize,
-    parameters: usize,
-    states: usize,
-) -> Vec<(String, String)> {
-    [
-        ("num_controls", controls.to_string()),
-        ("num_derivatives", derivatives.to_string()),
-        ("num_input_controls", "0".into()),
-        ("num_multipliers", "0".into()),
-        ("num_parameters", parameters.to_string()),
-        ("num_slacks", "0".into()),
-        ("num_states", states.to_string()),
-        ("DataType", "double".into()),
-        ("OpenSimVersion", "4.6".into()),
-    ]
-    .into_iter()
-    .map(|(k, v)| (k.to_string(), v))
-    .collect()
-}
-
-/// The control row in effect at `t`: the exact time if present, else the last row at or before.
-pub(crate) fn control_row(ct: &ocp::Table, t: f64) -> Option<usize> {
-    if ct.time.is_empty() {
-        return None;
-    }
-    if let Some(k) = ct.time.iter().position(|&x| (x - t).abs() < 1e-12) {
-        return Some(k);
-    }
-    let k = ct.time.partition_point(|&x| x <= t);
-    Some(k.saturating_sub(1).min(ct.time.len() - 1))
 }
 
 /// RMS of each tracked state against its reference and of each tracked GRF component, over the

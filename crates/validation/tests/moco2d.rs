@@ -5,8 +5,8 @@
 //! generalized forces and sphere contact forces at three states of Moco's solution; Moco's
 //! filtered tracking reference (`gaitTracking_tracked_states.sto`); Moco's tracking errors.
 
-use sprint::moco2d::{Moco2dConfig, Moco2dProblem};
 use std::path::{Path, PathBuf};
+use validation::moco2d::{Moco2dConfig, Moco2dProblem};
 
 fn example() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/moco_2d_walking.toml")
@@ -242,7 +242,7 @@ fn symmetry_pairs_are_the_examples() {
 /// coordinate and a contact force the model lacks, with the key they are under.
 #[test]
 fn bad_problem_files_name_the_file_and_the_key() {
-    use sprint::moco2d::Moco2dError;
+    use validation::moco2d::Moco2dError;
     let text = std::fs::read_to_string(example()).unwrap();
     let dir = std::env::temp_dir().join(format!("sprintsim_moco2d_bad_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -373,7 +373,8 @@ fn example_ends_feasible_and_tracks_like_moco() {
     let out_dir =
         std::env::temp_dir().join(format!("sprintsim_moco2d_test_{}", std::process::id()));
     let mut sink = ocp::NoProgress;
-    let outcome = sprint::moco2d::solve_and_write(&p, &out_dir, &mut sink, None).expect("solved");
+    let outcome =
+        validation::moco2d::solve_and_write(&p, &out_dir, &mut sink, None).expect("solved");
     eprintln!(
         "status {} after {} iterations, objective {}, {:.1} s",
         outcome.status, outcome.iterations, outcome.objective, outcome.wall_time_s
