@@ -590,12 +590,14 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
         ok
     }
 
-    /// Keeps the best iterate seen: smallest scaled constraint violation, then (among
-    /// points within 1e-6 of feasibility) the lowest objective.
+    /// Keeps the best iterate seen: among points whose scaled constraint violation is within
+    /// IPOPT's default `constr_viol_tol` (1e-4), the lowest objective; until one is, the
+    /// smallest violation. A stricter threshold keeps, from a long solve whose iterates hover
+    /// near feasibility, an early point with a far higher objective.
     pub(super) fn track_best(&mut self, x: &[f64]) {
         let viol = self.violation();
         let obj = self.rows_phys[self.layout.rows.len()];
-        const FEASIBLE: f64 = 1e-6;
+        const FEASIBLE: f64 = 1e-4;
         let better = match &self.best {
             None => true,
             Some((bv, bo, _)) => {
