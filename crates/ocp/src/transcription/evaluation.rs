@@ -590,23 +590,13 @@ impl<'f, F: OcpFunctions> Transcribed<'f, F> {
         ok
     }
 
-    /// Keeps the best iterate seen: among points whose scaled constraint violation is within
-    /// IPOPT's default `constr_viol_tol` (1e-4), the lowest objective; until one is, the
-    /// smallest violation. A stricter threshold keeps, from a long solve whose iterates hover
-    /// near feasibility, an early point with a far higher objective.
+    /// Keeps the best iterate seen ([`better_iterate`]).
     pub(super) fn track_best(&mut self, x: &[f64]) {
         let viol = self.violation();
         let obj = self.rows_phys[self.layout.rows.len()];
-        const FEASIBLE: f64 = 1e-4;
         let better = match &self.best {
             None => true,
-            Some((bv, bo, _)) => {
-                if viol <= FEASIBLE && *bv <= FEASIBLE {
-                    obj < *bo
-                } else {
-                    viol < *bv
-                }
-            }
+            Some((bv, bo, _)) => better_iterate((viol, obj), (*bv, *bo)),
         };
         if better {
             match &mut self.best {
@@ -692,5 +682,41 @@ impl<F: OcpFunctions> Nlp for Transcribed<'_, F> {
     }
     fn eval_h(&mut self, x: &[f64], obj_factor: f64, lambda: &[f64], values: &mut [f64]) -> bool {
         self.evaluate_hessian(x, obj_factor, lambda, values)
+    }
+}
+
+/// Scaled constraint violation within which a point counts as feasible for the best iterate:
+/// IPOPT's default `constr_viol_tol`.
+const BEST_ITERATE_FEASIBLE: f64 = 1e-4;
+
+/// Whether a point (violation, objective) beats the best so far: among points within
+/// [`BEST_ITERATE_FEASIBLE`], the lower objective; otherwise the smaller violation. A stricter
+/// threshold keeps, from a long solve whose iterates hover near feasibility, an early point
+/// with a far higher objective.
+fn better_iterate(candidate: (f64, f64), best: (f64, f64)) -> bool {
+    let feasible = |v: f64| v <= BEST_ITERATE_FEASIBLE;
+    match (feasible(candidate.0), feasible(best.0)) {
+        (true, true) => candidate.1 < best.1,
+        (true, false) => true,
+        (false, true) => false,
+        (false, false) => candidate.0 < best.0,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::better_iterate;
+
+    #[test]
+    fn the_best_iterate_is_the_lowest_objective_among_nearly_feasible_points() {
+        // Both within IPOPT's default constraint tolerance: the objective decides.
+        assert!(better_iterate((5e-5, 0.47), (2e-6, 0.99)));
+        assert!(!better_iterate((2e-6, 0.99), (5e-5, 0.47)));
+        // A feasible point beats an infeasible one whatever their objectives.
+        assert!(better_iterate((1e-4, 10.0), (2e-4, 0.1)));
+        assert!(!better_iterate((2e-4, 0.1), (1e-4, 10.0)));
+        // Neither feasible: the smaller violation.
+        assert!(better_iterate((1e-3, 5.0), (1e-2, 0.1)));
+        assert!(!better_iterate((1e-2, 0.1), (1e-3, 5.0)));
     }
 }
