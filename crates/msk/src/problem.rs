@@ -438,13 +438,9 @@ impl MskProblem {
 
     /// Per-foot sums of the GRF controls u_GRF (N), in the order of the contact's feet.
     pub fn foot_grf_controls(&self, u: &[f64]) -> Vec<[f64; 3]> {
-        let mut feet = vec![[0.0; 3]; self.n_feet];
-        for (k, &f) in self.grf_point_foot.iter().enumerate() {
-            for (axis, total) in feet[f].iter_mut().enumerate() {
-                *total += u[self.layout.grf.at(3 * k + axis)];
-            }
-        }
-        feet
+        (0..self.n_feet)
+            .map(|foot| std::array::from_fn(|axis| self.foot_grf(u, foot, axis)))
+            .collect()
     }
 
     /// Per-foot GRF control of one axis, summed over the foot's points (generic).

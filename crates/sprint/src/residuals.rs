@@ -184,7 +184,7 @@ impl Serialize for Residuals {
 }
 
 /// √(∫v² dt / T) by the trapezoidal rule; |v| for a single sample.
-fn rms(time: &[f64], v: &[f64]) -> f64 {
+pub(crate) fn rms(time: &[f64], v: &[f64]) -> f64 {
     if v.len() < 2 {
         return v.first().map_or(0.0, |x| x.abs());
     }

@@ -18,7 +18,7 @@ mod saved_run;
 
 pub use config::{BoundsRule, MuscleTrackingStudy};
 
-pub use saved_run::{read_saved_run, SavedRun};
+pub use saved_run::{controls_at_nodes, read_saved_run, SavedRun};
 
 use crate::plot::{spans_above, Figure, Series, Span};
 use crate::study::{apply_ipopt_options, Foot};
@@ -103,7 +103,8 @@ pub struct MuscleTrackingOutcome {
     pub files: Vec<PathBuf>,
 }
 
-/// Peak |value| and RMS of a signal over its samples.
+/// Peak |value| and RMS of a signal, the RMS weighted by time as the residuals' are (the
+/// collocation times are uneven).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct PeakRms {
     pub peak: f64,
@@ -111,16 +112,10 @@ pub struct PeakRms {
 }
 
 impl PeakRms {
-    fn of(values: impl Iterator<Item = f64>) -> Self {
-        let (mut peak, mut sum, mut n) = (0.0f64, 0.0, 0usize);
-        for v in values {
-            peak = peak.max(v.abs());
-            sum += v * v;
-            n += 1;
-        }
+    fn of(time: &[f64], values: &[f64]) -> Self {
         Self {
-            peak,
-            rms: if n == 0 { 0.0 } else { (sum / n as f64).sqrt() },
+            peak: values.iter().fold(0.0, |m: f64, v| m.max(v.abs())),
+            rms: crate::residuals::rms(time, values),
         }
     }
 }
@@ -1281,8 +1276,9 @@ fn write_outputs(
         data_pelvis_residuals: pelvis
             .iter()
             .map(|&c| {
-                let rows = prepared.id_moments.iter().map(|r| r[c]);
-                (coord_names[c].clone(), PeakRms::of(rows))
+                let values: Vec<f64> = prepared.id_moments.iter().map(|r| r[c]).collect();
+                let rms = PeakRms::of(&prepared.exp.target_times, &values);
+                (coord_names[c].clone(), rms)
             })
             .collect(),
         goals,

@@ -92,21 +92,26 @@ pub fn read_saved_run(dir: &Path, name: &str, p: &MskProblem) -> Result<SavedRun
     if u_starts.is_empty() || x.len() < 2 {
         return Err(input_err(&states_path, "has fewer than two rows"));
     }
-    // Each node's interval: the last interval start at or before it (the final node belongs
-    // to the last interval).
-    let u = states
-        .time
-        .iter()
-        .map(|&t| {
-            let k = controls
-                .time
-                .partition_point(|&s| s <= t + 1e-9 * (1.0 + t.abs()));
-            u_starts[k.clamp(1, u_starts.len()) - 1].clone()
-        })
-        .collect();
+    let u = controls_at_nodes(&states.time, &controls.time, &u_starts);
     Ok(SavedRun {
         time: states.time,
         x,
         u,
     })
+}
+
+/// Each node's control: that of its interval, the last interval start at or before the node
+/// (the final node belongs to the last interval). `controls` has one row per `control_time`.
+pub fn controls_at_nodes(
+    node_time: &[f64],
+    control_time: &[f64],
+    controls: &[Vec<f64>],
+) -> Vec<Vec<f64>> {
+    node_time
+        .iter()
+        .map(|&t| {
+            let k = control_time.partition_point(|&s| s <= t + 1e-9 * (1.0 + t.abs()));
+            controls[k.clamp(1, controls.len()) - 1].clone()
+        })
+        .collect()
 }

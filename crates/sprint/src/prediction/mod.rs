@@ -22,8 +22,8 @@ pub mod study;
 pub use config::PredictionStudy;
 
 use crate::muscle_tracking::{
-    acceleration_normalisations, add_effort_and_control_goals, build_model, data_bounds,
-    ipopt_settings, net_moment_labels, ocp_settings, read_saved_run, ModelParts,
+    acceleration_normalisations, add_effort_and_control_goals, build_model, controls_at_nodes,
+    data_bounds, ipopt_settings, net_moment_labels, ocp_settings, read_saved_run, ModelParts,
     MuscleTrackingStudy,
 };
 use crate::outcomes::{FootSeries, Outcomes, Trajectory};
@@ -357,13 +357,7 @@ pub fn run_prediction(
     let t_x = &solution.states.time;
     let t_u = &solution.controls.time;
     let xs = &solution.states.data;
-    let us: Vec<Vec<f64>> = t_x
-        .iter()
-        .map(|&t| {
-            let k = t_u.partition_point(|&s| s <= t + 1e-9 * (1.0 + t.abs()));
-            solution.controls.data[k.clamp(1, t_u.len()) - 1].clone()
-        })
-        .collect();
+    let us = controls_at_nodes(t_x, t_u, &solution.controls.data);
     let threshold = tracking.window.threshold_n;
     let outcomes = outcomes_of(&p, t_x, xs, &us, threshold)?;
     let tracking_outcomes = outcomes_of(&p, &run.time, &run.x, &run.u, threshold)?;
