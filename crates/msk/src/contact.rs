@@ -8,6 +8,10 @@
 //! centimetres deeper than the other's. [`FootContact::fit_floor_heights`] finds, for each
 //! foot, the height at which the fixed spheres best reproduce that foot's measured vertical
 //! force at the measured kinematics.
+//!
+//! The contact model may also be calibrated with the motion ([`FreeContact`], the 2018
+//! abstract's "spheres optimised with the motion"): the sphere centres, the common stiffness
+//! and the common dissipation then are static parameters p of the problem, in that order.
 
 use model::contact::{
     smooth_sphere_half_space_force, HalfSpace, SmoothContactParameters, SphereKinematics,
@@ -16,6 +20,7 @@ use model::multibody::{
     forward_kinematics, station_position, station_velocity, Data, ExternalWrench,
 };
 use model::{BodyId, Model};
+use ocp::Bounds;
 use spatial::{Scalar, Vec3};
 
 /// One contact sphere: OpenSim name, body, centre in the body frame, radius, foot index.
@@ -46,6 +51,18 @@ pub enum GrfControls {
     PerFoot,
 }
 
+/// Which contact parameters are static parameters of the problem, with their bounds; `None`
+/// keeps a group at its value in [`FootContact`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FreeContact {
+    /// Half-widths (m; x, y, z of the body frame) of the box around each sphere's initial centre.
+    pub position_box_m: Option<[f64; 3]>,
+    /// Bounds of the common stiffness (N/m).
+    pub stiffness: Option<[f64; 2]>,
+    /// Bounds of the common dissipation (s/m).
+    pub dissipation: Option<[f64; 2]>,
+}
+
 /// The spheres, the feet they belong to (names, e.g. `r`, `l`), each foot's floor, the
 /// parameters and the formulation of the GRF controls.
 #[derive(Clone, Debug, PartialEq)]
@@ -54,8 +71,10 @@ pub struct FootContact {
     pub spheres: Vec<StudySphere>,
     /// Floor plane y = height (normal +y) under each foot of [`FootContact::feet`].
     pub floor_heights_m: Vec<f64>,
+    /// The parameters, and the initial values of the free ones.
     pub parameters: SmoothContactParameters<f64>,
     pub grf_controls: GrfControls,
+    pub free: FreeContact,
 }
 
 /// One measured frame for [`FootContact::fit_floor_heights`]: coordinates, speeds and each
@@ -95,21 +114,122 @@ impl FootContact {
         }
     }
 
+    /// Names of the static parameters ([`FreeContact`]): `<sphere>_x`, `_y`, `_z` of every
+    /// sphere, `stiffness`, `dissipation`.
+    pub fn parameter_names(&self) -> Vec<String> {
+        let mut names = Vec::new();
+        if self.free.position_box_m.is_some() {
+            for s in &self.spheres {
+                for axis in ["x", "y", "z"] {
+                    names.push(format!("{}_{axis}", s.name));
+                }
+            }
+        }
+        if self.free.stiffness.is_some() {
+            names.push("stiffness".into());
+        }
+        if self.free.dissipation.is_some() {
+            names.push("dissipation".into());
+        }
+        names
+    }
+
+    /// The static parameters' initial values, in the order of [`FootContact::parameter_names`].
+    pub fn initial_parameters(&self) -> Vec<f64> {
+        let mut p = Vec::new();
+        if self.free.position_box_m.is_some() {
+            for s in &self.spheres {
+                p.extend_from_slice(&s.location);
+            }
+        }
+        if self.free.stiffness.is_some() {
+            p.push(self.parameters.stiffness);
+        }
+        if self.free.dissipation.is_some() {
+            p.push(self.parameters.dissipation);
+        }
+        p
+    }
+
+    /// The static parameters' bounds, in the order of [`FootContact::parameter_names`].
+    pub fn parameter_bounds(&self) -> Vec<Bounds> {
+        let mut b = Vec::new();
+        if let Some(h) = self.free.position_box_m {
+            for s in &self.spheres {
+                for axis in 0..3 {
+                    b.push(Bounds::new(
+                        s.location[axis] - h[axis],
+                        s.location[axis] + h[axis],
+                    ));
+                }
+            }
+        }
+        for range in [self.free.stiffness, self.free.dissipation]
+            .into_iter()
+            .flatten()
+        {
+            b.push(Bounds::new(range[0], range[1]));
+        }
+        b
+    }
+
+    fn stiffness_index(&self) -> usize {
+        if self.free.position_box_m.is_some() {
+            3 * self.spheres.len()
+        } else {
+            0
+        }
+    }
+
+    /// The contact parameters with the free ones read from the static parameters `p`.
+    pub fn parameters_at<T: Scalar>(&self, p: &[T]) -> SmoothContactParameters<T> {
+        let mut c = self.parameters.cast::<T>();
+        let k = self.stiffness_index();
+        if self.free.stiffness.is_some() {
+            c.stiffness = p[k];
+        }
+        if self.free.dissipation.is_some() {
+            c.dissipation = p[k + usize::from(self.free.stiffness.is_some())];
+        }
+        c
+    }
+
+    /// Centre of sphere `s` in its body frame, read from `p` when the centres are free.
+    pub fn sphere_location<T: Scalar>(&self, s: usize, p: &[T]) -> Vec3<T> {
+        if self.free.position_box_m.is_some() {
+            Vec3::new(p[3 * s], p[3 * s + 1], p[3 * s + 2])
+        } else {
+            Vec3::from_f64(Vec3::from_array(self.spheres[s].location))
+        }
+    }
+
+    /// The contact with the free parameters fixed at `p` (for reports of a calibrated model).
+    pub fn calibrated(&self, p: &[f64]) -> FootContact {
+        let mut c = self.clone();
+        c.parameters = self.parameters_at(p);
+        for (s, sphere) in c.spheres.iter_mut().enumerate() {
+            sphere.location = self.sphere_location(s, p).to_array();
+        }
+        c.free = FreeContact::default();
+        c
+    }
+
     /// Every sphere's wrench appended to `ext` and each foot's resultant force into `feet`,
-    /// after a kinematics pass of `data` at (q, q̇).
+    /// after a kinematics pass of `data` at (q, q̇), with the free parameters read from `p`.
     pub fn evaluate<T: Scalar>(
         &self,
         data: &Data<T>,
+        p: &[T],
         ext: &mut Vec<ExternalWrench<T>>,
         feet: &mut [Vec3<T>],
     ) {
-        let params = self.parameters.cast::<T>();
+        let params = self.parameters_at(p);
         for f in feet.iter_mut() {
             *f = Vec3::zero();
         }
-        for sphere in &self.spheres {
+        for (s, sphere) in self.spheres.iter().enumerate() {
             let floor = HalfSpace::floor_y(T::from_f64(self.floor_heights_m[sphere.foot]));
-            let kin = self.kinematics(data, sphere);
+            let kin = self.kinematics(data, sphere, &self.sphere_location(s, p));
             let force = smooth_sphere_half_space_force(&params, &kin, &floor);
             feet[sphere.foot] += force.force_in_world;
             ext.push(ExternalWrench {
@@ -121,11 +241,15 @@ impl FootContact {
         }
     }
 
-    fn kinematics<T: Scalar>(&self, data: &Data<T>, sphere: &StudySphere) -> SphereKinematics<T> {
-        let loc = Vec3::from_f64(Vec3::from_array(sphere.location));
+    fn kinematics<T: Scalar>(
+        &self,
+        data: &Data<T>,
+        sphere: &StudySphere,
+        location: &Vec3<T>,
+    ) -> SphereKinematics<T> {
         SphereKinematics {
-            centre_in_world: station_position(data, sphere.body, &loc),
-            centre_velocity_in_world: station_velocity(data, sphere.body, &loc),
+            centre_in_world: station_position(data, sphere.body, location),
+            centre_velocity_in_world: station_velocity(data, sphere.body, location),
             angular_velocity_in_world: data.angular_velocity[sphere.body.0],
             radius: T::from_f64(sphere.radius),
         }
@@ -151,7 +275,7 @@ impl FootContact {
             kinematics.push(
                 self.spheres
                     .iter()
-                    .map(|s| self.kinematics(&data, s))
+                    .map(|s| self.kinematics(&data, s, &Vec3::from_array(s.location)))
                     .collect(),
             );
         }

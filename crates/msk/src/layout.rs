@@ -80,18 +80,27 @@ pub struct Layout {
 }
 
 impl Layout {
-    pub fn new(nq: usize, n_muscles: usize, n_actuators: usize, n_grf_points: usize) -> Self {
+    /// `implicit`: with the acceleration controls and the skeletal rows
+    /// ([`crate::DynamicsForm::Implicit`]); both blocks are empty otherwise.
+    pub fn new(
+        nq: usize,
+        n_muscles: usize,
+        n_actuators: usize,
+        n_grf_points: usize,
+        implicit: bool,
+    ) -> Self {
+        let n_implicit = if implicit { nq } else { 0 };
         let mut s = Blocks::default();
         let (q, v) = (s.take(nq), s.take(nq));
         let (tendon_force, activation) = (s.take(n_muscles), s.take(n_muscles));
         let mut c = Blocks::default();
         let actuators = c.take(n_actuators);
-        let acceleration = c.take(nq);
+        let acceleration = c.take(n_implicit);
         let tendon_force_rate = c.take(n_muscles);
         let activation_rate = c.take(n_muscles);
         let grf = c.take(3 * n_grf_points);
         let mut p = Blocks::default();
-        let skeletal = p.take(nq);
+        let skeletal = p.take(n_implicit);
         let hill = p.take(n_muscles);
         let deactivation = p.take(n_muscles);
         let activation_bound = p.take(n_muscles);
@@ -125,7 +134,7 @@ mod tests {
     /// Blocks tile each vector without gaps or overlaps, in the documented order.
     #[test]
     fn blocks_tile_the_vectors() {
-        let l = Layout::new(37, 92, 31, 2);
+        let l = Layout::new(37, 92, 31, 2, true);
         assert_eq!(l.n_states, 2 * 37 + 2 * 92);
         assert_eq!(l.tendon_force.start, 74);
         assert_eq!(l.activation.range(), 166..258);
@@ -135,5 +144,9 @@ mod tests {
         let x: Vec<usize> = (0..l.n_states).collect();
         assert_eq!(l.v.of(&x)[0], 37);
         assert_eq!(l.activation.at(91), 257);
+        let e = Layout::new(37, 0, 37, 2, false);
+        assert_eq!((e.acceleration.len, e.skeletal.len), (0, 0));
+        assert_eq!(e.grf.range(), 37..43);
+        assert_eq!((e.n_controls, e.n_path), (43, 6));
     }
 }

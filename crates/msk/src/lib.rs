@@ -21,7 +21,9 @@
 //! starts: the skeletal dynamics (eq. 1.5) as an inverse-dynamics residual, the Hill equilibrium
 //! (eq. 1.6), the activation-dynamics inequalities (eq. 1.7–1.8) and the ground-reaction
 //! consistency (eq. 1.9). A model without muscles is the torque-driven implicit formulation
-//! (q̈ as controls and an inverse-dynamics residual).
+//! (q̈ as controls and an inverse-dynamics residual), or with [`DynamicsForm::Explicit`] the
+//! 2018 abstract's explicit one (q̈ by forward dynamics). Free contact parameters
+//! ([`FreeContact`]) are the problem's static parameters.
 
 pub mod contact;
 pub mod goals;
@@ -30,10 +32,10 @@ pub mod model;
 pub mod problem;
 pub mod reference;
 
-pub use contact::{FootContact, GrfControls, StudySphere};
+pub use contact::{FootContact, FreeContact, GrfControls, StudySphere};
 pub use goals::{Goal, Signal, Term};
 pub use layout::{Block, Layout};
-pub use model::{MskModel, MuscleActuator};
+pub use model::{DynamicsForm, MskModel, MuscleActuator};
 pub use problem::{BoundsRules, MskProblem, PathGroup, ReferenceClock};
 pub use reference::Reference;
 

@@ -29,10 +29,25 @@ pub struct BodyDrag {
     pub point_in_body: [f64; 3],
 }
 
+/// How the skeletal dynamics (eq. 1.5) enter the problem.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum DynamicsForm {
+    /// The 2022 paper's (Table 1): accelerations u_v̇ are controls, v̇ = u_v̇, and the
+    /// inverse-dynamics residual M(q) u_v̇ + c(q, v) − Ext − τ = 0 is a path constraint at
+    /// every interval start (one recursive Newton–Euler pass, no factorisation).
+    #[default]
+    Implicit,
+    /// The 2018 abstract's: v̇ = M(q)⁻¹ (τ + Ext − c(q, v)) by the articulated-body algorithm
+    /// inside the dynamics; no acceleration controls and no skeletal rows. Torque-driven models
+    /// only (the muscles' states have no explicit form here).
+    Explicit,
+}
+
 /// The model and its force elements (see the module doc).
 #[derive(Clone, Debug)]
 pub struct MskModel {
     pub multibody: Model,
+    pub dynamics: DynamicsForm,
     pub muscle_settings: DeGrooteSettings,
     pub muscles: Vec<MuscleActuator>,
     pub actuators: Vec<CoordinateActuator>,
@@ -56,6 +71,7 @@ impl MskModel {
     pub fn new(multibody: Model, muscle_settings: DeGrooteSettings) -> Self {
         Self {
             multibody,
+            dynamics: DynamicsForm::Implicit,
             muscle_settings,
             muscles: Vec::new(),
             actuators: Vec::new(),

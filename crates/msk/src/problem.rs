@@ -4,12 +4,13 @@
 //! `<muscle>_tendon_force` (F̃T), `<muscle>_activation`; controls `<actuator>`,
 //! `<coordinate>_accel` (u_v̇), `<muscle>_tendon_force_rate`, `<muscle>_activation_rate`,
 //! `grf_<sphere or foot>_<x|y|z>`; path rows `dynamics_<coordinate>`, `hill_<muscle>`,
-//! `deactivation_<muscle>`, `activation_<muscle>`, `contact_grf_<sphere or foot>_<axis>`.
+//! `deactivation_<muscle>`, `activation_<muscle>`, `contact_grf_<sphere or foot>_<axis>`;
+//! static parameters those of [`crate::FootContact::parameter_names`].
 
 use crate::contact::GrfControls;
 use crate::goals::{Goal, GoalMode, Signal};
-use crate::{Block, Layout, MskError, MskModel, Reference};
-use model::multibody::{forward_kinematics, rnea, Data, ExternalWrench};
+use crate::{Block, DynamicsForm, Layout, MskError, MskModel, Reference};
+use model::multibody::{forward_dynamics, forward_kinematics, rnea, Data, ExternalWrench};
 use model::muscle::{activation_dynamics_constraints, hill_equilibrium_residual};
 use ocp::{Bounds, Endpoints, FinalTime, Guess, OcpFunctions, OcpProblem, Point};
 use spatial::{Scalar, Vec3};
@@ -123,6 +124,10 @@ pub struct MskProblem {
     pub state_names: Vec<String>,
     pub control_names: Vec<String>,
     pub path_names: Vec<String>,
+    /// The static parameters (free contact parameters), with bounds and initial values.
+    pub parameter_names: Vec<String>,
+    parameter_bounds: Vec<Bounds>,
+    initial_parameters: Vec<f64>,
     state_bounds: Vec<Bounds>,
     initial_bounds: Vec<Bounds>,
     final_bounds: Vec<Bounds>,
@@ -151,6 +156,13 @@ impl MskProblem {
     ) -> Result<Self, MskError> {
         let nq = model.nq();
         let nm = model.muscles.len();
+        let implicit = model.dynamics == DynamicsForm::Implicit;
+        if !implicit && nm > 0 {
+            return Err(MskError::Muscle {
+                muscle: model.muscles[0].muscle.name.clone(),
+                message: "the explicit skeletal dynamics are for torque-driven models only".into(),
+            });
+        }
         let n_feet = model.contact.as_ref().map_or(0, |c| c.feet.len());
         let grf_points: Vec<(String, usize)> = model.contact.as_ref().map_or(Vec::new(), |c| {
             c.grf_points()
@@ -158,7 +170,7 @@ impl MskProblem {
                 .map(|(n, f)| (n.to_string(), f))
                 .collect()
         });
-        let layout = Layout::new(nq, nm, model.actuators.len(), grf_points.len());
+        let layout = Layout::new(nq, nm, model.actuators.len(), grf_points.len(), implicit);
         let coords: Vec<&str> = model
             .multibody
             .coordinates
@@ -201,7 +213,7 @@ impl MskProblem {
             control_names.push(a.name.clone());
             control_defaults.push(Bounds::new(a.min_control, a.max_control));
         }
-        for c in &coords {
+        for c in coords.iter().take(layout.acceleration.len) {
             control_names.push(format!("{c}_accel"));
             control_defaults.push(Bounds::FREE);
         }
@@ -222,7 +234,7 @@ impl MskProblem {
         }
         let mut path_names = Vec::with_capacity(layout.n_path);
         let mut path_bounds = Vec::with_capacity(layout.n_path);
-        for c in &coords {
+        for c in coords.iter().take(layout.skeletal.len) {
             path_names.push(format!("dynamics_{c}"));
             path_bounds.push(Bounds::fixed(0.0));
         }
@@ -262,7 +274,20 @@ impl MskProblem {
             .zip(&control_defaults)
             .map(|(n, d)| rules.resolve(n, *d))
             .collect();
+        let (parameter_names, parameter_bounds, initial_parameters) = model
+            .contact
+            .as_ref()
+            .map_or((Vec::new(), Vec::new(), Vec::new()), |c| {
+                (
+                    c.parameter_names(),
+                    c.parameter_bounds(),
+                    c.initial_parameters(),
+                )
+            });
         Ok(Self {
+            parameter_names,
+            parameter_bounds,
+            initial_parameters,
             model,
             layout,
             reference,
@@ -341,6 +366,9 @@ impl MskProblem {
         for (n, b) in self.control_names.iter().zip(&self.control_bounds) {
             p.add_control(n, *b);
         }
+        for (n, b) in self.parameter_names.iter().zip(&self.parameter_bounds) {
+            p.add_parameter(n, *b);
+        }
         for (n, b) in self.path_names.iter().zip(&self.path_bounds) {
             p.add_path_constraint(n, *b);
         }
@@ -358,12 +386,16 @@ impl MskProblem {
     }
 
     /// A guess from named columns over time (states and controls by name), anything absent at
-    /// the middle of its bounds, every value clamped into its bounds.
+    /// the middle of its bounds, every value clamped into its bounds; the static parameters at
+    /// their initial values.
     pub fn guess(&self, time: Vec<f64>, columns: Vec<(String, Vec<f64>)>) -> Guess {
         let mut guess = Guess {
             time,
             ..Default::default()
         };
+        for (n, v) in self.parameter_names.iter().zip(&self.initial_parameters) {
+            guess.parameters.insert(n.clone(), *v);
+        }
         for (name, values) in columns {
             let b = self
                 .state_bounds(&name)
@@ -394,12 +426,12 @@ impl MskProblem {
     }
 
     /// Contact and drag wrenches into `ws.ext`, per-foot forces into `ws.feet`, after a
-    /// kinematics pass at (q, v).
-    fn external_loads<T: Scalar>(&self, ws: &mut Workspace<T>, q: &[T], v: &[T]) {
+    /// kinematics pass at (q, v), with the static parameters `p`.
+    fn external_loads<T: Scalar>(&self, ws: &mut Workspace<T>, q: &[T], v: &[T], p: &[T]) {
         forward_kinematics(&self.model.multibody, &mut ws.data, q, v);
         ws.ext.clear();
         if let Some(c) = &self.model.contact {
-            c.evaluate(&ws.data, &mut ws.ext, &mut ws.feet);
+            c.evaluate(&ws.data, p, &mut ws.ext, &mut ws.feet);
         }
         if let Some((body, force, point)) = self.model.drag_wrench(&ws.data) {
             ws.ext.push(ExternalWrench {
@@ -427,11 +459,12 @@ impl MskProblem {
         })
     }
 
-    /// Per-foot contact-model forces at (q, v), f64 (H − C_GRF of eq. 1.9).
-    pub fn contact_forces(&self, x: &[f64]) -> Vec<[f64; 3]> {
+    /// Per-foot contact-model forces at (q, v) with static parameters `p`, f64 (H − C_GRF of
+    /// eq. 1.9).
+    pub fn contact_forces(&self, x: &[f64], p: &[f64]) -> Vec<[f64; 3]> {
         let l = &self.layout;
         self.with_workspace::<f64, _>(|ws| {
-            self.external_loads(ws, l.q.of(x), l.v.of(x));
+            self.external_loads(ws, l.q.of(x), l.v.of(x), p);
             ws.feet.iter().map(|f| f.to_array()).collect()
         })
     }
@@ -454,13 +487,13 @@ impl MskProblem {
         total
     }
 
-    /// Each contact sphere's force and point of application (N, m; ground frame) at state `x`,
-    /// in the order of the contact's spheres, f64.
-    pub fn sphere_forces(&self, x: &[f64]) -> Vec<([f64; 3], [f64; 3])> {
+    /// Each contact sphere's force and point of application (N, m; ground frame) at state `x`
+    /// with static parameters `p`, in the order of the contact's spheres, f64.
+    pub fn sphere_forces(&self, x: &[f64], p: &[f64]) -> Vec<([f64; 3], [f64; 3])> {
         let l = &self.layout;
         let n = self.model.contact.as_ref().map_or(0, |c| c.spheres.len());
         self.with_workspace::<f64, _>(|ws| {
-            self.external_loads(ws, l.q.of(x), l.v.of(x));
+            self.external_loads(ws, l.q.of(x), l.v.of(x), p);
             ws.ext[..n]
                 .iter()
                 .map(|w| (w.force_in_world.to_array(), w.point_in_world.to_array()))
@@ -468,8 +501,26 @@ impl MskProblem {
         })
     }
 
-    /// The path rows at (x, u), f64 (for the report of violations by group).
-    pub fn path_values(&self, t: f64, x: &[f64], u: &[f64]) -> Vec<f64> {
+    /// The generalised forces that move the model along (q, v, v̇) under the contact and drag
+    /// loads with static parameters `p` (inverse dynamics, N·m or N per coordinate), f64.
+    pub fn inverse_dynamics(&self, q: &[f64], v: &[f64], a: &[f64], p: &[f64]) -> Vec<f64> {
+        self.with_workspace::<f64, _>(|ws| {
+            self.external_loads(ws, q, v, p);
+            let ext = std::mem::take(&mut ws.ext);
+            let tau = rnea(&self.model.multibody, &mut ws.data, q, v, a, &ext).to_vec();
+            ws.ext = ext;
+            tau
+        })
+    }
+
+    /// The initial values of the static parameters (in the order of `parameter_names`).
+    pub fn initial_parameters(&self) -> &[f64] {
+        &self.initial_parameters
+    }
+
+    /// The path rows at (x, u) with static parameters `p`, f64 (for the report of violations
+    /// by group).
+    pub fn path_values(&self, t: f64, x: &[f64], u: &[f64], p: &[f64]) -> Vec<f64> {
         let mut out = vec![0.0; self.layout.n_path];
         let pt = Point {
             t,
@@ -477,7 +528,7 @@ impl MskProblem {
             x,
             xdot: &[],
             u,
-            p: &[],
+            p,
         };
         self.path(&pt, &mut out);
         out
@@ -492,9 +543,15 @@ impl MskProblem {
         (t - self.initial_time) / (tf - self.initial_time)
     }
 
-    /// The largest violation of each path group's bounds at (x, u).
-    pub fn path_violations(&self, t: f64, x: &[f64], u: &[f64]) -> Vec<(PathGroup, f64)> {
-        let values = self.path_values(t, x, u);
+    /// The largest violation of each path group's bounds at (x, u) with static parameters `p`.
+    pub fn path_violations(
+        &self,
+        t: f64,
+        x: &[f64],
+        u: &[f64],
+        p: &[f64],
+    ) -> Vec<(PathGroup, f64)> {
+        let values = self.path_values(t, x, u, p);
         PathGroup::ALL
             .iter()
             .map(|&g| {
@@ -512,11 +569,41 @@ impl MskProblem {
     }
 }
 
+impl MskProblem {
+    /// v̇ = M⁻¹ (τ + Ext − c) ([`DynamicsForm::Explicit`]); NaN where the mass matrix is not
+    /// positive definite (IPOPT then cuts the step).
+    fn explicit_acceleration<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
+        let l = &self.layout;
+        let (q, v) = (l.q.of(pt.x), l.v.of(pt.x));
+        self.with_workspace::<T, _>(|ws| {
+            self.external_loads(ws, q, v, pt.p);
+            self.model.actuator_forces(
+                q,
+                v,
+                l.tendon_force.of(pt.x),
+                l.actuators.of(pt.u),
+                &mut ws.arms,
+                &mut ws.tau,
+            );
+            let ext = std::mem::take(&mut ws.ext);
+            match forward_dynamics(&self.model.multibody, &mut ws.data, q, v, &ws.tau, &ext) {
+                Ok(a) => out.copy_from_slice(a),
+                Err(_) => out.fill(T::from_f64(f64::NAN)),
+            }
+            ws.ext = ext;
+        });
+    }
+}
+
 impl OcpFunctions for MskProblem {
-    /// Eq. 1.1–1.4: ẋ = [v, u_v̇, u_F̃T, u_ȧ].
+    /// Eq. 1.1–1.4: ẋ = [v, u_v̇, u_F̃T, u_ȧ]; explicit: v̇ by forward dynamics.
     fn dynamics<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
         let l = &self.layout;
         l.q.of_mut(out).copy_from_slice(l.v.of(pt.x));
+        if self.model.dynamics == DynamicsForm::Explicit {
+            self.explicit_acceleration(pt, l.v.of_mut(out));
+            return;
+        }
         l.v.of_mut(out).copy_from_slice(l.acceleration.of(pt.u));
         l.tendon_force
             .of_mut(out)
@@ -534,7 +621,7 @@ impl OcpFunctions for MskProblem {
         let (ft_rate, a_rate) = (l.tendon_force_rate.of(pt.u), l.activation_rate.of(pt.u));
         let model = &self.model;
         self.with_workspace::<T, _>(|ws| {
-            self.external_loads(ws, q, v);
+            self.external_loads(ws, q, v, pt.p);
             // Eq. 1.9; with a control per sphere, eq. 1.5 applies the controls.
             let u_grf = l.grf.of(pt.u);
             let mut consistency = |k: usize, force: [T; 3]| {
@@ -557,6 +644,9 @@ impl OcpFunctions for MskProblem {
                     }
                 }
                 None => {}
+            }
+            if model.dynamics == DynamicsForm::Explicit {
+                return;
             }
             let ext = std::mem::take(&mut ws.ext);
             let id = rnea(
@@ -621,7 +711,7 @@ impl OcpFunctions for MskProblem {
                     Some(c) => s - target[c],
                     None => s,
                 } * (1.0 / term.normalisation);
-                out[o] = e * e * goal.weight;
+                out[o] = e * e * (goal.weight * term.weight);
             }
         };
         if self.needs_net_moments {

@@ -93,7 +93,7 @@ fn rows_equal_the_model_functions_called_directly() {
     expected[knee] -= 4.0;
     expected[arm_l] -= -25.0;
     expected[mtp] -= -(65.0 * (q[mtp] - 0.1) + 0.5 * v[mtp]);
-    let rows = problem.path_values(0.5, &x, &u);
+    let rows = problem.path_values(0.5, &x, &u, &[]);
     for c in 0..nq {
         assert!(
             (rows[l.skeletal.at(c)] - expected[c]).abs() < 1e-9 * (1.0 + expected[c].abs()),
@@ -175,6 +175,7 @@ fn grf_controls_per_sphere_carry_the_ground_in_the_skeletal_dynamics() {
             floor_heights_m: floors.clone(),
             parameters: SmoothContactParameters::haralabidis2022(1602213.46, 0.0725),
             grf_controls: controls,
+            free: msk::FreeContact::default(),
         });
         let mut reference = Reference::new(vec![0.0, 1.0]).unwrap();
         reference.add_column("zero", &[0.0, 0.0]).unwrap();
@@ -193,6 +194,7 @@ fn grf_controls_per_sphere_carry_the_ground_in_the_skeletal_dynamics() {
                 name: format!("grf_{foot}_y"),
                 column: "zero".into(),
                 normalisation: 1.0,
+                weight: 1.0,
             })
             .collect();
         let goal = grf_tracking("grf", 1.0, &p.reference, &tracked).unwrap();
@@ -218,7 +220,7 @@ fn grf_controls_per_sphere_carry_the_ground_in_the_skeletal_dynamics() {
     let (xf, xs) = (state(&lf), state(&ls));
     let mut uf = vec![0.0; lf.n_controls];
     lf.acceleration.of_mut(&mut uf).copy_from_slice(&accel);
-    let sphere_forces = per_sphere.sphere_forces(&xs);
+    let sphere_forces = per_sphere.sphere_forces(&xs, &[]);
     assert!(
         sphere_forces.iter().all(|(f, _)| f[1] > 1.0),
         "{sphere_forces:?}"
@@ -230,8 +232,8 @@ fn grf_controls_per_sphere_carry_the_ground_in_the_skeletal_dynamics() {
             us[ls.grf.at(3 * k + axis)] = f[axis];
         }
     }
-    let rows_f = per_foot.path_values(0.5, &xf, &uf);
-    let rows_s = per_sphere.path_values(0.5, &xs, &us);
+    let rows_f = per_foot.path_values(0.5, &xf, &uf, &[]);
+    let rows_s = per_sphere.path_values(0.5, &xs, &us, &[]);
     for c in 0..nq {
         let (a, b) = (rows_s[ls.skeletal.at(c)], rows_f[lf.skeletal.at(c)]);
         assert!((a - b).abs() < 1e-9 * (1.0 + b.abs()), "{c}: {a} vs {b}");
@@ -249,7 +251,7 @@ fn grf_controls_per_sphere_carry_the_ground_in_the_skeletal_dynamics() {
     for axis in 0..3 {
         moved[ls.grf.at(3 + axis)] += delta[axis];
     }
-    let rows_m = per_sphere.path_values(0.5, &xs, &moved);
+    let rows_m = per_sphere.path_values(0.5, &xs, &moved, &[]);
     for axis in 0..3 {
         let r = rows_m[ls.grf_consistency.at(3 + axis)];
         assert!((r + delta[axis]).abs() < 1e-9, "{axis}: {r}");
@@ -293,4 +295,109 @@ fn grf_controls_per_sphere_carry_the_ground_in_the_skeletal_dynamics() {
             .sum();
         assert!((term - fy * fy).abs() < 1e-9 * fy * fy, "{foot}");
     }
+}
+
+/// The explicit skeletal dynamics (the 2018 abstract's form) give the accelerations that zero
+/// the implicit form's inverse-dynamics rows, on a torque-driven model with contact and free
+/// contact parameters read from p (a wrong sign of a load, a missed actuator or contact
+/// evaluated at the initial parameters leaves rows of the size of body weight).
+#[test]
+fn explicit_accelerations_zero_the_implicit_rows() {
+    use model::contact::SmoothContactParameters;
+    use msk::{DynamicsForm, FootContact, FreeContact, GrfControls};
+    let multibody = common::sprinter();
+    let nq = multibody.nq();
+    let spheres = common::heel_and_toe_spheres(&multibody);
+    let q: Vec<f64> = (0..nq).map(|i| 0.05 * ((i as f64) * 0.7).sin()).collect();
+    let v: Vec<f64> = (0..nq).map(|i| 0.3 * ((i as f64) * 1.3).cos()).collect();
+    let mut data = Data::<f64>::new(&multibody);
+    forward_kinematics(&multibody, &mut data, &q, &v);
+    let lowest = spheres
+        .iter()
+        .map(|s| station_position(&data, s.body, &Vec3::from_array(s.location)).y - s.radius)
+        .fold(f64::INFINITY, f64::min);
+    let problem_with = |dynamics: DynamicsForm| {
+        let mut m = MskModel::new(multibody.clone(), DeGrooteSettings::haralabidis2022());
+        m.dynamics = dynamics;
+        for c in &multibody.coordinates {
+            let a = CoordinateActuator::new(
+                &c.generalized_force_label(),
+                &c.name,
+                2.0,
+                -1e4,
+                1e4,
+                model::elements::ActuatorRole::Joint,
+            )
+            .unwrap();
+            m.add_actuator(a).unwrap();
+        }
+        m.contact = Some(FootContact {
+            feet: vec!["r".into(), "l".into()],
+            spheres: spheres.clone(),
+            floor_heights_m: vec![lowest + 0.006; 2],
+            parameters: SmoothContactParameters::haralabidis2022(1602213.46, 0.0725),
+            grf_controls: GrfControls::PerFoot,
+            free: FreeContact {
+                position_box_m: Some([0.03, 0.01, 0.03]),
+                stiffness: Some([1e5, 1e7]),
+                dissipation: Some([0.01, 2.0]),
+            },
+        });
+        let reference = Reference::new(vec![0.0, 1.0]).unwrap();
+        MskProblem::new(
+            m,
+            reference,
+            0.0,
+            FinalTime::Fixed(1.0),
+            &BoundsRules::default(),
+        )
+        .unwrap()
+    };
+    let explicit = problem_with(DynamicsForm::Explicit);
+    let implicit = problem_with(DynamicsForm::Implicit);
+    let (le, li) = (explicit.layout.clone(), implicit.layout.clone());
+    assert_eq!((le.acceleration.len, le.skeletal.len), (0, 0));
+    assert_eq!((li.acceleration.len, li.skeletal.len), (nq, nq));
+    let ocp = explicit.ocp().unwrap();
+    assert_eq!(ocp.parameters.len(), 3 * spheres.len() + 2);
+    assert_eq!(ocp.parameters[3 * spheres.len()].name, "stiffness");
+
+    let mut p = explicit.initial_parameters().to_vec();
+    p[1] += 0.004;
+    p[3 * spheres.len()] *= 1.3;
+    let mut x = vec![0.0; le.n_states];
+    le.q.of_mut(&mut x).copy_from_slice(&q);
+    le.v.of_mut(&mut x).copy_from_slice(&v);
+    let torques: Vec<f64> = (0..nq).map(|i| 20.0 * ((i as f64) * 0.9).sin()).collect();
+    let mut ue = vec![0.0; le.n_controls];
+    le.actuators.of_mut(&mut ue).copy_from_slice(&torques);
+    let mut xdot = vec![0.0; le.n_states];
+    let pt = Point {
+        t: 0.5,
+        tau: 0.5,
+        x: &x,
+        xdot: &[],
+        u: &ue,
+        p: &p,
+    };
+    explicit.dynamics(&pt, &mut xdot);
+    assert_eq!(le.q.of(&xdot), &v[..]);
+    let accel = le.v.of(&xdot).to_vec();
+    assert!(accel.iter().all(|a| a.is_finite()));
+    let mut ui = vec![0.0; li.n_controls];
+    li.actuators.of_mut(&mut ui).copy_from_slice(&torques);
+    li.acceleration.of_mut(&mut ui).copy_from_slice(&accel);
+    let rows = implicit.path_values(0.5, &x, &ui, &p);
+    let contact = implicit.contact_forces(&x, &p);
+    assert!(contact[0][1] + contact[1][1] > 50.0, "{contact:?}");
+    let worst = li
+        .skeletal
+        .of(&rows)
+        .iter()
+        .fold(0.0f64, |m, r| m.max(r.abs()));
+    assert!(worst < 1e-8, "largest implicit row {worst}");
+    // At the initial parameters the contact differs, and so do the rows.
+    let p0 = implicit.initial_parameters().to_vec();
+    let rows0 = implicit.path_values(0.5, &x, &ui, &p0);
+    assert!(li.skeletal.of(&rows0).iter().any(|r| r.abs() > 1.0));
 }

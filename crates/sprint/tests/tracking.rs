@@ -454,7 +454,7 @@ fn regenerate_demo_data() {
 #[test]
 fn residual_modes_bound_and_penalise_only_the_pelvis_actuators() {
     use sprint::study::ResidualMode;
-    use sprint::tracking::{build_problem, TrackingFunctions};
+    use sprint::tracking::TrackingProblem;
     let dir = temp_dir("residual_modes");
     let mut study = demo_files(&dir);
     study.source = dir.join("demo_study.toml");
@@ -470,13 +470,15 @@ fn residual_modes_bound_and_penalise_only_the_pelvis_actuators() {
     let bounds_of = |mode: ResidualMode| {
         let mut s = study.clone();
         s.residuals.mode = mode;
-        let f = TrackingFunctions::new(&exp, &s);
-        let (p, _) = build_problem(&f, &s);
+        let (p, _) = TrackingProblem::new(&exp, &s)
+            .unwrap()
+            .ocp_and_guess()
+            .unwrap();
         let bound = |name: &str| p.controls.iter().find(|c| c.name == name).unwrap().bounds;
         let penalties = p
             .integrals
             .iter()
-            .filter(|n| n.starts_with("residual_"))
+            .filter(|n| n.starts_with("residuals/"))
             .count();
         (
             bound("pelvis_ty_force"),
@@ -527,10 +529,10 @@ fn exact_hessian_of_the_stance_problem_matches_finite_differences() {
     study.transcription.nodes = 8;
     study.transcription.hessian = ocp::HessianMode::Exact;
     let exp = Experiment::load(&study).unwrap();
-    let functions = sprint::tracking::TrackingFunctions::new(&exp, &study);
-    let (problem, guess) = sprint::tracking::build_problem(&functions, &study);
+    let tracking = sprint::tracking::TrackingProblem::new(&exp, &study).unwrap();
+    let (problem, guess) = tracking.ocp_and_guess().unwrap();
     let settings = sprint::tracking::ocp_settings(&study);
-    let mut nlp = ocp::Transcribed::new(&problem, &functions, &guess, &settings).unwrap();
+    let mut nlp = ocp::Transcribed::new(&problem, &tracking.msk, &guess, &settings).unwrap();
     let c = nlp
         .check_hessian_near_start(0.3, 3, 0x2545_F491_4F6C_DD1D)
         .unwrap();

@@ -1,7 +1,7 @@
 //! Control minimisation (eq. 4 of the 2022 paper): Σ (u / n)² over a block of controls, n the
 //! control's bound or a data range.
 
-use super::{Goal, GoalMode, Signal, Term};
+use super::{Goal, Signal, Term};
 use crate::{Block, MskError};
 
 /// `names[k]` and `normalisations[k]` belong to the block's `k`-th control.
@@ -29,11 +29,28 @@ pub fn control_minimisation(
             signal: Signal::Control(block.at(k)),
             target: None,
             normalisation: normalisations[k],
+            weight: 1.0,
         })
         .collect();
-    Ok(Goal {
-        name: name.into(),
-        weight,
-        mode: GoalMode::Integral(terms),
-    })
+    Ok(Goal::integral(name, weight, terms))
+}
+
+/// Control minimisation over chosen controls: (control index, e.g. `layout.actuators.at(k)`;
+/// name; normalisation) each (the 2018 stance's penalty on the pelvis residuals).
+pub fn selected_control_minimisation(
+    name: &str,
+    weight: f64,
+    controls: &[(usize, String, f64)],
+) -> Goal {
+    let terms = controls
+        .iter()
+        .map(|(c, term, normalisation)| Term {
+            name: term.clone(),
+            signal: Signal::Control(*c),
+            target: None,
+            normalisation: *normalisation,
+            weight: 1.0,
+        })
+        .collect();
+    Goal::integral(name, weight, terms)
 }

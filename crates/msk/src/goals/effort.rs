@@ -1,7 +1,7 @@
 //! Muscle effort (eq. 3 of the 2022 paper): Σ_i F_max,i a_i² / Σ_i F_max,i, written as squared
 //! terms a_i / n_i with n_i = √(Σ F_max / F_max,i).
 
-use super::{Goal, GoalMode, Signal, Term};
+use super::{Goal, Signal, Term};
 use crate::{Layout, MskModel};
 
 pub fn activation_effort(name: &str, weight: f64, model: &MskModel, layout: &Layout) -> Goal {
@@ -15,11 +15,8 @@ pub fn activation_effort(name: &str, weight: f64, model: &MskModel, layout: &Lay
             signal: Signal::State(layout.activation.at(m)),
             target: None,
             normalisation: (total / mu.muscle.max_isometric_force).sqrt(),
+            weight: 1.0,
         })
         .collect();
-    Goal {
-        name: name.into(),
-        weight,
-        mode: GoalMode::Integral(terms),
-    }
+    Goal::integral(name, weight, terms)
 }

@@ -1,8 +1,9 @@
 //! The goal library (Moco's `MocoGoal`s, one file each). A goal is a list of [`Term`]s; the
 //! framework ([`crate::MskProblem`]) applies the goal's weight and each term's normalisation the
-//! same way for every goal: an integral goal adds ∫ w ((s − ŝ(t)) / n)² dt per term, s the
-//! term's [`Signal`], ŝ its tracked column of the problem's [`crate::Reference`] (absent: 0)
-//! and n its normalisation; the final-time goal adds w t_f. Each term is its own integral, so
+//! same way for every goal: an integral goal adds ∫ w w_k ((s − ŝ(t)) / n)² dt per term, s the
+//! term's [`Signal`], ŝ its tracked column of the problem's [`crate::Reference`] (absent: 0),
+//! n its normalisation and w_k its own factor (1 unless the goal weighs its terms, as Moco's
+//! `setWeightForState`); the final-time goal adds w t_f. Each term is its own integral, so
 //! the per-point gradient of the objective stays sparse and the report can list every term.
 
 mod control_minimisation;
@@ -12,8 +13,8 @@ mod final_time;
 mod grf_tracking;
 mod net_moment_tracking;
 
-pub use control_minimisation::control_minimisation;
-pub use coordinate_tracking::{coordinate_tracking, TrackedCoordinate};
+pub use control_minimisation::{control_minimisation, selected_control_minimisation};
+pub use coordinate_tracking::{coordinate_tracking, speed_tracking, TrackedCoordinate};
 pub use effort::activation_effort;
 pub use final_time::final_time;
 pub use grf_tracking::{grf_tracking, TrackedGrf};
@@ -21,16 +22,32 @@ pub use net_moment_tracking::{net_moment_tracking, TrackedMoment};
 
 use crate::{MskError, Reference};
 
-/// A goal of terms that each track one reference column: (term name, signal, column,
-/// normalisation) per term; an error names the goal and a missing column.
+/// What a tracking term is built from: name, signal, tracked column, normalisation, factor.
+pub(crate) struct Tracked {
+    pub name: String,
+    pub signal: Signal,
+    pub column: String,
+    pub normalisation: f64,
+    pub weight: f64,
+}
+
+/// A goal of terms that each track one reference column; an error names the goal and a missing
+/// column.
 pub(crate) fn tracking_goal(
     name: &str,
     weight: f64,
     reference: &Reference,
-    terms: impl Iterator<Item = (String, Signal, String, f64)>,
+    terms: impl Iterator<Item = Tracked>,
 ) -> Result<Goal, MskError> {
     let terms = terms
-        .map(|(term, signal, column, normalisation)| {
+        .map(|t| {
+            let Tracked {
+                name: term,
+                signal,
+                column,
+                normalisation,
+                weight,
+            } = t;
             let target = reference.column(&column).ok_or_else(|| MskError::Goal {
                 goal: name.into(),
                 message: format!("the reference has no column `{column}`"),
@@ -40,14 +57,11 @@ pub(crate) fn tracking_goal(
                 signal,
                 target: Some(target),
                 normalisation,
+                weight,
             })
         })
         .collect::<Result<_, MskError>>()?;
-    Ok(Goal {
-        name: name.into(),
-        weight,
-        mode: GoalMode::Integral(terms),
-    })
+    Ok(Goal::integral(name, weight, terms))
 }
 
 /// What a term measures at a collocation point.
@@ -75,6 +89,8 @@ pub struct Term {
     pub target: Option<usize>,
     /// Normalisation n (> 0) in the signal's units.
     pub normalisation: f64,
+    /// The term's factor w_k (≥ 0) on the goal's weight.
+    pub weight: f64,
 }
 
 /// Integral of squared terms, or the final time.
@@ -93,6 +109,15 @@ pub struct Goal {
 }
 
 impl Goal {
+    /// An integral goal of `terms`.
+    pub fn integral(name: &str, weight: f64, terms: Vec<Term>) -> Self {
+        Self {
+            name: name.into(),
+            weight,
+            mode: GoalMode::Integral(terms),
+        }
+    }
+
     /// Checks the weight and every normalisation.
     pub fn validate(&self) -> Result<(), MskError> {
         let bad = |message: String| {
@@ -110,6 +135,12 @@ impl Goal {
                     return bad(format!(
                         "term `{}`: normalisation {} must be finite and > 0",
                         t.name, t.normalisation
+                    ));
+                }
+                if !(t.weight.is_finite() && t.weight >= 0.0) {
+                    return bad(format!(
+                        "term `{}`: factor {} must be finite and ≥ 0",
+                        t.name, t.weight
                     ));
                 }
             }

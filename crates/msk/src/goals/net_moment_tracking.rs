@@ -2,7 +2,7 @@
 //! where the "free" moments are left out): Σ_k ((τ_k − τ̂_k) / n_k)², τ_k the net generalised
 //! force of the force elements on coordinate k.
 
-use super::{tracking_goal, Goal, Signal};
+use super::{tracking_goal, Goal, Signal, Tracked};
 use crate::{MskError, Reference};
 
 /// One tracked coordinate's moment: model index, name, reference column, normalisation (N·m).
@@ -24,13 +24,12 @@ pub fn net_moment_tracking(
         name,
         weight,
         reference,
-        tracked.iter().map(|t| {
-            (
-                t.name.clone(),
-                Signal::NetMoment(t.coordinate),
-                t.column.clone(),
-                t.normalisation,
-            )
+        tracked.iter().map(|t| Tracked {
+            name: t.name.clone(),
+            signal: Signal::NetMoment(t.coordinate),
+            column: t.column.clone(),
+            normalisation: t.normalisation,
+            weight: 1.0,
         }),
     )
 }

@@ -37,7 +37,7 @@ use msk::goals::{
     activation_effort, control_minimisation, coordinate_tracking, grf_tracking,
     net_moment_tracking, TrackedCoordinate, TrackedGrf, TrackedMoment,
 };
-use msk::{BoundsRules, FootContact, MskModel, MskProblem, PathGroup, Reference};
+use msk::{BoundsRules, MskModel, MskProblem, PathGroup, Reference};
 use ocp::{Bounds, FinalTime, Guess, IpoptSettings, OcpError, OcpSettings, Solution};
 use serde::Serialize;
 use spatial::Vec3;
@@ -357,6 +357,7 @@ pub fn add_effort_and_control_goals(
                         signal: msk::Signal::Control(l.actuators.at(k)),
                         target: None,
                         normalisation: n,
+                        weight: 1.0,
                     })
                     .collect(),
             ),
@@ -531,27 +532,11 @@ pub fn build_model(
             .map_err(|e| model_err(e.to_string()))?;
     }
     let feet = exp.feet.clone();
-    let mut contact = FootContact {
-        feet: feet
-            .iter()
-            .map(|f| f.suffix().trim_start_matches('_').to_string())
-            .collect(),
-        spheres: exp
-            .contact
-            .spheres
-            .iter()
-            .map(|s| msk::StudySphere {
-                name: s.name.clone(),
-                body: s.body,
-                location: s.location,
-                radius: s.radius,
-                foot: feet.iter().position(|f| *f == s.foot).unwrap_or(0),
-            })
-            .collect(),
-        floor_heights_m: vec![exp.contact.floor_height_m; feet.len()],
-        parameters: exp.contact.parameters,
-        grf_controls: study.contact.grf_controls.into(),
-    };
+    let mut contact = exp.contact.foot_contact(
+        &feet,
+        study.contact.grf_controls.into(),
+        msk::FreeContact::default(),
+    );
     let floor_fit = if study.contact.fit_floor_heights {
         progress.status(
             "Fitting",
@@ -709,6 +694,7 @@ pub fn prepare(
                 name: name.clone(),
                 column: name,
                 normalisation: norm(&values, 1.0),
+                weight: 1.0,
             });
         }
     }
@@ -1076,7 +1062,7 @@ fn write_outputs(
         .contact
         .as_ref()
         .map_or(Vec::new(), |c| c.feet.clone());
-    let sim_grf: Vec<Vec<[f64; 3]>> = xs.iter().map(|x| p.contact_forces(x)).collect();
+    let sim_grf: Vec<Vec<[f64; 3]>> = xs.iter().map(|x| p.contact_forces(x, &[])).collect();
     let measured = |k: usize, f: usize, axis: usize| {
         let row = p.reference.row_at(t_x[k]);
         row[p
@@ -1188,13 +1174,13 @@ fn write_outputs(
         .map(|&c| (coord_names[c].clone(), 0.0))
         .collect();
     for k in 0..n_starts {
-        for (g, v) in p.path_violations(t_u[k], x_at(k), &us[k]) {
+        for (g, v) in p.path_violations(t_u[k], x_at(k), &us[k], &[]) {
             let e = constraint_violation
                 .entry(g.key().to_string())
                 .or_insert(0.0);
             *e = e.max(v);
         }
-        let rows = p.path_values(t_u[k], x_at(k), &us[k]);
+        let rows = p.path_values(t_u[k], x_at(k), &us[k], &[]);
         for &c in &pelvis {
             let e = pelvis_residual_max
                 .entry(coord_names[c].clone())
@@ -1722,7 +1708,7 @@ pub(crate) fn foot_wrenches(
     xs.iter()
         .map(|x| {
             crate::tracking::foot_wrench(
-                &p.sphere_forces(x),
+                &p.sphere_forces(x, &[]),
                 &feet_of_spheres,
                 &contact.floor_heights_m,
             )

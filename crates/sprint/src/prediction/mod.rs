@@ -155,7 +155,7 @@ fn outcomes_of(
     let q: Vec<Vec<f64>> = x.iter().map(|r| l.q.of(r).to_vec()).collect();
     let v: Vec<Vec<f64>> = x.iter().map(|r| l.v.of(r).to_vec()).collect();
     let tau: Vec<Vec<f64>> = x.iter().zip(u).map(|(x, u)| p.net_moments(x, u)).collect();
-    let contact: Vec<Vec<[f64; 3]>> = x.iter().map(|r| p.contact_forces(r)).collect();
+    let contact: Vec<Vec<[f64; 3]>> = x.iter().map(|r| p.contact_forces(r, &[])).collect();
     let feet = p
         .model
         .contact
@@ -395,7 +395,7 @@ pub fn run_prediction(
             .iter()
             .position(|&s| (s - t).abs() <= 1e-9 * (1.0 + t.abs()))
             .unwrap_or(0);
-        for (g, v) in p.path_violations(t, &xs[r], &solution.controls.data[k]) {
+        for (g, v) in p.path_violations(t, &xs[r], &solution.controls.data[k], &[]) {
             let e = constraint_violation
                 .entry(g.key().to_string())
                 .or_insert(0.0);
@@ -561,7 +561,7 @@ fn write_prediction(
         format!("{name}_grf.mot"),
         grf_labels,
         xs.iter()
-            .map(|x| p.contact_forces(x).iter().flatten().copied().collect())
+            .map(|x| p.contact_forces(x, &[]).iter().flatten().copied().collect())
             .collect(),
         false,
     )?;

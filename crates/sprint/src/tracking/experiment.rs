@@ -50,6 +50,37 @@ impl ContactSetup {
             .filter(|f| self.spheres.iter().any(|s| s.foot == *f))
             .collect()
     }
+
+    /// The spheres as the problem layer's contact over `feet` (named `r`, `l`; each foot's
+    /// floor at `floor_height_m`), with the given GRF controls and free parameters.
+    pub fn foot_contact(
+        &self,
+        feet: &[Foot],
+        grf_controls: msk::GrfControls,
+        free: msk::FreeContact,
+    ) -> msk::FootContact {
+        msk::FootContact {
+            feet: feet
+                .iter()
+                .map(|f| f.suffix().trim_start_matches('_').to_string())
+                .collect(),
+            spheres: self
+                .spheres
+                .iter()
+                .map(|s| msk::StudySphere {
+                    name: s.name.clone(),
+                    body: s.body,
+                    location: s.location,
+                    radius: s.radius,
+                    foot: feet.iter().position(|f| *f == s.foot).unwrap_or(0),
+                })
+                .collect(),
+            floor_heights_m: vec![self.floor_height_m; feet.len()],
+            parameters: self.parameters,
+            grf_controls,
+            free,
+        }
+    }
 }
 
 /// The targets of the tracking problem and everything needed to evaluate them.

@@ -17,7 +17,7 @@ pub mod osim_update;
 pub mod problem;
 
 pub use experiment::{ContactSetup, Experiment, StudySphere};
-pub use problem::{build_problem, FreeContact, TrackingFunctions};
+pub use problem::TrackingProblem;
 
 use crate::html_report::{self, Line, LineKind, Panel, PlotGroup, ReportData};
 use crate::output::{write_atomic, write_figure, FigureError, WriteError};
@@ -257,8 +257,8 @@ pub fn track_experiment(
     progress: &mut dyn StudyProgress,
     stop: Option<&AtomicBool>,
 ) -> Result<TrackingOutcome, TrackingError> {
-    let functions = TrackingFunctions::new(exp, study);
-    let (problem, guess) = build_problem(&functions, study);
+    let tracking = TrackingProblem::new(exp, study)?;
+    let (problem, guess) = tracking.ocp_and_guess()?;
     let settings = ocp_settings(study);
     create_output_dir(output_dir)?;
     progress.status(
@@ -276,7 +276,7 @@ pub fn track_experiment(
     );
     let (solution, history) = solve_with_progress(
         &problem,
-        &functions,
+        &tracking.msk,
         &guess,
         &settings,
         ipopt_settings(study),
@@ -298,7 +298,7 @@ pub fn track_experiment(
     write_outputs(
         study,
         exp,
-        &functions,
+        &tracking,
         &solution,
         &history,
         n_variables,
@@ -353,28 +353,17 @@ struct Solved {
     p: Vec<f64>,
 }
 
-fn unpack(exp: &Experiment, solution: &Solution) -> Solved {
-    let nq = exp.nq();
+/// The solution read through the problem's layout.
+fn unpack(f: &TrackingProblem<'_>, solution: &Solution) -> Solved {
+    let l = &f.msk.layout;
+    let rows = |data: &[Vec<f64>], block: msk::Block| -> Vec<Vec<f64>> {
+        data.iter().map(|r| block.of(r).to_vec()).collect()
+    };
     Solved {
         time: solution.states.time.clone(),
-        q: solution
-            .states
-            .data
-            .iter()
-            .map(|r| r[..nq].to_vec())
-            .collect(),
-        qdot: solution
-            .states
-            .data
-            .iter()
-            .map(|r| r[nq..2 * nq].to_vec())
-            .collect(),
-        tau: solution
-            .controls
-            .data
-            .iter()
-            .map(|r| r[..nq].to_vec())
-            .collect(),
+        q: rows(&solution.states.data, l.q),
+        qdot: rows(&solution.states.data, l.v),
+        tau: rows(&solution.controls.data, l.actuators),
         tau_time: solution.controls.time.clone(),
         p: solution.parameters.iter().map(|(_, v)| *v).collect(),
     }
@@ -539,7 +528,7 @@ pub fn foot_wrench(
 fn write_outputs(
     study: &Study,
     exp: &Experiment,
-    f: &TrackingFunctions<'_>,
+    f: &TrackingProblem<'_>,
     solution: &Solution,
     history: &[IterationInfo],
     n_variables: usize,
@@ -547,7 +536,7 @@ fn write_outputs(
 ) -> Result<TrackingOutcome, TrackingError> {
     let nq = exp.nq();
     let model = &exp.model;
-    let s = unpack(exp, solution);
+    let s = unpack(f, solution);
     let name = if study.name.is_empty() {
         "tracking"
     } else {
@@ -636,11 +625,12 @@ fn write_outputs(
         .map(|sp| exp.feet.iter().position(|f| *f == sp.foot).unwrap_or(0))
         .collect();
     let floors = vec![exp.contact.floor_height_m; exp.feet.len()];
-    let wrenches: Vec<Vec<FootWrench>> =
-        s.q.iter()
-            .zip(&s.qdot)
-            .map(|(q, qd)| foot_wrench(&f.sphere_forces(q, qd, &s.p), &feet_of_spheres, &floors))
-            .collect();
+    let wrenches: Vec<Vec<FootWrench>> = solution
+        .states
+        .data
+        .iter()
+        .map(|x| foot_wrench(&f.msk.sphere_forces(x, &s.p), &feet_of_spheres, &floors))
+        .collect();
     let stance = exp.feet.iter().position(|f| *f == exp.stance_foot);
     let exp_grf_all: Vec<Vec<f64>> = s
         .time
@@ -779,7 +769,9 @@ fn write_outputs(
     files.push(path);
 
     // Calibrated contact: JSON and the updated model.
-    let params = f.contact_parameters(&s.p);
+    let initial = f.contact();
+    let calibrated = initial.calibrated(&s.p);
+    let params = calibrated.parameters;
     let contact = CalibratedContact {
         floor_height_m: exp.contact.floor_height_m,
         stiffness: params.stiffness,
@@ -795,14 +787,14 @@ fn write_outputs(
                 name: sp.name.clone(),
                 body: sp.body_name.clone(),
                 radius: sp.radius,
-                location: f.sphere_location(k, &s.p).to_array(),
+                location: calibrated.spheres[k].location,
                 initial_location: sp.location,
             })
             .collect(),
         free: FreeSummary {
-            positions: f.free.positions,
-            stiffness: f.free.stiffness,
-            dissipation: f.free.dissipation,
+            positions: initial.free.position_box_m.is_some(),
+            stiffness: initial.free.stiffness.is_some(),
+            dissipation: initial.free.dissipation.is_some(),
         },
     };
     let path = dir.join("contact_parameters.json");
@@ -1007,7 +999,7 @@ fn write_outputs(
         solution,
         n_variables,
         exp.node_times.len(),
-        match f.form {
+        match study.transcription.dynamics {
             DynamicsForm::Implicit => "implicit",
             DynamicsForm::Explicit => "explicit",
         },
