@@ -156,11 +156,8 @@ impl FootContact {
         let mut b = Vec::new();
         if let Some(h) = self.free.position_box_m {
             for s in &self.spheres {
-                for axis in 0..3 {
-                    b.push(Bounds::new(
-                        s.location[axis] - h[axis],
-                        s.location[axis] + h[axis],
-                    ));
+                for (centre, half) in s.location.iter().zip(h) {
+                    b.push(Bounds::new(centre - half, centre + half));
                 }
             }
         }
