@@ -82,6 +82,8 @@
 //! # dynamic_friction = 0.3
 //! # viscous_friction = 0.3
 //! # transition_velocity = 0.2      # m/s
+//! # grf_controls = "foot"          # or "sphere": a GRF control per sphere applied in the
+//!                                  #   dynamics (the 2022 paper's formulation)
 //!
 //! [contact.free]                   # which contact parameters are design variables
 //! positions = true                 # sphere centres, each within its initial centre ± box
@@ -596,7 +598,30 @@ pub struct ContactSection {
     pub dynamic_friction: Option<f64>,
     pub viscous_friction: Option<f64>,
     pub transition_velocity: Option<f64>,
+    /// `"foot"` (a GRF control per foot, tied to the contact model; eq. 1.5 applies the
+    /// contact model's forces) or `"sphere"` (a GRF control per sphere, applied in eq. 1.5:
+    /// the 2022 paper's lifted formulation, [`msk::GrfControls`]).
+    pub grf_controls: GrfControlsKey,
     pub free: ContactFree,
+}
+
+/// The `contact.grf_controls` key ([`msk::GrfControls`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GrfControlsKey {
+    Sphere,
+    /// The 2018 stance's default (its example was tuned so); the 2022 study's is `Sphere`.
+    #[default]
+    Foot,
+}
+
+impl From<GrfControlsKey> for msk::GrfControls {
+    fn from(k: GrfControlsKey) -> Self {
+        match k {
+            GrfControlsKey::Sphere => msk::GrfControls::PerSphere,
+            GrfControlsKey::Foot => msk::GrfControls::PerFoot,
+        }
+    }
 }
 
 /// One IPOPT option value: the engine's own type (a TOML integer arrives as `Int`, one beyond

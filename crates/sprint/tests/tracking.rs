@@ -510,6 +510,69 @@ fn residual_modes_bound_and_penalise_only_the_pelvis_actuators() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// `[contact] grf_controls = "sphere"`: a GRF control triple per sphere (the 2022 paper's
+/// formulation) instead of per foot. The guess gives each sphere the initial contact model's
+/// force at the data, so the consistency rows vanish there and each foot's controls sum to the
+/// foot's model force; the GRF tracking term still tracks each foot's measured force (with a
+/// control per sphere it reads their sum, so it is the same at the guess as the per-foot
+/// problem's with the same foot forces).
+#[test]
+fn grf_controls_per_sphere_start_consistent_with_the_contact_model() {
+    use sprint::study::GrfControlsKey;
+    use sprint::tracking::TrackingProblem;
+    let dir = temp_dir("grf_per_sphere");
+    let mut study = demo_files(&dir);
+    study.source = dir.join("demo_study.toml");
+    study.contact.grf_controls = GrfControlsKey::Sphere;
+    let exp = Experiment::load(&study).unwrap();
+    let tracking = TrackingProblem::new(&exp, &study).unwrap();
+    let (problem, guess) = tracking.ocp_and_guess().unwrap();
+    let msk = &tracking.msk;
+    let contact = tracking.contact();
+    let l = &msk.layout;
+    assert_eq!(l.grf.len, 3 * contact.spheres.len());
+    let sphere = &contact.spheres[0].name;
+    assert!(problem
+        .controls
+        .iter()
+        .any(|c| c.name == format!("grf_{sphere}_y")));
+    assert!(!problem.controls.iter().any(|c| c.name == "grf_r_y"));
+    let p0 = msk.initial_parameters();
+    let nq = exp.nq();
+    let mut loaded = 0;
+    for (k, row) in exp.targets.iter().enumerate() {
+        let mut x = vec![0.0; l.n_states];
+        l.q.of_mut(&mut x).copy_from_slice(&row[..nq]);
+        l.v.of_mut(&mut x).copy_from_slice(&row[nq..2 * nq]);
+        let mut u = vec![0.0; l.n_controls];
+        for (c, name) in msk.control_names.iter().enumerate() {
+            u[c] = guess.columns[name][k];
+        }
+        let feet = msk.contact_forces(&x, p0);
+        for (f, summed) in msk.foot_grf_controls(&u).iter().enumerate() {
+            for axis in 0..3 {
+                assert!(
+                    (summed[axis] - feet[f][axis]).abs() < 1e-9 * (1.0 + feet[f][axis].abs()),
+                    "t = {}: foot {f} axis {axis}: {} against {}",
+                    exp.target_times[k],
+                    summed[axis],
+                    feet[f][axis]
+                );
+            }
+            loaded += usize::from(feet[f][1] > 100.0);
+        }
+        let rows = msk.path_values(exp.target_times[k], &x, &u, p0);
+        let worst = l
+            .grf_consistency
+            .of(&rows)
+            .iter()
+            .fold(0.0f64, |m, r| m.max(r.abs()));
+        assert!(worst < 1e-9, "consistency row {worst} at the guess");
+    }
+    assert!(loaded > 0, "the demo stance loads a foot");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// The example study file (`examples/`), as the CLI reads it.
 fn example(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -31,6 +31,7 @@
 //! [ipopt]       tol = 1e-3, ...
 //! ```
 
+pub use crate::study::GrfControlsKey;
 use crate::study::{
     FilterSection, GrfSection, IpoptValue, ModelSection, MotionSection, Scheme, Study, StudyError,
     StudyKind, TimeWindow, TranscriptionSection, WindowSection,
@@ -159,24 +160,6 @@ pub struct Contact2022 {
     /// `"sphere"` (eq. 1.5 applies a GRF control per sphere, the paper's `Ext(u_GRF)`) or
     /// `"foot"` (eq. 1.5 applies the contact model's forces; a GRF control per foot).
     pub grf_controls: GrfControlsKey,
-}
-
-/// The `contact.grf_controls` key ([`msk::GrfControls`]).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum GrfControlsKey {
-    #[default]
-    Sphere,
-    Foot,
-}
-
-impl From<GrfControlsKey> for msk::GrfControls {
-    fn from(k: GrfControlsKey) -> Self {
-        match k {
-            GrfControlsKey::Sphere => msk::GrfControls::PerSphere,
-            GrfControlsKey::Foot => msk::GrfControls::PerFoot,
-        }
-    }
 }
 
 /// w1…w7 of eq. 2–4 (w8, the final-time weight, belongs to the predictive simulations).

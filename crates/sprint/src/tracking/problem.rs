@@ -13,7 +13,10 @@
 //! **GRF as controls.** Each foot's resultant force is a control bounded by ±`grf_max_n` and tied
 //! to the contact model by a path constraint (F_foot(q, q̇, p) − u_GRF = 0), so the GRF tracking
 //! term depends on three variables only and the per-node Jacobian keeps its sparsity
-//! ([`msk::GrfControls::PerFoot`]).
+//! ([`msk::GrfControls::PerFoot`], `[contact] grf_controls = "foot"`). With `"sphere"` each
+//! sphere's force is a control, applied in the dynamics and tied to that sphere's contact model
+//! (the 2022 paper's formulation, [`msk::GrfControls::PerSphere`]); the tracking term then
+//! tracks each foot's sum.
 //!
 //! **Objective** (time-averaged, each term a separate integral so that the per-node Jacobian has
 //! no dense rows):
@@ -37,6 +40,7 @@ use msk::goals::{
 };
 use msk::{BoundsRules, FootContact, FreeContact, GrfControls, MskModel, MskProblem, Reference};
 use ocp::{Bounds, FinalTime, Guess, OcpProblem};
+use std::collections::BTreeMap;
 
 /// The stance problem: the experiment it tracks and its [`MskProblem`].
 pub struct TrackingProblem<'e> {
@@ -135,7 +139,7 @@ impl<'e> TrackingProblem<'e> {
         let free = &study.contact.free;
         model.contact = Some(exp.contact.foot_contact(
             &exp.feet,
-            GrfControls::PerFoot,
+            study.contact.grf_controls.into(),
             FreeContact {
                 position_box_m: free.positions.then_some(free.position_box_m),
                 stiffness: free.stiffness.then_some(free.stiffness_bounds),
@@ -268,8 +272,9 @@ impl<'e> TrackingProblem<'e> {
             .expect("the stance problem always has its contact")
     }
 
-    /// The [`OcpProblem`] and its guess: the data (GRF controls the measured forces), torques by
-    /// inverse dynamics with the initial contact model at the data, clamped inside their bounds.
+    /// The [`OcpProblem`] and its guess: the data (GRF controls the measured forces per foot, or
+    /// per sphere the initial contact model's forces at the data), torques by inverse dynamics
+    /// with the initial contact model at the data, clamped inside their bounds.
     pub fn ocp_and_guess(&self) -> Result<(OcpProblem, Guess), TrackingError> {
         let exp = self.exp;
         let nq = exp.nq();
@@ -301,11 +306,34 @@ impl<'e> TrackingProblem<'e> {
             }
             columns.push((torque_label(exp, i), torques.iter().map(|t| t[i]).collect()));
         }
-        for &foot in &exp.feet {
-            for axis in 0..3 {
-                let name = grf_label(foot, axis);
-                let k = reference.column(&name).expect("every foot has columns");
-                columns.push((name, reference.values(k)));
+        match self.contact().grf_controls {
+            GrfControls::PerFoot => {
+                for &foot in &exp.feet {
+                    for axis in 0..3 {
+                        let name = grf_label(foot, axis);
+                        let k = reference.column(&name).expect("every foot has columns");
+                        columns.push((name, reference.values(k)));
+                    }
+                }
+            }
+            GrfControls::PerSphere => {
+                let l = &self.msk.layout;
+                let mut sphere_columns: BTreeMap<String, Vec<f64>> = BTreeMap::new();
+                for row in &exp.targets {
+                    let mut x = vec![0.0; l.n_states];
+                    l.q.of_mut(&mut x).copy_from_slice(&row[..nq]);
+                    l.v.of_mut(&mut x).copy_from_slice(&row[nq..2 * nq]);
+                    let forces = self.msk.sphere_forces(&x, p0);
+                    for (sphere, (force, _)) in self.contact().spheres.iter().zip(forces) {
+                        for (axis, value) in ["x", "y", "z"].iter().zip(force) {
+                            sphere_columns
+                                .entry(format!("grf_{}_{axis}", sphere.name))
+                                .or_default()
+                                .push(value);
+                        }
+                    }
+                }
+                columns.extend(sphere_columns);
             }
         }
         let guess = self.msk.guess(exp.target_times.clone(), columns);
