@@ -2,7 +2,6 @@
 //! per-foot floors of `FootContact::evaluate` and the fit of `fit_floor_heights`), on the 2022
 //! paper's model with its calibrated sphere centres.
 
-use model::contact::SmoothContactParameters;
 use model::multibody::{forward_kinematics, station_position, Data};
 use msk::contact::MeasuredFrame;
 use msk::FootContact;
@@ -15,14 +14,12 @@ fn fitted_floor_heights_recover_each_foots_known_floor() {
     let model = common::sprinter();
     let nq = model.nq();
     let spheres = common::heel_and_toe_spheres(&model);
-    let mut contact = FootContact {
-        feet: vec!["r".into(), "l".into()],
+    let mut contact = common::feet(
         spheres,
-        floor_heights_m: vec![0.0, 0.0],
-        parameters: SmoothContactParameters::haralabidis2022(1602213.46, 0.0725),
-        grf_controls: msk::contact::GrfControls::PerSphere,
-        free: msk::FreeContact::default(),
-    };
+        vec![0.0, 0.0],
+        msk::GrfControls::PerSphere,
+        msk::FreeContact::default(),
+    );
     // Frames: the default pose lowered by a few millimetres each, with small velocities.
     let ty = model.coordinate_id("pelvis_ty").unwrap().0;
     let mut data = Data::new(&model);
@@ -100,14 +97,12 @@ fn free_contact_parameters_move_the_spheres_and_the_stiffness() {
     let nq = model.nq();
     let spheres = common::heel_and_toe_spheres(&model);
     let n = spheres.len();
-    let fixed = FootContact {
-        feet: vec!["r".into(), "l".into()],
+    let fixed = common::feet(
         spheres,
-        floor_heights_m: vec![0.0, 0.0],
-        parameters: SmoothContactParameters::haralabidis2022(1602213.46, 0.0725),
-        grf_controls: msk::contact::GrfControls::PerFoot,
-        free: msk::FreeContact::default(),
-    };
+        vec![0.0, 0.0],
+        msk::GrfControls::PerFoot,
+        msk::FreeContact::default(),
+    );
     let mut free = fixed.clone();
     free.free = msk::FreeContact {
         position_box_m: Some([0.03, 0.01, 0.03]),

@@ -147,36 +147,24 @@ fn rows_equal_the_model_functions_called_directly() {
 /// tracking sees each foot's sum.
 #[test]
 fn grf_controls_per_sphere_carry_the_ground_in_the_skeletal_dynamics() {
-    use model::contact::SmoothContactParameters;
     use msk::goals::{grf_tracking, TrackedGrf};
-    use msk::{FootContact, GrfControls};
+    use msk::GrfControls;
 
     let multibody = common::sprinter();
     let nq = multibody.nq();
     let spheres = common::heel_and_toe_spheres(&multibody);
-    let q: Vec<f64> = (0..nq).map(|i| 0.05 * ((i as f64) * 0.7).sin()).collect();
-    let v: Vec<f64> = (0..nq).map(|i| 0.3 * ((i as f64) * 1.3).cos()).collect();
+    let (q, v) = common::pose(nq);
     // Each foot's floor 8 mm into its lowest sphere, so that every foot is loaded.
-    let mut data = Data::<f64>::new(&multibody);
-    forward_kinematics(&multibody, &mut data, &q, &v);
-    let lowest = |foot: usize| {
-        spheres
-            .iter()
-            .filter(|s| s.foot == foot)
-            .map(|s| station_position(&data, s.body, &Vec3::from_array(s.location)).y - s.radius)
-            .fold(f64::INFINITY, f64::min)
-    };
+    let lowest = |foot: usize| common::lowest_sphere_point(&multibody, &spheres, &q, Some(foot));
     let floors = vec![lowest(0) + 0.008, lowest(1) + 0.008];
     let problem_with = |controls: GrfControls| {
         let mut m = MskModel::new(multibody.clone(), DeGrooteSettings::haralabidis2022());
-        m.contact = Some(FootContact {
-            feet: vec!["r".into(), "l".into()],
-            spheres: spheres.clone(),
-            floor_heights_m: floors.clone(),
-            parameters: SmoothContactParameters::haralabidis2022(1602213.46, 0.0725),
-            grf_controls: controls,
-            free: msk::FreeContact::default(),
-        });
+        m.contact = Some(common::feet(
+            spheres.clone(),
+            floors.clone(),
+            controls,
+            msk::FreeContact::default(),
+        ));
         let mut reference = Reference::new(vec![0.0, 1.0]).unwrap();
         reference.add_column("zero", &[0.0, 0.0]).unwrap();
         let mut p = MskProblem::new(
@@ -263,6 +251,7 @@ fn grf_controls_per_sphere_carry_the_ground_in_the_skeletal_dynamics() {
         torque_in_world: Vec3::zero(),
     };
     let zero = vec![0.0; nq];
+    let mut data = Data::<f64>::new(&multibody);
     let with_delta = rnea(&multibody, &mut data, &q, &zero, &zero, &[wrench(delta)]).to_vec();
     let without = rnea(&multibody, &mut data, &q, &zero, &zero, &[wrench([0.0; 3])]).to_vec();
     let mut changed = 0;
@@ -303,19 +292,12 @@ fn grf_controls_per_sphere_carry_the_ground_in_the_skeletal_dynamics() {
 /// evaluated at the initial parameters leaves rows of the size of body weight).
 #[test]
 fn explicit_accelerations_zero_the_implicit_rows() {
-    use model::contact::SmoothContactParameters;
-    use msk::{DynamicsForm, FootContact, FreeContact, GrfControls};
+    use msk::{DynamicsForm, FreeContact, GrfControls};
     let multibody = common::sprinter();
     let nq = multibody.nq();
     let spheres = common::heel_and_toe_spheres(&multibody);
-    let q: Vec<f64> = (0..nq).map(|i| 0.05 * ((i as f64) * 0.7).sin()).collect();
-    let v: Vec<f64> = (0..nq).map(|i| 0.3 * ((i as f64) * 1.3).cos()).collect();
-    let mut data = Data::<f64>::new(&multibody);
-    forward_kinematics(&multibody, &mut data, &q, &v);
-    let lowest = spheres
-        .iter()
-        .map(|s| station_position(&data, s.body, &Vec3::from_array(s.location)).y - s.radius)
-        .fold(f64::INFINITY, f64::min);
+    let (q, v) = common::pose(nq);
+    let lowest = common::lowest_sphere_point(&multibody, &spheres, &q, None);
     let problem_with = |dynamics: DynamicsForm| {
         let mut m = MskModel::new(multibody.clone(), DeGrooteSettings::haralabidis2022());
         m.dynamics = dynamics;
@@ -331,18 +313,16 @@ fn explicit_accelerations_zero_the_implicit_rows() {
             .unwrap();
             m.add_actuator(a).unwrap();
         }
-        m.contact = Some(FootContact {
-            feet: vec!["r".into(), "l".into()],
-            spheres: spheres.clone(),
-            floor_heights_m: vec![lowest + 0.006; 2],
-            parameters: SmoothContactParameters::haralabidis2022(1602213.46, 0.0725),
-            grf_controls: GrfControls::PerFoot,
-            free: FreeContact {
+        m.contact = Some(common::feet(
+            spheres.clone(),
+            vec![lowest + 0.006; 2],
+            GrfControls::PerFoot,
+            FreeContact {
                 position_box_m: Some([0.03, 0.01, 0.03]),
                 stiffness: Some([1e5, 1e7]),
                 dissipation: Some([0.01, 2.0]),
             },
-        });
+        ));
         let reference = Reference::new(vec![0.0, 1.0]).unwrap();
         MskProblem::new(
             m,

@@ -29,3 +29,50 @@ pub fn heel_and_toe_spheres(model: &model::Model) -> Vec<StudySphere> {
     })
     .collect()
 }
+
+/// The tests' pose and speeds: small, different values on every coordinate.
+#[allow(dead_code)]
+pub fn pose(nq: usize) -> (Vec<f64>, Vec<f64>) {
+    let q = (0..nq).map(|i| 0.05 * ((i as f64) * 0.7).sin()).collect();
+    let v = (0..nq).map(|i| 0.3 * ((i as f64) * 1.3).cos()).collect();
+    (q, v)
+}
+
+/// The lowest point (y) of the spheres of `foot` (every sphere for `None`) at pose `q`.
+#[allow(dead_code)]
+pub fn lowest_sphere_point(
+    model: &model::Model,
+    spheres: &[StudySphere],
+    q: &[f64],
+    foot: Option<usize>,
+) -> f64 {
+    use model::multibody::{forward_kinematics_position, station_position, Data};
+    let mut data = Data::<f64>::new(model);
+    forward_kinematics_position(model, &mut data, q);
+    spheres
+        .iter()
+        .filter(|s| foot.is_none_or(|f| s.foot == f))
+        .map(|s| {
+            station_position(&data, s.body, &spatial::Vec3::from_array(s.location)).y - s.radius
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Two feet (`r`, `l`) of `spheres` on the given floors, with the 2022 study's calibrated
+/// stiffness and dissipation.
+#[allow(dead_code)]
+pub fn feet(
+    spheres: Vec<StudySphere>,
+    floor_heights_m: Vec<f64>,
+    grf_controls: msk::GrfControls,
+    free: msk::FreeContact,
+) -> msk::FootContact {
+    msk::FootContact {
+        feet: vec!["r".into(), "l".into()],
+        spheres,
+        floor_heights_m,
+        parameters: model::contact::SmoothContactParameters::haralabidis2022(1602213.46, 0.0725),
+        grf_controls,
+        free,
+    }
+}
