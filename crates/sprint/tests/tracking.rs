@@ -573,6 +573,114 @@ fn grf_controls_per_sphere_start_consistent_with_the_contact_model() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// With free pelvis actuators the reported residuals are what the ground does not do: at every
+/// node of the solved demo stance (21 nodes), the pelvis generalised forces of an inverse
+/// dynamics of the written motion (`demo_solution.sto`: q, q̇, q̈) under the written calibrated
+/// contact (`CalibratedContact`) equal the written pelvis actuators, and the residual table's
+/// peaks equal the largest of them, to 1e-6 of the peak. (A residual read from the wrong
+/// column, contact evaluated at the initial parameters, or the wrong sign fails by the size
+/// of the contact force.)
+#[test]
+fn free_residuals_equal_the_inverse_dynamics_of_the_solved_motion() {
+    use sprint::study::ResidualMode;
+    use sprint::tracking::TrackingProblem;
+    let dir = temp_dir("residual_id");
+    let mut study = demo_files(&dir);
+    study.source = dir.join("demo_study.toml");
+    study.residuals.mode = ResidualMode::Free;
+    study.transcription.nodes = 21;
+    let out = dir.join("out");
+    let outcome = run_tracking(&study, &out, &mut QuietProgress, None).unwrap();
+    let exp = Experiment::load(&study).unwrap();
+    let tracking = TrackingProblem::new(&exp, &study).unwrap();
+    let c = &outcome.contact;
+    let p: Vec<f64> = tracking
+        .msk
+        .parameter_names
+        .iter()
+        .map(|name| match name.as_str() {
+            "stiffness" => c.stiffness,
+            "dissipation" => c.dissipation,
+            _ => {
+                let (sphere, axis) = name.rsplit_once('_').unwrap();
+                let s = c.spheres.iter().find(|s| s.name == sphere).unwrap();
+                s.location[["x", "y", "z"].iter().position(|a| *a == axis).unwrap()]
+            }
+        })
+        .collect();
+    // The Moco trajectory writes each parameter on its first row and NaN below.
+    let table = osim::table::read_table_with(
+        &out.join(format!("{}_solution.sto", study.name)),
+        &osim::table::TableReadSettings {
+            allow_non_finite: true,
+        },
+    )
+    .unwrap();
+    let model = &exp.model;
+    let column = |label: String| {
+        table
+            .column_labels
+            .iter()
+            .position(|l| *l == label)
+            .unwrap_or_else(|| panic!("no column {label}"))
+    };
+    let paths = |suffix: &str| -> Vec<usize> {
+        model
+            .coordinates
+            .iter()
+            .map(|co| {
+                let joint = &model.joints[co.joint.0].name;
+                column(format!("/jointset/{joint}/{}/{suffix}", co.name))
+            })
+            .collect()
+    };
+    let (qc, vc, ac) = (paths("value"), paths("speed"), paths("accel"));
+    let pelvis = exp.pelvis_coordinates();
+    let actuators: Vec<usize> = pelvis
+        .iter()
+        .map(|&i| {
+            column(format!(
+                "/forceset/{}",
+                model.coordinates[i].generalized_force_label()
+            ))
+        })
+        .collect();
+    let mut peaks = vec![0.0f64; pelvis.len()];
+    let mut rows = Vec::new();
+    for row in &table.data {
+        let pick = |cols: &[usize]| cols.iter().map(|&k| row[k]).collect::<Vec<f64>>();
+        let id = tracking
+            .msk
+            .inverse_dynamics(&pick(&qc), &pick(&vc), &pick(&ac), &p);
+        for (k, &i) in pelvis.iter().enumerate() {
+            peaks[k] = peaks[k].max(id[i].abs());
+            rows.push((k, id[i], row[actuators[k]]));
+        }
+    }
+    assert!(
+        peaks.iter().any(|&m| m > 100.0),
+        "the demo's residuals are large: {peaks:?}"
+    );
+    for (k, id, written) in rows {
+        assert!(
+            (id - written).abs() <= 1e-6 * peaks[k],
+            "{}: inverse dynamics {id} against the written {written}",
+            outcome.residuals.coordinates[k].coordinate
+        );
+    }
+    for (k, r) in outcome.residuals.coordinates.iter().enumerate() {
+        assert_eq!(r.coordinate, model.coordinates[pelvis[k]].name);
+        assert!(
+            (r.peak - peaks[k]).abs() <= 1e-6 * peaks[k],
+            "{}: reported peak {} against {}",
+            r.coordinate,
+            r.peak,
+            peaks[k]
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// The example study file (`examples/`), as the CLI reads it.
 fn example(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
