@@ -1066,6 +1066,36 @@ impl Study {
     }
 }
 
+/// The `bounds.rule` key: what the paper's "±25 % beyond the extremes" is a fraction of.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BoundsRule {
+    /// [min − m (max − min), max + m (max − min)]: every variable gets room in proportion to
+    /// how much it moves, including one whose extremes are near zero.
+    #[default]
+    Range,
+    /// [min − m |min|, max + m |max|], as the authors' code (`nicos1993/SprintingSimulations`):
+    /// a variable whose extreme is near zero gets almost no room beyond it.
+    Extremes,
+}
+
+/// [lo, hi] widened by the fraction `m` as `rule` says. `min` (in the variable's units) keeps a
+/// variable the data hold constant from being fixed by its bounds: the range rule widens by at
+/// least `m min` on each side, the extremes rule gives at least the span `min`, centred.
+pub fn widened(lo: f64, hi: f64, m: f64, rule: BoundsRule, min: f64) -> ocp::Bounds {
+    match rule {
+        BoundsRule::Range => {
+            let r = (hi - lo).max(min);
+            ocp::Bounds::new(lo - m * r, hi + m * r)
+        }
+        BoundsRule::Extremes => {
+            let (a, b) = (lo - m * lo.abs(), hi + m * hi.abs());
+            let c = 0.5 * (lo + hi);
+            ocp::Bounds::new(a.min(c - 0.5 * min), b.max(c + 0.5 * min))
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -31,7 +31,7 @@
 //! [ipopt]       tol = 1e-3, ...
 //! ```
 
-pub use crate::study::GrfControlsKey;
+pub use crate::study::{BoundsRule, GrfControlsKey};
 use crate::study::{
     FilterSection, GrfSection, IpoptValue, ModelSection, MotionSection, Scheme, Study, StudyError,
     StudyKind, TimeWindow, TranscriptionSection, WindowSection,
@@ -193,19 +193,6 @@ pub struct Bounds2022 {
     /// How `state_margin` widens the extremes.
     pub rule: BoundsRule,
     pub grf_max_n: f64,
-}
-
-/// The `bounds.rule` key: what the paper's "±25 % beyond the extremes" is a fraction of.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum BoundsRule {
-    /// [min − m (max − min), max + m (max − min)]: every variable gets room in proportion to
-    /// how much it moves, including one whose extremes are near zero.
-    #[default]
-    Range,
-    /// [min − m |min|, max + m |max|], as the authors' code (`nicos1993/SprintingSimulations`):
-    /// a variable whose extreme is near zero gets almost no room beyond it.
-    Extremes,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

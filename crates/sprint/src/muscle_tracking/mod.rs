@@ -16,6 +16,7 @@ pub mod config;
 mod data;
 mod saved_run;
 
+pub use crate::study::widened;
 pub use config::{BoundsRule, MuscleTrackingStudy};
 
 pub use saved_run::{controls_at_nodes, read_saved_run, SavedRun};
@@ -250,23 +251,6 @@ pub fn data_bounds(study: &MuscleTrackingStudy, exp: &Experiment) -> BoundsRules
         Bounds::new(-study.bounds.grf_max_n, study.bounds.grf_max_n),
     );
     rules
-}
-
-/// [lo, hi] widened by the fraction `m` as `rule` says. `min` (in the variable's units) keeps a
-/// variable the data hold constant from being fixed by its bounds: the range rule widens by at
-/// least `m min` on each side, the extremes rule gives at least the span `min`, centred.
-pub fn widened(lo: f64, hi: f64, m: f64, rule: BoundsRule, min: f64) -> Bounds {
-    match rule {
-        BoundsRule::Range => {
-            let r = (hi - lo).max(min);
-            Bounds::new(lo - m * r, hi + m * r)
-        }
-        BoundsRule::Extremes => {
-            let (a, b) = (lo - m * lo.abs(), hi + m * hi.abs());
-            let c = 0.5 * (lo + hi);
-            Bounds::new(a.min(c - 0.5 * min), b.max(c + 0.5 * min))
-        }
-    }
 }
 
 /// u_v̇'s normalisations (eq. 4 and 12): `normalisation.range_fraction` of each coordinate's

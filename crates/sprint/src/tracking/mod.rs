@@ -618,18 +618,19 @@ fn write_outputs(
 
     // GRF per foot from the contact model at the solution, OpenSim ExternalLoads layout:
     // first foot (right) unprefixed, second `1_`.
-    let feet_of_spheres: Vec<usize> = exp
-        .contact
-        .spheres
-        .iter()
-        .map(|sp| exp.feet.iter().position(|f| *f == sp.foot).unwrap_or(0))
-        .collect();
-    let floors = vec![exp.contact.floor_height_m; exp.feet.len()];
+    let contact = f.contact();
+    let feet_of_spheres: Vec<usize> = contact.spheres.iter().map(|sp| sp.foot).collect();
     let wrenches: Vec<Vec<FootWrench>> = solution
         .states
         .data
         .iter()
-        .map(|x| foot_wrench(&f.msk.sphere_forces(x, &s.p), &feet_of_spheres, &floors))
+        .map(|x| {
+            foot_wrench(
+                &f.msk.sphere_forces(x, &s.p),
+                &feet_of_spheres,
+                &contact.floor_heights_m,
+            )
+        })
         .collect();
     let stance = exp.feet.iter().position(|f| *f == exp.stance_foot);
     let exp_grf_all: Vec<Vec<f64>> = s

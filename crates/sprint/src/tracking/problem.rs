@@ -31,7 +31,7 @@
 use super::experiment::{is_rotational, Experiment, MIN_POSITION_RANGE, MIN_SPEED_RANGE};
 use super::TrackingError;
 use crate::residuals::ResidualScale;
-use crate::study::{DynamicsForm, Foot, ResidualMode, Study};
+use crate::study::{widened, BoundsRule, DynamicsForm, Foot, ResidualMode, Study};
 use model::elements::{ActuatorRole, CoordinateActuator};
 use model::muscle::DeGrooteSettings;
 use msk::goals::{
@@ -149,10 +149,7 @@ impl<'e> TrackingProblem<'e> {
 
         // Bounds: states within their data range widened by the study's margin, q̈ by one range
         // (at least 1 rad/s² or m/s²), every GRF component within ±grf_max_n.
-        let widen = |lo: f64, hi: f64, min: f64, m: f64| {
-            let r = (hi - lo).max(min);
-            Bounds::new(lo - m * r, hi + m * r)
-        };
+        let widen = |lo: f64, hi: f64, min: f64, m: f64| widened(lo, hi, m, BoundsRule::Range, min);
         let margin = b.state_margin;
         let mut rules = BoundsRules::default();
         for (i, c) in exp.model.coordinates.iter().enumerate() {
