@@ -640,6 +640,44 @@ pub fn activation_dynamics_constraints<T: Scalar>(
     ]
 }
 
+/// Tendon force (N) of the muscle with a rigid tendon (OpenSim's `DeGrooteFregly2016Muscle`
+/// with `ignore_tendon_compliance`, its `calcMuscleLengthInfo` and `calcFiberVelocityInfo`):
+/// l_T = l_T^s, constant-thickness pennation, v_M = v_MT cos α, and
+/// F_T = F_M^o (a f_L f_V + f_PE + d ṽ_M) cos α at activation `a`, muscle–tendon length `lmt`
+/// and lengthening speed `vmt`.
+#[inline]
+pub fn rigid_tendon_force<T: Scalar>(muscle: &DeGrooteMuscle, activation: T, lmt: T, vmt: T) -> T {
+    let along = lmt - muscle.tendon_slack_length;
+    let fiber_length = (along * along + muscle.fiber_width * muscle.fiber_width).sqrt();
+    let cos_alpha = along / fiber_length;
+    let norm_length = fiber_length / muscle.optimal_fiber_length;
+    let norm_velocity = vmt * cos_alpha / muscle.max_fiber_velocity;
+    let c = &muscle.curves;
+    let fiber = activation * c.active_force_length(norm_length) * c.force_velocity(norm_velocity)
+        + c.passive_force_length(norm_length)
+        + norm_velocity * muscle.fiber_damping;
+    fiber * cos_alpha * muscle.max_isometric_force
+}
+
+/// First-order activation dynamics with a smooth switch between activation and deactivation
+/// (OpenSim's `DeGrooteFregly2016Muscle::calcActivationDerivative`): z = 0.5 + 1.5 a,
+/// f = ½ tanh(b (e − a)), ȧ = [(f + ½)/(τa z) + (½ − f) z/τd] (e − a), for excitation `e`,
+/// activation `a`, time constants τa, τd and smoothing b (`activation_dynamics_smoothing`).
+#[inline]
+pub fn smoothed_activation_derivative<T: Scalar>(
+    excitation: T,
+    activation: T,
+    activation_time_constant: f64,
+    deactivation_time_constant: f64,
+    smoothing: f64,
+) -> T {
+    let z = activation * 1.5 + 0.5;
+    let f = ((excitation - activation) * smoothing).tanh() * 0.5;
+    let act = (f + 0.5) / (z * activation_time_constant);
+    let deact = (-f + 0.5) * z / deactivation_time_constant;
+    (act + deact) * (excitation - activation)
+}
+
 /// The curve `sprintsim muscles curve NAME` tabulates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CurveName {

@@ -32,6 +32,18 @@ pub struct StudySphere {
     pub radius: f64,
     /// Index into [`FootContact::feet`].
     pub foot: usize,
+    /// The sphere's own parameters and half-space (each OpenSim `SmoothSphereHalfSpaceForce`
+    /// has its own); `None`: the contact's common parameters (free ones included) and the
+    /// foot's floor.
+    pub own: Option<OwnContact>,
+}
+
+/// A sphere's own contact parameters and the half-space it meets (a `ContactHalfSpace` on
+/// ground, of any orientation).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OwnContact {
+    pub parameters: SmoothContactParameters<f64>,
+    pub half_space: HalfSpace<f64>,
 }
 
 /// Which ground reaction the skeletal dynamics (eq. 1.5) apply, and so what the GRF controls
@@ -49,6 +61,9 @@ pub enum GrfControls {
     /// One u_GRF per foot, tied to the contact model by eq. 1.9 and tracked; eq. 1.5 applies the
     /// contact model's sphere forces themselves (u_GRF then only carries the tracking).
     PerFoot,
+    /// No GRF controls and no consistency rows: the dynamics apply the contact model's forces,
+    /// and a GRF goal reads them at the state (OpenSim Moco's `MocoContactTrackingGoal`).
+    None,
 }
 
 /// Which contact parameters are static parameters of the problem, with their bounds; `None`
@@ -111,6 +126,7 @@ impl FootContact {
                 .enumerate()
                 .map(|(f, name)| (name.as_str(), f))
                 .collect(),
+            GrfControls::None => Vec::new(),
         }
     }
 
@@ -225,9 +241,20 @@ impl FootContact {
             *f = Vec3::zero();
         }
         for (s, sphere) in self.spheres.iter().enumerate() {
-            let floor = HalfSpace::floor_y(T::from_f64(self.floor_heights_m[sphere.foot]));
             let kin = self.kinematics(data, sphere, &self.sphere_location(s, p));
-            let force = smooth_sphere_half_space_force(&params, &kin, &floor);
+            let force = match &sphere.own {
+                Some(own) => {
+                    let half_space = HalfSpace {
+                        point_in_world: Vec3::from_f64(own.half_space.point_in_world),
+                        normal_in_world: Vec3::from_f64(own.half_space.normal_in_world),
+                    };
+                    smooth_sphere_half_space_force(&own.parameters.cast::<T>(), &kin, &half_space)
+                }
+                None => {
+                    let floor = HalfSpace::floor_y(T::from_f64(self.floor_heights_m[sphere.foot]));
+                    smooth_sphere_half_space_force(&params, &kin, &floor)
+                }
+            };
             feet[sphere.foot] += force.force_in_world;
             ext.push(ExternalWrench {
                 body: sphere.body,

@@ -52,16 +52,33 @@ impl Blocks {
     }
 }
 
+/// The sizes a [`Layout`] is made from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Counts {
+    pub nq: usize,
+    /// Muscles with the 2022 paper's states ([`crate::MuscleActuator`]).
+    pub muscles: usize,
+    /// Rigid-tendon muscles with explicit activation ([`crate::PathMuscle`]).
+    pub path_muscles: usize,
+    pub actuators: usize,
+    pub grf_points: usize,
+    pub implicit: bool,
+}
+
 /// Where every variable and path-constraint row of the 2022 formulation lives.
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Layout {
-    /// States: coordinates q, speeds v (= q̇), normalised tendon forces F̃T, activations a.
+    /// States: coordinates q, speeds v (= q̇), normalised tendon forces F̃T, activations a,
+    /// activations of the path muscles ([`crate::PathMuscle`]).
     pub q: Block,
     pub v: Block,
     pub tendon_force: Block,
     pub activation: Block,
-    /// Controls: coordinate actuators (model order), u_v̇, u_F̃T, u_ȧ, u_GRF (x, y, z of each
-    /// GRF point: each sphere or each foot, [`crate::GrfControls`]).
+    pub path_activation: Block,
+    /// Controls: the path muscles' excitations, coordinate actuators (model order), u_v̇, u_F̃T,
+    /// u_ȧ, u_GRF (x, y, z of each GRF point: each sphere or each foot,
+    /// [`crate::GrfControls`]).
+    pub excitation: Block,
     pub actuators: Block,
     pub acceleration: Block,
     pub tendon_force_rate: Block,
@@ -80,20 +97,24 @@ pub struct Layout {
 }
 
 impl Layout {
-    /// `implicit`: with the acceleration controls and the skeletal rows
-    /// ([`crate::DynamicsForm::Implicit`]); both blocks are empty otherwise.
-    pub fn new(
-        nq: usize,
-        n_muscles: usize,
-        n_actuators: usize,
-        n_grf_points: usize,
-        implicit: bool,
-    ) -> Self {
+    /// The layout of a model's sizes; `counts.implicit`: with the acceleration controls and
+    /// the skeletal rows ([`crate::DynamicsForm::Implicit`]), both blocks empty otherwise.
+    pub fn new(counts: Counts) -> Self {
+        let Counts {
+            nq,
+            muscles: n_muscles,
+            path_muscles,
+            actuators: n_actuators,
+            grf_points: n_grf_points,
+            implicit,
+        } = counts;
         let n_implicit = if implicit { nq } else { 0 };
         let mut s = Blocks::default();
         let (q, v) = (s.take(nq), s.take(nq));
         let (tendon_force, activation) = (s.take(n_muscles), s.take(n_muscles));
+        let path_activation = s.take(path_muscles);
         let mut c = Blocks::default();
+        let excitation = c.take(path_muscles);
         let actuators = c.take(n_actuators);
         let acceleration = c.take(n_implicit);
         let tendon_force_rate = c.take(n_muscles);
@@ -110,6 +131,8 @@ impl Layout {
             v,
             tendon_force,
             activation,
+            path_activation,
+            excitation,
             actuators,
             acceleration,
             tendon_force_rate,
@@ -134,7 +157,14 @@ mod tests {
     /// Blocks tile each vector without gaps or overlaps, in the documented order.
     #[test]
     fn blocks_tile_the_vectors() {
-        let l = Layout::new(37, 92, 31, 2, true);
+        let l = Layout::new(Counts {
+            nq: 37,
+            muscles: 92,
+            actuators: 31,
+            grf_points: 2,
+            implicit: true,
+            ..Counts::default()
+        });
         assert_eq!(l.n_states, 2 * 37 + 2 * 92);
         assert_eq!(l.tendon_force.start, 74);
         assert_eq!(l.activation.range(), 166..258);
@@ -144,9 +174,25 @@ mod tests {
         let x: Vec<usize> = (0..l.n_states).collect();
         assert_eq!(l.v.of(&x)[0], 37);
         assert_eq!(l.activation.at(91), 257);
-        let e = Layout::new(37, 0, 37, 2, false);
+        let e = Layout::new(Counts {
+            nq: 37,
+            actuators: 37,
+            grf_points: 2,
+            ..Counts::default()
+        });
         assert_eq!((e.acceleration.len, e.skeletal.len), (0, 0));
         assert_eq!(e.grf.range(), 37..43);
         assert_eq!((e.n_controls, e.n_path), (43, 6));
+        // Moco's 2D walking shape: path-muscle activations after the speeds, their excitations
+        // first among the controls.
+        let m = Layout::new(Counts {
+            nq: 10,
+            path_muscles: 18,
+            actuators: 1,
+            ..Counts::default()
+        });
+        assert_eq!(m.path_activation.range(), 20..38);
+        assert_eq!((m.excitation.range(), m.actuators.range()), (0..18, 18..19));
+        assert_eq!((m.n_states, m.n_controls, m.n_path), (38, 19, 0));
     }
 }

@@ -24,18 +24,27 @@
 //! (q̈ as controls and an inverse-dynamics residual), or with [`DynamicsForm::Explicit`] the
 //! 2018 abstract's explicit one (q̈ by forward dynamics). Free contact parameters
 //! ([`FreeContact`]) are the problem's static parameters.
+//!
+//! **OpenSim Moco's formulation** (its 2D walking example, `validation::moco2d`): rigid-tendon
+//! [`PathMuscle`]s on the model's geometry paths with explicit activation dynamics, contact
+//! spheres with their own parameters and half-space ([`OwnContact`]) applied directly
+//! ([`GrfControls::None`]), explicit dynamics, and [`Periodicity`] rows between the two ends.
 
 pub mod contact;
 pub mod goals;
 pub mod layout;
 pub mod model;
+pub mod path_muscle;
+pub mod periodicity;
 pub mod problem;
 pub mod reference;
 
-pub use contact::{FootContact, FreeContact, GrfControls, StudySphere};
+pub use contact::{FootContact, FreeContact, GrfControls, OwnContact, StudySphere};
 pub use goals::{Goal, Signal, Term};
-pub use layout::{Block, Layout};
+pub use layout::{Block, Counts, Layout};
 pub use model::{DynamicsForm, MskModel, MuscleActuator};
+pub use path_muscle::{ExplicitActivation, PathMuscle};
+pub use periodicity::{EndVariable, Periodicity};
 pub use problem::{BoundsRules, MskProblem, PathGroup, ReferenceClock};
 pub use reference::Reference;
 

@@ -4,6 +4,7 @@
 //! their coordinates resolved to indices once.
 
 use crate::contact::FootContact;
+use crate::path_muscle::PathMuscle;
 use crate::MskError;
 use model::elements::{AirDrag, CoordinateActuator, RotationalSpring};
 use model::multibody::{center_of_mass, forward_kinematics_position, Data};
@@ -50,6 +51,8 @@ pub struct MskModel {
     pub dynamics: DynamicsForm,
     pub muscle_settings: DeGrooteSettings,
     pub muscles: Vec<MuscleActuator>,
+    /// Rigid-tendon muscles on geometry paths with explicit activation (Moco's examples).
+    pub path_muscles: Vec<PathMuscle>,
     pub actuators: Vec<CoordinateActuator>,
     /// Model coordinate index of each actuator.
     pub actuator_coordinates: Vec<usize>,
@@ -74,6 +77,7 @@ impl MskModel {
             dynamics: DynamicsForm::Implicit,
             muscle_settings,
             muscles: Vec::new(),
+            path_muscles: Vec::new(),
             actuators: Vec::new(),
             actuator_coordinates: Vec::new(),
             springs: Vec::new(),
@@ -109,6 +113,22 @@ impl MskModel {
             geometry,
             coordinates,
         });
+        Ok(())
+    }
+
+    /// Adds a rigid-tendon muscle on its geometry path (names must be unique among them).
+    pub fn add_path_muscle(&mut self, muscle: PathMuscle) -> Result<(), MskError> {
+        if self
+            .path_muscles
+            .iter()
+            .any(|m| m.muscle.name == muscle.muscle.name)
+        {
+            return Err(MskError::Muscle {
+                muscle: muscle.muscle.name,
+                message: "added twice".into(),
+            });
+        }
+        self.path_muscles.push(muscle);
         Ok(())
     }
 

@@ -9,9 +9,12 @@
 
 use crate::contact::GrfControls;
 use crate::goals::{Goal, GoalMode, Signal};
+use crate::layout::Counts;
+use crate::periodicity::{EndVariable, Periodicity};
 use crate::{Block, DynamicsForm, Layout, MskError, MskModel, Reference};
 use model::multibody::{forward_dynamics, forward_kinematics, rnea, Data, ExternalWrench};
 use model::muscle::{activation_dynamics_constraints, hill_equilibrium_residual};
+use model::path::ActivePathPoint;
 use ocp::{Bounds, Endpoints, FinalTime, Guess, OcpFunctions, OcpProblem, Point};
 use spatial::{Scalar, Vec3};
 
@@ -110,6 +113,7 @@ struct Workspace<T> {
     feet: Vec<Vec3<T>>,
     tau: Vec<T>,
     arms: Vec<T>,
+    points: Vec<ActivePathPoint<T>>,
 }
 
 /// The problem: model, layout, reference, goals, and the variables' names and bounds.
@@ -139,6 +143,13 @@ pub struct MskProblem {
     /// (goal, term) of each integral, in order.
     integrals: Vec<(usize, usize)>,
     needs_net_moments: bool,
+    /// Some goal reads the contact model's forces at the state ([`GrfControls::None`]).
+    needs_contact_forces: bool,
+    /// The periodicity boundary constraints, in order.
+    pub periodicity: Vec<Periodicity>,
+    /// Leave every state and control unscaled in the NLP (scale 1; OpenSim Moco's
+    /// `scale_variables_using_bounds = false`) instead of the engine's scaling by bounds.
+    pub unscaled_variables: bool,
     id: ocp::WorkspaceId,
 }
 
@@ -160,7 +171,9 @@ impl MskProblem {
         if !implicit && nm > 0 {
             return Err(MskError::Muscle {
                 muscle: model.muscles[0].muscle.name.clone(),
-                message: "the explicit skeletal dynamics are for torque-driven models only".into(),
+                message: "the explicit skeletal dynamics take rigid-tendon path muscles only \
+                          (the compliant muscles' states have no explicit form here)"
+                    .into(),
             });
         }
         let n_feet = model.contact.as_ref().map_or(0, |c| c.feet.len());
@@ -170,7 +183,14 @@ impl MskProblem {
                 .map(|(n, f)| (n.to_string(), f))
                 .collect()
         });
-        let layout = Layout::new(nq, nm, model.actuators.len(), grf_points.len(), implicit);
+        let layout = Layout::new(Counts {
+            nq,
+            muscles: nm,
+            path_muscles: model.path_muscles.len(),
+            actuators: model.actuators.len(),
+            grf_points: grf_points.len(),
+            implicit,
+        });
         let coords: Vec<&str> = model
             .multibody
             .coordinates
@@ -207,8 +227,24 @@ impl MskProblem {
             state_names.push(format!("{m}_activation"));
             state_defaults.push(Bounds::new(0.0, 1.0));
         }
+        // A path muscle's activation and excitation share its control bounds (Moco's
+        // `bound_activation_from_excitation`).
+        for m in &model.path_muscles {
+            state_names.push(format!("{}_activation", m.muscle.name));
+            state_defaults.push(Bounds::new(
+                m.activation.min_control,
+                m.activation.max_control,
+            ));
+        }
         let mut control_names = Vec::with_capacity(layout.n_controls);
         let mut control_defaults = Vec::with_capacity(layout.n_controls);
+        for m in &model.path_muscles {
+            control_names.push(m.muscle.name.clone());
+            control_defaults.push(Bounds::new(
+                m.activation.min_control,
+                m.activation.max_control,
+            ));
+        }
         for a in &model.actuators {
             control_names.push(a.name.clone());
             control_defaults.push(Bounds::new(a.min_control, a.max_control));
@@ -307,8 +343,45 @@ impl MskProblem {
             n_feet,
             integrals: Vec::new(),
             needs_net_moments: false,
+            needs_contact_forces: false,
+            periodicity: Vec::new(),
+            unscaled_variables: false,
             id: ocp::WorkspaceId::new(),
         })
+    }
+
+    /// Adds the periodicity constraint `initial`(t₀) = `last`(t_f) between two states or two
+    /// controls, by name.
+    pub fn add_periodicity(&mut self, initial: &str, last: &str) -> Result<(), MskError> {
+        let find = |name: &str| {
+            if let Some(k) = self.state_names.iter().position(|n| n == name) {
+                Ok(EndVariable::State(k))
+            } else if let Some(k) = self.control_names.iter().position(|n| n == name) {
+                Ok(EndVariable::Control(k))
+            } else {
+                Err(MskError::Bounds {
+                    name: name.to_string(),
+                    message: "periodicity: no state or control of this name".into(),
+                })
+            }
+        };
+        let (a, b) = (find(initial)?, find(last)?);
+        if matches!(
+            (a, b),
+            (EndVariable::State(_), EndVariable::Control(_))
+                | (EndVariable::Control(_), EndVariable::State(_))
+        ) {
+            return Err(MskError::Bounds {
+                name: initial.to_string(),
+                message: format!("periodicity pairs a state with a control (`{last}`)"),
+            });
+        }
+        self.periodicity.push(Periodicity {
+            name: format!("periodic {initial} -> {last}"),
+            initial: a,
+            last: b,
+        });
+        Ok(())
     }
 
     /// Adds a goal (checked); goals of weight 0 are kept out of the problem.
@@ -328,6 +401,12 @@ impl MskProblem {
                 ),
             });
         }
+        if goal.needs_net_moments() && !self.model.path_muscles.is_empty() {
+            return Err(MskError::Goal {
+                goal: goal.name.clone(),
+                message: "net moments of path muscles are not provided".into(),
+            });
+        }
         if goal.weight == 0.0 {
             return Ok(());
         }
@@ -336,6 +415,16 @@ impl MskProblem {
             self.integrals.push((g, k));
         }
         self.needs_net_moments |= goal.needs_net_moments();
+        let without_controls = self
+            .model
+            .contact
+            .as_ref()
+            .is_some_and(|c| c.grf_controls == GrfControls::None);
+        self.needs_contact_forces |= without_controls
+            && goal
+                .terms()
+                .iter()
+                .any(|t| matches!(t.signal, Signal::FootGrf { .. }));
         self.goals.push(goal);
         Ok(())
     }
@@ -371,6 +460,17 @@ impl MskProblem {
         }
         for (n, b) in self.path_names.iter().zip(&self.path_bounds) {
             p.add_path_constraint(n, *b);
+        }
+        for c in &self.periodicity {
+            p.add_boundary_constraint(&c.name, Bounds::fixed(0.0));
+        }
+        if self.unscaled_variables {
+            for v in &mut p.states {
+                v.scale = Some(1.0);
+            }
+            for v in &mut p.controls {
+                v.scale = Some(1.0);
+            }
         }
         for &(g, k) in &self.integrals {
             let goal = &self.goals[g];
@@ -419,6 +519,7 @@ impl MskProblem {
                     feet: vec![Vec3::zero(); self.n_feet],
                     tau: vec![T::zero(); model.nq()],
                     arms: vec![T::zero(); self.model.max_spanned().max(1)],
+                    points: Vec::new(),
                 }
             },
             f,
@@ -570,6 +671,16 @@ impl MskProblem {
 }
 
 impl MskProblem {
+    /// The path muscles' loads at activations `a` after a kinematics pass: point forces
+    /// appended to `ws.ext`, the moving points' generalised forces added to `ws.tau`.
+    fn path_muscle_loads<T: Scalar>(&self, ws: &mut Workspace<T>, q: &[T], v: &[T], a: &[T]) {
+        let mut points = std::mem::take(&mut ws.points);
+        for (m, muscle) in self.model.path_muscles.iter().enumerate() {
+            muscle.add_loads(&ws.data, q, v, a[m], &mut points, &mut ws.ext, &mut ws.tau);
+        }
+        ws.points = points;
+    }
+
     /// v̇ = M⁻¹ (τ + Ext − c) ([`DynamicsForm::Explicit`]); NaN where the mass matrix is not
     /// positive definite (IPOPT then cuts the step).
     fn explicit_acceleration<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
@@ -585,6 +696,7 @@ impl MskProblem {
                 &mut ws.arms,
                 &mut ws.tau,
             );
+            self.path_muscle_loads(ws, q, v, l.path_activation.of(pt.x));
             let ext = std::mem::take(&mut ws.ext);
             match forward_dynamics(&self.model.multibody, &mut ws.data, q, v, &ws.tau, &ext) {
                 Ok(a) => out.copy_from_slice(a),
@@ -596,10 +708,15 @@ impl MskProblem {
 }
 
 impl OcpFunctions for MskProblem {
-    /// Eq. 1.1–1.4: ẋ = [v, u_v̇, u_F̃T, u_ȧ]; explicit: v̇ by forward dynamics.
+    /// Eq. 1.1–1.4: ẋ = [v, u_v̇, u_F̃T, u_ȧ]; explicit: v̇ by forward dynamics; the path
+    /// muscles' ȧ from their excitations.
     fn dynamics<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
         let l = &self.layout;
         l.q.of_mut(out).copy_from_slice(l.v.of(pt.x));
+        let (e, a) = (l.excitation.of(pt.u), l.path_activation.of(pt.x));
+        for (m, muscle) in self.model.path_muscles.iter().enumerate() {
+            out[l.path_activation.at(m)] = muscle.activation_derivative(e[m], a[m]);
+        }
         if self.model.dynamics == DynamicsForm::Explicit {
             self.explicit_acceleration(pt, l.v.of_mut(out));
             return;
@@ -643,11 +760,15 @@ impl OcpFunctions for MskProblem {
                         consistency(f, force.to_array());
                     }
                 }
-                None => {}
+                Some(GrfControls::None) | None => {}
             }
             if model.dynamics == DynamicsForm::Explicit {
                 return;
             }
+            for t in ws.tau.iter_mut() {
+                *t = T::zero();
+            }
+            self.path_muscle_loads(ws, q, v, l.path_activation.of(pt.x));
             let ext = std::mem::take(&mut ws.ext);
             let id = rnea(
                 &model.multibody,
@@ -688,6 +809,11 @@ impl OcpFunctions for MskProblem {
             for (s, &c) in model.springs.iter().zip(&model.spring_coordinates) {
                 skeletal[c] -= s.generalized_force(q[c], v[c]);
             }
+            if !model.path_muscles.is_empty() {
+                for (row, t) in skeletal.iter_mut().zip(&ws.tau) {
+                    *row -= *t;
+                }
+            }
         });
     }
 
@@ -697,7 +823,7 @@ impl OcpFunctions for MskProblem {
             ReferenceClock::Normalised => pt.tau,
         });
         let l = &self.layout;
-        let mut body = |tau: &[T]| {
+        let mut body = |tau: &[T], feet: &[Vec3<T>]| {
             for (o, &(g, k)) in self.integrals.iter().enumerate() {
                 let goal = &self.goals[g];
                 let term = &goal.terms()[k];
@@ -705,6 +831,9 @@ impl OcpFunctions for MskProblem {
                     Signal::State(i) => pt.x[i],
                     Signal::Control(i) => pt.u[i],
                     Signal::NetMoment(c) => tau[c],
+                    Signal::FootGrf { foot, axis } if self.needs_contact_forces => {
+                        feet[foot].to_array()[axis]
+                    }
                     Signal::FootGrf { foot, axis } => self.foot_grf(pt.u, foot, axis),
                 };
                 let e = match term.target {
@@ -714,20 +843,37 @@ impl OcpFunctions for MskProblem {
                 out[o] = e * e * (goal.weight * term.weight);
             }
         };
-        if self.needs_net_moments {
+        if self.needs_net_moments || self.needs_contact_forces {
             self.with_workspace::<T, _>(|ws| {
-                self.model.actuator_forces(
-                    l.q.of(pt.x),
-                    l.v.of(pt.x),
-                    l.tendon_force.of(pt.x),
-                    l.actuators.of(pt.u),
-                    &mut ws.arms,
-                    &mut ws.tau,
-                );
-                body(&ws.tau);
+                let (q, v) = (l.q.of(pt.x), l.v.of(pt.x));
+                if self.needs_net_moments {
+                    self.model.actuator_forces(
+                        q,
+                        v,
+                        l.tendon_force.of(pt.x),
+                        l.actuators.of(pt.u),
+                        &mut ws.arms,
+                        &mut ws.tau,
+                    );
+                }
+                if self.needs_contact_forces {
+                    self.external_loads(ws, q, v, pt.p);
+                }
+                body(&ws.tau, &ws.feet);
             });
         } else {
-            body(&[]);
+            body(&[], &[]);
+        }
+    }
+
+    /// The periodicity rows: initial minus final value of each pair.
+    fn boundary<T: Scalar>(&self, ends: &Endpoints<'_, T>, out: &mut [T]) {
+        let value = |v: EndVariable, x: &[T], u: &[T]| match v {
+            EndVariable::State(k) => x[k],
+            EndVariable::Control(k) => u[k],
+        };
+        for (row, c) in out.iter_mut().zip(&self.periodicity) {
+            *row = value(c.initial, ends.x0, ends.u0) - value(c.last, ends.xf, ends.uf);
         }
     }
 

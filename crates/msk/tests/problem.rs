@@ -9,8 +9,8 @@ use model::multibody::{
 };
 use model::muscle::DeGrooteSettings;
 use msk::goals::{control_minimisation, coordinate_tracking, TrackedCoordinate};
-use msk::{BoundsRules, MskModel, MskProblem, Reference};
-use ocp::{FinalTime, OcpFunctions, Point};
+use msk::{MskModel, Reference};
+use ocp::{OcpFunctions, Point};
 use spatial::Vec3;
 
 mod common;
@@ -37,14 +37,7 @@ fn rows_equal_the_model_functions_called_directly() {
     reference
         .add_column("knee_angle_r", &[0.2, 0.3, 0.4])
         .unwrap();
-    let mut problem = MskProblem::new(
-        m,
-        reference,
-        0.0,
-        FinalTime::Fixed(1.0),
-        &BoundsRules::default(),
-    )
-    .unwrap();
+    let mut problem = common::one_second(m, reference);
     let l = problem.layout.clone();
     assert_eq!((l.tendon_force.len, l.grf.len, l.actuators.len), (0, 0, 2));
     let knee = multibody.coordinate_id("knee_angle_r").unwrap().0;
@@ -167,14 +160,7 @@ fn grf_controls_per_sphere_carry_the_ground_in_the_skeletal_dynamics() {
         ));
         let mut reference = Reference::new(vec![0.0, 1.0]).unwrap();
         reference.add_column("zero", &[0.0, 0.0]).unwrap();
-        let mut p = MskProblem::new(
-            m,
-            reference,
-            0.0,
-            FinalTime::Fixed(1.0),
-            &BoundsRules::default(),
-        )
-        .unwrap();
+        let mut p = common::one_second(m, reference);
         let tracked: Vec<TrackedGrf> = (0..2)
             .map(|foot| TrackedGrf {
                 foot,
@@ -324,14 +310,7 @@ fn explicit_accelerations_zero_the_implicit_rows() {
             },
         ));
         let reference = Reference::new(vec![0.0, 1.0]).unwrap();
-        MskProblem::new(
-            m,
-            reference,
-            0.0,
-            FinalTime::Fixed(1.0),
-            &BoundsRules::default(),
-        )
-        .unwrap()
+        common::one_second(m, reference)
     };
     let explicit = problem_with(DynamicsForm::Explicit);
     let implicit = problem_with(DynamicsForm::Implicit);
@@ -380,4 +359,274 @@ fn explicit_accelerations_zero_the_implicit_rows() {
     let p0 = implicit.initial_parameters().to_vec();
     let rows0 = implicit.path_values(0.5, &x, &ui, &p0);
     assert!(li.skeletal.of(&rows0).iter().any(|r| r.abs() > 1.0));
+}
+
+/// Rigid-tendon path muscles (OpenSim Moco's 2D walking model, `2D_gait.osim`: moving and
+/// conditional path points), spheres with their own parameters against a half-space and no
+/// GRF controls, and periodicity rows:
+/// - the muscles' generalised forces that the implicit rows subtract equal Σ_m F_m r_m with
+///   r_m = −∂l_m/∂q by dual numbers (virtual work; a wrong sign or a missed moving-point term
+///   of the point-force application fails this by the size of a muscle force);
+/// - the explicit form's v̇ zeroes the implicit rows with the muscles and the contact loaded;
+/// - ȧ is the smoothed activation dynamics of the excitation;
+/// - a GRF goal without GRF controls reads the contact model's force at the state;
+/// - periodicity rows are x_a(t₀) − x_b(t_f) and u(t₀) − u(t_f), and bad pairs are refused.
+#[test]
+fn path_muscles_own_contact_and_periodicity() {
+    use model::contact::{HalfSpace, SmoothContactParameters};
+    use model::multibody::ForceElement;
+    use model::muscle::{
+        smoothed_activation_derivative, CurveConstants, DeGrooteMuscle, MuscleParameters,
+    };
+    use msk::goals::{grf_tracking, TrackedGrf};
+    use msk::{
+        DynamicsForm, ExplicitActivation, FootContact, FreeContact, GrfControls, OwnContact,
+        PathMuscle, StudySphere,
+    };
+    use ocp::Endpoints;
+    use spatial::{Dual, Scalar};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/moco_2d_walking/2D_gait.osim");
+    let multibody = osim::model_reader::read_model(&path).unwrap();
+    let nq = multibody.nq();
+    let activation = ExplicitActivation {
+        activation_time_constant: 0.015,
+        deactivation_time_constant: 0.06,
+        smoothing: 0.1,
+        min_control: 0.01,
+        max_control: 1.0,
+    };
+    let mut muscles = Vec::new();
+    for f in &multibody.forces {
+        if let ForceElement::Muscle(m) = f {
+            let settings = DeGrooteSettings {
+                constants: CurveConstants::OpenSim,
+                tendon_stiffness: None,
+                max_contraction_velocity: m.max_contraction_velocity,
+                max_isometric_force_scale: 1.0,
+                fiber_damping: 0.01,
+                activation_time_constant: 0.015,
+                deactivation_time_constant: 0.06,
+            };
+            let muscle = DeGrooteMuscle::new(&MuscleParameters::from_spec(m), &settings).unwrap();
+            muscles.push(PathMuscle {
+                muscle,
+                points: m.path_points.clone(),
+                activation,
+            });
+        }
+    }
+    let nm = muscles.len();
+    assert!(nm >= 10);
+    // Two spheres on the right foot's heel, on a floor 1 cm below the pose's lowest sphere
+    // point, and one on the left toes that stays in the air.
+    let body = |n: &str| multibody.body_id(n).unwrap();
+    let spheres = [
+        ("heel_r", body("calcn_r"), [0.031, 0.014, -0.005], 0),
+        ("front_r", body("calcn_r"), [0.177, -0.015, 0.005], 0),
+        ("front_l", body("toes_l"), [0.02, 0.0, 0.0], 1),
+    ];
+    let (q, v) = common::pose(nq);
+    let mut study_spheres: Vec<StudySphere> = spheres
+        .iter()
+        .map(|(name, body, location, foot)| StudySphere {
+            name: name.to_string(),
+            body: *body,
+            location: *location,
+            radius: 0.035,
+            foot: *foot,
+            own: None,
+        })
+        .collect();
+    let lowest = common::lowest_sphere_point(&multibody, &study_spheres[..2], &q, None);
+    for (k, s) in study_spheres.iter_mut().enumerate() {
+        let mut parameters = SmoothContactParameters::opensim_default();
+        parameters.stiffness = 3067776.0 * (1.0 + 0.1 * k as f64);
+        parameters.dissipation = 2.0;
+        s.own = Some(OwnContact {
+            parameters,
+            half_space: HalfSpace::floor_y(lowest + 0.01),
+        });
+    }
+    let problem_with = |dynamics: DynamicsForm, with_muscles: bool| {
+        let mut m = MskModel::new(multibody.clone(), DeGrooteSettings::default());
+        m.dynamics = dynamics;
+        if with_muscles {
+            for mu in &muscles {
+                m.add_path_muscle(mu.clone()).unwrap();
+            }
+        }
+        let a = CoordinateActuator::new(
+            "lumbarAct",
+            "lumbar",
+            150.0,
+            -1.0,
+            1.0,
+            model::elements::ActuatorRole::Joint,
+        )
+        .unwrap();
+        m.add_actuator(a).unwrap();
+        m.contact = Some(FootContact {
+            feet: vec!["r".into(), "l".into()],
+            spheres: study_spheres.clone(),
+            floor_heights_m: vec![0.0; 2],
+            parameters: SmoothContactParameters::opensim_default(),
+            grf_controls: GrfControls::None,
+            free: FreeContact::default(),
+        });
+        let mut reference = Reference::new(vec![0.0, 1.0]).unwrap();
+        reference.add_column("r_y", &[300.0, 300.0]).unwrap();
+        let mut problem = common::one_second(m, reference);
+        let goal = grf_tracking(
+            "contact",
+            2.0,
+            &problem.reference,
+            &[TrackedGrf {
+                foot: 0,
+                axis: 1,
+                name: "r_y".into(),
+                column: "r_y".into(),
+                normalisation: 30.0,
+                weight: 1.0,
+            }],
+        )
+        .unwrap();
+        problem.add_goal(goal).unwrap();
+        problem
+    };
+    let explicit = problem_with(DynamicsForm::Explicit, true);
+    let implicit = problem_with(DynamicsForm::Implicit, true);
+    let bare = problem_with(DynamicsForm::Implicit, false);
+    let (le, li) = (explicit.layout.clone(), implicit.layout.clone());
+    assert_eq!((le.path_activation.len, le.excitation.len), (nm, nm));
+    assert_eq!((le.n_path, le.grf.len), (0, 0));
+    assert_eq!(
+        explicit.control_names[le.excitation.at(0)],
+        muscles[0].muscle.name
+    );
+    assert_eq!(
+        explicit.state_bounds(&format!("{}_activation", muscles[0].muscle.name)),
+        Some(ocp::Bounds::new(0.01, 1.0))
+    );
+    let a: Vec<f64> = (0..nm).map(|m| 0.1 + 0.04 * m as f64).collect();
+    let e: Vec<f64> = (0..nm).map(|m| 0.8 - 0.035 * m as f64).collect();
+    let state = |l: &msk::Layout| {
+        let mut x = vec![0.0; l.n_states];
+        l.q.of_mut(&mut x).copy_from_slice(&q);
+        l.v.of_mut(&mut x).copy_from_slice(&v);
+        if l.path_activation.len > 0 {
+            l.path_activation.of_mut(&mut x).copy_from_slice(&a);
+        }
+        x
+    };
+    let (x, xb) = (state(&li), state(&bare.layout));
+    let contact = implicit.contact_forces(&x, &[]);
+    assert!(
+        contact[0][1] > 100.0 && contact[1][1] < 0.05 * contact[0][1],
+        "{contact:?}"
+    );
+
+    // Generalised forces of the muscles from the implicit rows (with minus without muscles, at
+    // zero accelerations and lumbar torque) against virtual work.
+    let rows = implicit.path_values(0.5, &x, &vec![0.0; li.n_controls], &[]);
+    let rows_bare = bare.path_values(0.5, &xb, &vec![0.0; bare.layout.n_controls], &[]);
+    let mut data = model::multibody::Data::<Dual<1>>::new(&multibody);
+    let mut points = Vec::new();
+    for c in 0..nq {
+        let qd: Vec<Dual<1>> = (0..nq)
+            .map(|i| {
+                if i == c {
+                    Dual::variable(q[i], 0)
+                } else {
+                    Dual::constant(q[i])
+                }
+            })
+            .collect();
+        let vd: Vec<Dual<1>> = v.iter().map(|&s| Dual::constant(s)).collect();
+        forward_kinematics(&multibody, &mut data, &qd, &vd);
+        let mut work = 0.0;
+        let mut largest = 0.0f64;
+        for (m, mu) in muscles.iter().enumerate() {
+            let (l, s) = mu.geometry(&data, &qd, &vd, &mut points);
+            let force = mu.tendon_force(Dual::constant(a[m]), l, s).re();
+            work -= force * l.eps[0];
+            largest = largest.max(force.abs());
+        }
+        let from_rows = rows_bare[li.skeletal.at(c)] - rows[li.skeletal.at(c)];
+        assert!(
+            (from_rows - work).abs() < 1e-8 * largest.max(1.0),
+            "{}: rows give {from_rows}, virtual work {work}",
+            multibody.coordinates[c].name
+        );
+    }
+
+    // The explicit accelerations zero the implicit rows.
+    let mut ue = vec![0.0; le.n_controls];
+    le.excitation.of_mut(&mut ue).copy_from_slice(&e);
+    ue[le.actuators.at(0)] = 0.3;
+    let mut xdot = vec![0.0; le.n_states];
+    let pt = Point {
+        t: 0.5,
+        tau: 0.5,
+        x: &x,
+        xdot: &[],
+        u: &ue,
+        p: &[],
+    };
+    explicit.dynamics(&pt, &mut xdot);
+    for (m, mu) in muscles.iter().enumerate() {
+        let want = smoothed_activation_derivative(e[m], a[m], 0.015, 0.06, 0.1);
+        assert_eq!(xdot[le.path_activation.at(m)], want, "{}", mu.muscle.name);
+        assert!(want * (e[m] - a[m]) > 0.0);
+    }
+    let mut ui = vec![0.0; li.n_controls];
+    ui[li.actuators.at(0)] = 0.3;
+    li.acceleration
+        .of_mut(&mut ui)
+        .copy_from_slice(le.v.of(&xdot));
+    let rows = implicit.path_values(0.5, &x, &ui, &[]);
+    let worst = li
+        .skeletal
+        .of(&rows)
+        .iter()
+        .fold(0.0f64, |w, r| w.max(r.abs()));
+    assert!(worst < 1e-8, "largest implicit row {worst}");
+
+    // The GRF goal reads the contact model at the state: 2 ((F_y − 300) / 30)².
+    let mut out = vec![0.0; 1];
+    explicit.integrand(&pt, &mut out);
+    let want = 2.0 * ((contact[0][1] - 300.0) / 30.0).powi(2);
+    assert!((out[0] - want).abs() < 1e-9 * want, "{} vs {want}", out[0]);
+
+    // Periodicity by name.
+    let mut periodic = problem_with(DynamicsForm::Explicit, true);
+    let (s0, s1) = (
+        &multibody.coordinates[3].name,
+        &multibody.coordinates[6].name,
+    );
+    periodic.add_periodicity(s0, s1).unwrap();
+    periodic.add_periodicity("lumbarAct", "lumbarAct").unwrap();
+    assert!(periodic.add_periodicity("no_such_state", s1).is_err());
+    assert!(periodic.add_periodicity(s0, "lumbarAct").is_err());
+    let ocp = periodic.ocp().unwrap();
+    assert_eq!(ocp.boundary.len(), 2);
+    assert_eq!(ocp.boundary[1].name, "periodic lumbarAct -> lumbarAct");
+    let mut xf = x.clone();
+    xf[6] = q[6] + 0.25;
+    let mut uf = ue.clone();
+    uf[le.actuators.at(0)] = -0.2;
+    let mut b = vec![0.0; 2];
+    periodic.boundary(
+        &Endpoints {
+            t0: 0.0,
+            tf: 1.0,
+            x0: &x,
+            xf: &xf,
+            u0: &ue,
+            uf: &uf,
+            p: &[],
+        },
+        &mut b,
+    );
+    assert_eq!(b, vec![q[3] - (q[6] + 0.25), 0.3 + 0.2]);
 }

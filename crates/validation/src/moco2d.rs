@@ -1,6 +1,12 @@
 //! OpenSim Moco's 2D walking tracking example (`gaitTracking()` of `example2DWalking.cpp`,
 //! opensim-core `OpenSim/Examples/Moco/example2DWalking/`), solved by sprintsim.
 //!
+//! The problem is a configuration of the musculoskeletal problem layer ([`msk`]): the model's
+//! muscles as [`PathMuscle`]s, its spheres with their own contact ([`OwnContact`],
+//! [`GrfControls::None`]), the explicit dynamics, the three goals from the goal library, the
+//! periodicity pairs as [`MskProblem::add_periodicity`] rows; [`MskProblem`] is its
+//! `OcpFunctions`. This module reads the example's files and writes Moco's outputs.
+//!
 //! The problem, term by term against the published source (`examples/moco_2d_walking.toml`
 //! holds every number):
 //!
@@ -58,21 +64,22 @@
 //!   to end at 0.47008934 s and MocoTrack then rejects the later time, so the file uses 0.47 s
 //!   (the value the data README's Moco timing used).
 
-use model::contact::{
-    smooth_sphere_half_space_force, HalfSpace, SmoothContactParameters, SphereKinematics,
-};
-use model::multibody::{
-    forward_dynamics, forward_kinematics, station_position, station_velocity, BodyId, CoordId,
-    Data, ExternalWrench, ForceElement, Function, Model, PathPoint,
-};
+use model::contact::{HalfSpace, SmoothContactParameters};
+use model::elements::{ActuatorRole, CoordinateActuator};
+use model::multibody::{forward_kinematics, rnea, BodyId, Data, ForceElement, Model};
 use model::muscle::{CurveConstants, DeGrooteMuscle, DeGrooteSettings, MuscleParameters};
+use msk::goals::{self, TrackedCoordinate, TrackedGrf};
+use msk::{
+    BoundsRules, DynamicsForm, ExplicitActivation, FootContact, FreeContact, Goal, GrfControls,
+    MskError, MskModel, MskProblem, OwnContact, PathMuscle, Reference, StudySphere,
+};
 use ocp::{
-    Bounds, Endpoints, FinalTime, Guess, IpoptSolver, IterationInfo, OcpFunctions, OcpProblem,
-    OcpSettings, Point, ProgressSink, SolveControl, Transcription,
+    Bounds, FinalTime, Guess, IpoptSolver, IterationInfo, OcpFunctions, OcpProblem, OcpSettings,
+    Point, ProgressSink, SolveControl, Transcription,
 };
 use serde::{Deserialize, Serialize};
 use signal::gcv::{GcvCriterion, GcvSpline};
-use spatial::{Mat3, Scalar, Vec3};
+use spatial::Vec3;
 use sprint::moco_trajectory::{control_row, moco_header};
 use sprint::study::StudyKind;
 use std::collections::BTreeMap;
@@ -290,40 +297,14 @@ impl Moco2dConfig {
     }
 }
 
-/// A muscle of the problem: De Groote curves, path, activation dynamics constants.
-#[derive(Clone, Debug)]
-pub struct RigidTendonMuscle {
-    pub muscle: DeGrooteMuscle,
-    pub points: Vec<PathPoint>,
-    pub activation_time_constant: f64,
-    pub deactivation_time_constant: f64,
-    /// `activation_dynamics_smoothing` b of the tanh switch.
-    pub activation_smoothing: f64,
-    pub min_control: f64,
-    pub max_control: f64,
-}
-
-/// A contact sphere on a body against a half-space fixed in ground.
-#[derive(Clone, Debug)]
-pub struct ContactSphere {
-    pub name: String,
-    pub body: BodyId,
-    pub centre_in_body: Vec3<f64>,
-    pub radius: f64,
-    pub params: SmoothContactParameters<f64>,
-    pub half_space: HalfSpace<f64>,
-}
-
-/// Everything the problem's functions evaluate (the Model plus the resolved force elements and
-/// the reference splines).
+/// The problem: the configuration, the musculoskeletal problem it becomes (the layer's
+/// [`MskProblem`], its one `OcpFunctions`), and the references the reports compare with.
 pub struct Moco2dProblem {
     pub config: Moco2dConfig,
-    pub model: Model,
-    pub muscles: Vec<RigidTendonMuscle>,
-    pub lumbar: (CoordId, f64, f64, f64, String),
-    pub contacts: Vec<ContactSphere>,
-    /// Per contact group: its contact indices and GCV splines of the reference force x, y, z.
-    pub groups: Vec<(String, Vec<usize>, [GcvSpline; 3])>,
+    pub msk: MskProblem,
+    /// Per contact group (the contact's feet, in order): its name and GCV splines of the
+    /// reference force x, y, z.
+    pub groups: Vec<(String, [GcvSpline; 3])>,
     /// Per coordinate (model order): the reference spline of its value.
     pub coordinate_refs: Vec<GcvSpline>,
     /// The filtered, trimmed reference table (times and columns in coordinate order).
@@ -332,17 +313,10 @@ pub struct Moco2dProblem {
     /// m g of the contact goal's denominator.
     pub weight_n: f64,
     projection: Option<Vec3<f64>>,
-    /// The references at the transcription's point times (times sorted, rows as
-    /// [`Self::reference_row`]).
-    reference_cache: (Vec<f64>, Vec<Vec<f64>>),
-    id: ocp::WorkspaceId,
 }
 
 /// Random points for the engine's sparsity detection (see [`solve_and_write`]).
 const SPARSITY_SAMPLES: usize = 30;
-
-/// Room for the reference row: 2 nq tracked states plus 3 per contact group.
-const MAX_REFERENCE_ROW: usize = 64;
 
 /// Moco's state and control names for the `.sto` (component paths of this model).
 pub struct Names {
@@ -541,7 +515,8 @@ impl Moco2dProblem {
         };
         let dgf = dgf_properties(&model_path)?;
 
-        let mut muscles = Vec::new();
+        let mut msk_model = MskModel::new(model.clone(), DeGrooteSettings::default());
+        msk_model.dynamics = DynamicsForm::Explicit;
         let mut lumbar = None;
         let mut contacts = Vec::new();
         for f in &model.forces {
@@ -565,13 +540,7 @@ impl Moco2dProblem {
                         activation_time_constant: props.activation_time_constant,
                         deactivation_time_constant: props.deactivation_time_constant,
                     };
-                    let params = MuscleParameters {
-                        name: m.name.clone(),
-                        max_isometric_force: m.max_isometric_force,
-                        optimal_fiber_length: m.optimal_fiber_length,
-                        tendon_slack_length: m.tendon_slack_length,
-                        pennation_angle_at_optimal: m.pennation_angle_at_optimal,
-                    };
+                    let params = MuscleParameters::from_spec(m);
                     let muscle = DeGrooteMuscle::new(&params, &settings).map_err(|e| {
                         Moco2dError::Muscle {
                             path: model_path.clone(),
@@ -579,15 +548,19 @@ impl Moco2dProblem {
                             message: e.to_string(),
                         }
                     })?;
-                    muscles.push(RigidTendonMuscle {
-                        muscle,
-                        points: m.path_points.clone(),
-                        activation_time_constant: props.activation_time_constant,
-                        deactivation_time_constant: props.deactivation_time_constant,
-                        activation_smoothing: props.activation_smoothing,
-                        min_control: props.min_control,
-                        max_control: props.max_control,
-                    });
+                    msk_model
+                        .add_path_muscle(PathMuscle {
+                            muscle,
+                            points: m.path_points.clone(),
+                            activation: ExplicitActivation {
+                                activation_time_constant: props.activation_time_constant,
+                                deactivation_time_constant: props.deactivation_time_constant,
+                                smoothing: props.activation_smoothing,
+                                min_control: props.min_control,
+                                max_control: props.max_control,
+                            },
+                        })
+                        .map_err(|e| merr(e.to_string()))?;
                 }
                 ForceElement::CoordinateActuator(a) => {
                     if lumbar.is_some() {
@@ -596,13 +569,16 @@ impl Moco2dProblem {
                             a.name
                         )));
                     }
-                    lumbar = Some((
-                        a.coordinate,
+                    let actuator = CoordinateActuator::new(
+                        &a.name,
+                        &model.coordinates[a.coordinate.0].name,
                         a.optimal_force,
                         a.min_control,
                         a.max_control,
-                        a.name.clone(),
-                    ));
+                        ActuatorRole::Joint,
+                    )
+                    .map_err(|e| merr(e.to_string()))?;
+                    lumbar = Some(actuator);
                 }
                 ForceElement::SmoothSphereHalfSpace(c) => {
                     contacts.push(contact_sphere(&model, c).map_err(&merr)?);
@@ -616,6 +592,9 @@ impl Moco2dProblem {
             }
         }
         let lumbar = lumbar.ok_or_else(|| merr("no CoordinateActuator".into()))?;
+        msk_model
+            .add_actuator(lumbar)
+            .map_err(|e| merr(e.to_string()))?;
 
         // Coordinates reference: filter, trim, spline.
         let ref_path = resolve(base, &config.states_reference);
@@ -666,6 +645,7 @@ impl Moco2dProblem {
             message,
         };
         let mut groups = Vec::new();
+        let mut sphere_group: Vec<Option<usize>> = vec![None; contacts.len()];
         for g in &config.contact_groups {
             let ef = loads
                 .forces
@@ -689,11 +669,10 @@ impl Moco2dProblem {
                 })
                 .collect::<Result<_, _>>()?;
             let sp = splines(&loads.data.time, &cols, &loads.datafile)?;
-            let mut idx = Vec::new();
             for name in &g.forces {
                 let k = contacts
                     .iter()
-                    .position(|c: &ContactSphere| &c.name == name)
+                    .position(|c: &StudySphere| &c.name == name)
                     .ok_or_else(|| {
                         bad(format!(
                             "`contact_groups`: model `{}` has no SmoothSphereHalfSpaceForce \
@@ -708,12 +687,17 @@ impl Moco2dProblem {
                         g.external_force, ef.spec.applied_to_body
                     )));
                 }
-                idx.push(k);
+                if sphere_group[k].is_some() {
+                    return Err(bad(format!(
+                        "`contact_groups`: contact `{name}` is in two groups"
+                    )));
+                }
+                sphere_group[k] = Some(groups.len());
             }
             let [x, y, z]: [GcvSpline; 3] = sp
                 .try_into()
                 .map_err(|_| elerr("three force columns expected".into()))?;
-            groups.push((g.external_force.clone(), idx, [x, y, z]));
+            groups.push((g.external_force.clone(), [x, y, z]));
         }
         let g = model.gravity;
         let weight_n = model.total_mass() * (g.x * g.x + g.y * g.y + g.z * g.z).sqrt();
@@ -724,7 +708,14 @@ impl Moco2dProblem {
                 if !positive(len) {
                     return Err(bad("`contact_projection_plane_normal` is zero".into()));
                 }
-                Some(v.scale(1.0 / len))
+                let unit = v.scale(1.0 / len);
+                if ![unit.x, unit.y, unit.z].iter().any(|c| c.abs() == 1.0) {
+                    return Err(bad(format!(
+                        "`contact_projection_plane_normal` {n:?}: only a coordinate axis is \
+                         supported (the goal tracks the other two components)"
+                    )));
+                }
+                Some(unit)
             }
             None => None,
         };
@@ -736,127 +727,72 @@ impl Moco2dProblem {
                 )));
             }
         }
-        let mut problem = Self {
-            config,
-            model,
-            muscles,
-            lumbar,
-            contacts,
-            groups,
-            coordinate_refs,
-            reference_time,
-            reference_values,
-            weight_n,
-            projection,
-            reference_cache: (Vec::new(), Vec::new()),
-            id: ocp::WorkspaceId::new(),
-        };
-        problem.cache_references().map_err(bad)?;
-        Ok(problem)
-    }
-
-    pub fn nq(&self) -> usize {
-        self.model.coordinates.len()
-    }
-
-    /// Index of `lumbarAct` among the controls (the muscles' excitations come first).
-    pub fn lumbar_control(&self) -> usize {
-        self.muscles.len()
-    }
-
-    /// The reference at `t`: coordinate values, speeds, then each group's force x, y, z. From
-    /// the cache of the transcription's point times when `t` is one of them (the splines are
-    /// evaluated once, not in every dual pass), else from the splines into `scratch`.
-    fn reference_row<'s>(&'s self, t: f64, scratch: &'s mut [f64; MAX_REFERENCE_ROW]) -> &'s [f64] {
-        let k = self.reference_cache.0.partition_point(|&x| x < t - 1e-12);
-        if k < self.reference_cache.0.len() && (self.reference_cache.0[k] - t).abs() <= 1e-12 {
-            return &self.reference_cache.1[k];
+        // The contact: each group is a foot of the layer's contact; spheres in no group are
+        // applied but not tracked (one extra foot).
+        let ungrouped = sphere_group.iter().any(Option::is_none);
+        let mut feet: Vec<String> = groups.iter().map(|(name, _)| name.clone()).collect();
+        if ungrouped {
+            feet.push("ungrouped".into());
         }
-        let n = self.fill_reference(t, scratch);
-        &scratch[..n]
-    }
-
-    fn fill_reference(&self, t: f64, row: &mut [f64]) -> usize {
-        let nq = self.nq();
-        for c in 0..nq {
-            row[c] = self.coordinate_refs[c].value(t);
-            row[nq + c] = self.coordinate_refs[c].derivative(1, t);
+        for (sphere, group) in contacts.iter_mut().zip(&sphere_group) {
+            sphere.foot = group.unwrap_or(groups.len());
         }
-        for (g, (_, _, refs)) in self.groups.iter().enumerate() {
-            for i in 0..3 {
-                row[2 * nq + 3 * g + i] = refs[i].value(t);
+        if let Some(first) = contacts.first() {
+            let parameters = first
+                .own
+                .map(|o| o.parameters)
+                .ok_or_else(|| merr("contact spheres without their parameters".into()))?;
+            msk_model.contact = Some(FootContact {
+                floor_heights_m: vec![0.0; feet.len()],
+                feet,
+                spheres: contacts,
+                parameters,
+                grf_controls: GrfControls::None,
+                free: FreeContact::default(),
+            });
+        }
+
+        let times = point_times(&config)?;
+        let nq = model.nq();
+        let mut reference = Reference::new(times.clone()).map_err(|e| bad(e.to_string()))?;
+        let mut tracked = Vec::with_capacity(nq);
+        for (c, spline) in coordinate_refs.iter().enumerate() {
+            let name = &model.coordinates[c].name;
+            let values: Vec<f64> = times.iter().map(|&t| spline.value(t)).collect();
+            let speeds: Vec<f64> = times.iter().map(|&t| spline.derivative(1, t)).collect();
+            let msk_err = |e: MskError| bad(e.to_string());
+            reference.add_column(name, &values).map_err(msk_err)?;
+            reference
+                .add_column(&format!("{name}_u"), &speeds)
+                .map_err(msk_err)?;
+            tracked.push(c);
+        }
+        let mut tracked_grf = Vec::new();
+        for (g, (name, refs)) in groups.iter().enumerate() {
+            for (axis, label) in ["x", "y", "z"].iter().enumerate() {
+                if projection.is_some_and(|n| n.to_array()[axis].abs() == 1.0) {
+                    continue;
+                }
+                let column = format!("{name}_{label}");
+                let values: Vec<f64> = times.iter().map(|&t| refs[axis].value(t)).collect();
+                reference
+                    .add_column(&column, &values)
+                    .map_err(|e| bad(e.to_string()))?;
+                tracked_grf.push(TrackedGrf {
+                    foot: g,
+                    axis,
+                    name: column.clone(),
+                    column,
+                    // |P(F − F̂)|² / (m g): each component's normalisation is √(m g).
+                    normalisation: weight_n.sqrt(),
+                    weight: 1.0,
+                });
             }
         }
-        2 * nq + 3 * self.groups.len()
-    }
 
-    /// Fills the reference cache for the configured scheme's point times (uniform mesh).
-    fn cache_references(&mut self) -> Result<(), String> {
-        let cfg = &self.config;
-        let n = cfg.solver.mesh_intervals;
-        let nodes = match cfg.transcription()? {
-            Transcription::Trapezoidal => vec![0.0, 1.0],
-            Transcription::Radau { degree } => {
-                ocp::collocation::Collocation::flipped_radau(degree).nodes
-            }
-        };
-        let (t0, tf) = (cfg.initial_time, cfg.final_time);
-        let mut times = Vec::new();
-        for i in 0..n {
-            for &s in &nodes {
-                let tau = (i as f64 + s) / n as f64;
-                times.push(t0 + (tf - t0) * tau);
-            }
-        }
-        times.sort_by(f64::total_cmp);
-        times.dedup_by(|a, b| (*a - *b).abs() < 1e-13);
-        if 2 * self.nq() + 3 * self.groups.len() > MAX_REFERENCE_ROW {
-            return Err(format!("more than {MAX_REFERENCE_ROW} tracked references"));
-        }
-        let mut rows = Vec::with_capacity(times.len());
-        for &t in &times {
-            let mut row = vec![0.0; MAX_REFERENCE_ROW];
-            let k = self.fill_reference(t, &mut row);
-            row.truncate(k);
-            rows.push(row);
-        }
-        self.reference_cache = (times, rows);
-        Ok(())
-    }
-
-    /// State names (q, u, activations) and control names (excitations, lumbarAct) in Moco's
-    /// spelling: `/jointset/<joint>/<coord>/value`, `/speed`, `/<muscle>/activation`,
-    /// `/<muscle>`, `/<actuator>` (this model keeps its forces in `<components>`, so their paths
-    /// are at the root, as Moco's solution columns show).
-    pub fn names(&self) -> Names {
-        let nq = self.nq();
-        let mut states: Vec<String> = (0..nq)
-            .map(|c| format!("{}/value", coordinate_path(&self.model, c)))
-            .collect();
-        states.extend((0..nq).map(|c| format!("{}/speed", coordinate_path(&self.model, c))));
-        states.extend(
-            self.muscles
-                .iter()
-                .map(|m| format!("/{}/activation", m.muscle.name)),
-        );
-        let mut controls: Vec<String> = self
-            .muscles
-            .iter()
-            .map(|m| format!("/{}", m.muscle.name))
-            .collect();
-        controls.push(format!("/{}", self.lumbar.4));
-        Names { states, controls }
-    }
-
-    /// The optimal control problem (bounds, symmetry constraints, the three goals).
-    pub fn ocp(&self) -> Result<OcpProblem, Moco2dError> {
-        let cfg = &self.config;
-        let mut p = OcpProblem::new(cfg.initial_time, FinalTime::Fixed(cfg.final_time));
-        let names = self.names();
-        let nq = self.nq();
-        for c in 0..nq {
-            let coord = &self.model.coordinates[c];
-            let b = match cfg.coordinate_bounds.get(&coord.name) {
+        let mut rules = BoundsRules::default();
+        for (c, coord) in model.coordinates.iter().enumerate() {
+            let b = match config.coordinate_bounds.get(&coord.name) {
                 Some([lo, hi]) => {
                     let f = if coord.motion_type.is_rotational() {
                         std::f64::consts::PI / 180.0
@@ -867,61 +803,156 @@ impl Moco2dProblem {
                 }
                 None => Bounds::new(coord.range[0], coord.range[1]),
             };
-            p.add_state(&names.states[c], b, Bounds::FREE, Bounds::FREE);
-        }
-        for c in 0..nq {
-            let s = cfg.speed_bound;
-            let b = if cfg.solver.speed_bounds_unenforced {
-                Bounds::FREE
-            } else {
-                Bounds::new(-s, s)
-            };
-            p.add_state(&names.states[nq + c], b, Bounds::FREE, Bounds::FREE);
-        }
-        for (m, mus) in self.muscles.iter().enumerate() {
-            let b = Bounds::new(mus.min_control, mus.max_control);
-            p.add_state(&names.states[2 * nq + m], b, Bounds::FREE, Bounds::FREE);
-        }
-        for (m, mus) in self.muscles.iter().enumerate() {
-            p.add_control(
-                &names.controls[m],
-                Bounds::new(mus.min_control, mus.max_control),
-            );
-        }
-        p.add_control(
-            &names.controls[self.lumbar_control()],
-            Bounds::new(self.lumbar.2, self.lumbar.3),
-        );
-        for (a, b) in self
-            .symmetry_pairs()
-            .map_err(|message| Moco2dError::Model {
-                path: cfg.model.clone(),
-                message,
-            })?
-        {
-            p.add_boundary_constraint(
-                &format!("symmetry {} -> {}", names.states[a], names.states[b]),
-                Bounds::fixed(0.0),
-            );
-        }
-        let lumbar_control = &names.controls[self.lumbar_control()];
-        p.add_boundary_constraint(
-            &format!("symmetry {lumbar_control} -> {lumbar_control}"),
-            Bounds::fixed(0.0),
-        );
-        if cfg.solver.unscaled_variables {
-            for s in &mut p.states {
-                s.scale = Some(1.0);
-            }
-            for c in &mut p.controls {
-                c.scale = Some(1.0);
+            rules.set(&coord.name, b);
+            if !config.solver.speed_bounds_unenforced {
+                let s = config.speed_bound;
+                rules.set(
+                    &format!("{}_u", model.coordinates[c].name),
+                    Bounds::new(-s, s),
+                );
             }
         }
-        p.add_integral("state_tracking");
-        p.add_integral("control_effort");
-        p.add_integral("contact");
-        p.validate()?;
-        Ok(p)
+        let mut msk = MskProblem::new(
+            msk_model,
+            reference,
+            config.initial_time,
+            FinalTime::Fixed(config.final_time),
+            &rules,
+        )
+        .map_err(|e| merr(e.to_string()))?;
+        msk.unscaled_variables = config.solver.unscaled_variables;
+        let layout = msk.layout.clone();
+        let goal_err = |e: MskError| bad(e.to_string());
+        let names = Self::moco_names(&msk);
+        let tracked: Vec<TrackedCoordinate> = tracked
+            .iter()
+            .map(|&c| TrackedCoordinate {
+                coordinate: c,
+                name: names.states[c].clone(),
+                column: model.coordinates[c].name.clone(),
+                normalisation: 1.0,
+            })
+            .collect();
+        let speeds: Vec<TrackedCoordinate> = tracked
+            .iter()
+            .map(|t| TrackedCoordinate {
+                name: names.states[nq + t.coordinate].clone(),
+                column: format!("{}_u", t.column),
+                ..t.clone()
+            })
+            .collect();
+        let w = &config.weights;
+        let values = goals::coordinate_tracking("values", 1.0, &layout, &msk.reference, &tracked)
+            .map_err(goal_err)?;
+        let rates = goals::speed_tracking("speeds", 1.0, &layout, &msk.reference, &speeds)
+            .map_err(goal_err)?;
+        msk.add_goal(Goal::integral(
+            "state_tracking",
+            w.state_tracking,
+            [values.terms(), rates.terms()].concat(),
+        ))
+        .map_err(goal_err)?;
+        let mut effort: Vec<(usize, String, f64)> = (0..layout.excitation.len)
+            .map(|m| (layout.excitation.at(m), names.controls[m].clone(), 1.0))
+            .collect();
+        effort.extend((0..layout.actuators.len).map(|a| {
+            let k = layout.actuators.at(a);
+            (k, names.controls[k].clone(), 1.0)
+        }));
+        msk.add_goal(goals::selected_control_minimisation(
+            "control_effort",
+            w.control_effort,
+            &effort,
+        ))
+        .map_err(goal_err)?;
+        if !tracked_grf.is_empty() {
+            msk.add_goal(
+                goals::grf_tracking("contact", w.contact_tracking, &msk.reference, &tracked_grf)
+                    .map_err(goal_err)?,
+            )
+            .map_err(goal_err)?;
+        }
+        let problem = Self {
+            config,
+            msk,
+            groups,
+            coordinate_refs,
+            reference_time,
+            reference_values,
+            weight_n,
+            projection,
+        };
+        let pairs = problem.symmetry_pairs().map_err(&merr)?;
+        let mut msk = problem.msk;
+        for (a, b) in pairs {
+            let (a, b) = (msk.state_names[a].clone(), msk.state_names[b].clone());
+            msk.add_periodicity(&a, &b)
+                .map_err(|e| merr(e.to_string()))?;
+        }
+        // The example's control pair `addControlPair("/lumbarAct")`.
+        let lumbar = msk.control_names[layout.actuators.at(0)].clone();
+        msk.add_periodicity(&lumbar, &lumbar)
+            .map_err(|e| merr(e.to_string()))?;
+        Ok(Self { msk, ..problem })
+    }
+
+    pub fn nq(&self) -> usize {
+        self.msk.model.nq()
+    }
+
+    /// The multibody model.
+    pub fn model(&self) -> &Model {
+        &self.msk.model.multibody
+    }
+
+    /// The muscles, in the model's order.
+    pub fn muscles(&self) -> &[PathMuscle] {
+        &self.msk.model.path_muscles
+    }
+
+    /// The contact spheres (`SmoothSphereHalfSpaceForce`s), in the model's order.
+    pub fn spheres(&self) -> &[StudySphere] {
+        self.msk
+            .model
+            .contact
+            .as_ref()
+            .map_or(&[], |c| c.spheres.as_slice())
+    }
+
+    /// Index of `lumbarAct` among the controls (the muscles' excitations come first).
+    pub fn lumbar_control(&self) -> usize {
+        self.msk.layout.actuators.at(0)
+    }
+
+    /// State names (q, u, activations) and control names (excitations, lumbarAct) in Moco's
+    /// spelling: `/jointset/<joint>/<coord>/value`, `/speed`, `/<muscle>/activation`,
+    /// `/<muscle>`, `/<actuator>` (this model keeps its forces in `<components>`, so their paths
+    /// are at the root, as Moco's solution columns show), in the order of the layer's states
+    /// and controls.
+    pub fn names(&self) -> Names {
+        Self::moco_names(&self.msk)
+    }
+
+    fn moco_names(msk: &MskProblem) -> Names {
+        let model = &msk.model.multibody;
+        let nq = model.nq();
+        let mut states: Vec<String> = (0..nq)
+            .map(|c| format!("{}/value", coordinate_path(model, c)))
+            .collect();
+        states.extend((0..nq).map(|c| format!("{}/speed", coordinate_path(model, c))));
+        states.extend(
+            msk.model
+                .path_muscles
+                .iter()
+                .map(|m| format!("/{}/activation", m.muscle.name)),
+        );
+        let controls = msk.control_names.iter().map(|n| format!("/{n}")).collect();
+        Names { states, controls }
+    }
+
+    /// The optimal control problem (bounds, symmetry constraints, the three goals).
+    pub fn ocp(&self) -> Result<OcpProblem, Moco2dError> {
+        Ok(self.msk.ocp()?)
     }
 
     /// MocoPeriodicityGoal pairs (initial state index, final state index), as the example builds
@@ -929,14 +960,15 @@ impl Moco2dProblem {
     /// `_tx` value.
     pub fn symmetry_pairs(&self) -> Result<Vec<(usize, usize)>, String> {
         let nq = self.nq();
+        let model = self.model();
         let coord = |name: &str| {
-            self.model
+            model
                 .coordinate_id(name)
                 .map(|c| c.0)
                 .ok_or_else(|| format!("no coordinate `{name}` to pair with"))
         };
         let mut pairs = Vec::new();
-        for (c, co) in self.model.coordinates.iter().enumerate() {
+        for (c, co) in model.coordinates.iter().enumerate() {
             let n = &co.name;
             let other = if let Some(stem) = n.strip_suffix("_r") {
                 Some(coord(&format!("{stem}_l"))?)
@@ -957,8 +989,10 @@ impl Moco2dProblem {
                 None => pairs.push((nq + c, nq + c)),
             }
         }
-        let mname = |m: usize| self.muscles[m].muscle.name.as_str();
-        for m in 0..self.muscles.len() {
+        let muscles = self.muscles();
+        let activation = self.msk.layout.path_activation;
+        let mname = |m: usize| muscles[m].muscle.name.as_str();
+        for m in 0..muscles.len() {
             let n = mname(m);
             let partner = if let Some(stem) = n.strip_suffix("_r") {
                 format!("{stem}_l")
@@ -967,10 +1001,10 @@ impl Moco2dProblem {
             } else {
                 continue;
             };
-            let o = (0..self.muscles.len())
+            let o = (0..muscles.len())
                 .find(|&k| mname(k) == partner)
                 .ok_or_else(|| format!("muscle `{n}` has no partner `{partner}`"))?;
-            pairs.push((2 * nq + m, 2 * nq + o));
+            pairs.push((activation.at(m), activation.at(o)));
         }
         Ok(pairs)
     }
@@ -985,368 +1019,145 @@ impl Moco2dProblem {
                 cfg.initial_time + (cfg.final_time - cfg.initial_time) * k as f64 / (n - 1) as f64
             })
             .collect();
-        let names = self.names();
-        let nq = self.nq();
-        let mut columns = BTreeMap::new();
-        for c in 0..nq {
-            let s = &self.coordinate_refs[c];
-            columns.insert(
-                names.states[c].clone(),
-                time.iter().map(|&t| s.value(t)).collect(),
-            );
-            columns.insert(
-                names.states[nq + c].clone(),
+        let mut columns = Vec::new();
+        for (c, s) in self.coordinate_refs.iter().enumerate() {
+            let name = &self.model().coordinates[c].name;
+            columns.push((name.clone(), time.iter().map(|&t| s.value(t)).collect()));
+            columns.push((
+                format!("{name}_u"),
                 time.iter().map(|&t| s.derivative(1, t)).collect(),
-            );
+            ));
         }
-        Guess {
-            time,
-            columns,
-            parameters: BTreeMap::new(),
-            final_time: None,
-        }
+        self.msk.guess(time, columns)
     }
 
-    fn with_workspace<T: Scalar, R>(&self, f: impl FnOnce(&mut Workspace<T>) -> R) -> R {
-        ocp::with_thread_workspace(
-            self.id,
-            || Workspace::<T> {
-                data: Data::new(&self.model),
-                ext: Vec::with_capacity(64),
-                tau: vec![T::zero(); self.model.nv()],
-                points: Vec::with_capacity(8),
-                contact: vec![Vec3::zero(); self.contacts.len()],
-            },
-            f,
-        )
-    }
-
-    /// Sphere forces on the spheres (ground frame), after forward kinematics.
-    fn contact_forces<T: Scalar>(
-        &self,
-        data: &Data<T>,
-        out: &mut [Vec3<T>],
-        ext: Option<&mut Vec<ExternalWrench<T>>>,
-    ) {
-        let mut ext = ext;
-        for (k, c) in self.contacts.iter().enumerate() {
-            let loc = Vec3::from_f64(c.centre_in_body);
-            let kin = SphereKinematics {
-                centre_in_world: station_position(data, c.body, &loc),
-                centre_velocity_in_world: station_velocity(data, c.body, &loc),
-                angular_velocity_in_world: data.angular_velocity[c.body.0],
-                radius: T::from_f64(c.radius),
-            };
-            let hs = HalfSpace {
-                point_in_world: Vec3::from_f64(c.half_space.point_in_world),
-                normal_in_world: Vec3::from_f64(c.half_space.normal_in_world),
-            };
-            let f = smooth_sphere_half_space_force(&c.params.cast::<T>(), &kin, &hs);
-            out[k] = f.force_in_world;
-            if let Some(e) = ext.as_deref_mut() {
-                e.push(ExternalWrench {
-                    body: c.body,
-                    force_in_world: f.force_in_world,
-                    point_in_world: f.point_in_world,
-                    torque_in_world: Vec3::zero(),
-                });
-            }
+    /// The layer's state vector of coordinates `q`, speeds `u` and activations `a` (zero
+    /// when empty).
+    fn state(&self, q: &[f64], u: &[f64], a: &[f64]) -> Vec<f64> {
+        let l = &self.msk.layout;
+        let mut x = vec![0.0; l.n_states];
+        l.q.of_mut(&mut x).copy_from_slice(q);
+        l.v.of_mut(&mut x).copy_from_slice(u);
+        if !a.is_empty() {
+            l.path_activation.of_mut(&mut x).copy_from_slice(a);
         }
+        x
     }
 
     /// Each contact group's ground reaction (force, centre of pressure on the floor, free moment)
-    /// at the state `x` (coordinates then speeds), for the report's animation.
+    /// at the state `x` (the layer's states), for the report's animation.
     pub fn ground_reactions(&self, x: &[f64]) -> Vec<sprint::tracking::FootWrench> {
-        let nq = self.model.nq();
-        let mut data = Data::<f64>::new(&self.model);
-        forward_kinematics(&self.model, &mut data, &x[..nq], &x[nq..2 * nq]);
-        let mut forces = vec![Vec3::zero(); self.contacts.len()];
-        let mut ext = Vec::new();
-        self.contact_forces(&data, &mut forces, Some(&mut ext));
-        let spheres: Vec<([f64; 3], [f64; 3])> = ext
+        let spheres = self.msk.sphere_forces(x, &[]);
+        let group_of: Vec<usize> = self
+            .spheres()
             .iter()
-            .map(|w| (w.force_in_world.to_array(), w.point_in_world.to_array()))
-            .collect();
-        let group_of: Vec<usize> = (0..self.contacts.len())
-            .map(|k| {
-                self.groups
-                    .iter()
-                    .position(|(_, idx, _)| idx.contains(&k))
-                    .unwrap_or(usize::MAX)
+            .map(|s| {
+                if s.foot < self.groups.len() {
+                    s.foot
+                } else {
+                    usize::MAX
+                }
             })
             .collect();
         let floor = self
-            .contacts
+            .spheres()
             .first()
-            .map_or(0.0, |c| c.half_space.point_in_world[1]);
+            .and_then(|s| s.own)
+            .map_or(0.0, |o| o.half_space.point_in_world.y);
         sprint::tracking::foot_wrench(&spheres, &group_of, &vec![floor; self.groups.len()])
-    }
-
-    /// Muscle-tendon length and lengthening speed of muscle `m` (after forward kinematics);
-    /// fills `points` with (body, position, velocity, unit ∂position/∂q of moving components).
-    fn muscle_geometry<T: Scalar>(
-        &self,
-        m: usize,
-        data: &Data<T>,
-        q: &[T],
-        u: &[T],
-        points: &mut Vec<PathSample<T>>,
-    ) -> (T, T) {
-        points.clear();
-        for p in &self.muscles[m].points {
-            let (body, loc, dloc) = match p {
-                PathPoint::Fixed { body, location, .. } => {
-                    (*body, Vec3::from_f64(*location), Vec3::zero())
-                }
-                PathPoint::Conditional {
-                    body,
-                    location,
-                    coordinate,
-                    range,
-                    ..
-                } => {
-                    let v = q[coordinate.0].re();
-                    if !(v >= range[0] && v <= range[1]) {
-                        continue;
-                    }
-                    (*body, Vec3::from_f64(*location), Vec3::zero())
-                }
-                PathPoint::Moving {
-                    body,
-                    location,
-                    x,
-                    y,
-                    z,
-                    ..
-                } => {
-                    let comp = |f: &Option<(CoordId, Function)>, default: f64| match f {
-                        Some((c, func)) => {
-                            let (v, d, _) = func.eval(q[c.0]);
-                            (v, d * u[c.0])
-                        }
-                        None => (T::from_f64(default), T::zero()),
-                    };
-                    let (px, dx) = comp(x, location.x);
-                    let (py, dy) = comp(y, location.y);
-                    let (pz, dz) = comp(z, location.z);
-                    (*body, Vec3::new(px, py, pz), Vec3::new(dx, dy, dz))
-                }
-            };
-            let pos = station_position(data, body, &loc);
-            let vel = station_velocity(data, body, &loc)
-                + data.world_from_body[body.0].apply_vector(&dloc);
-            points.push(PathSample { body, pos, vel });
-        }
-        let mut length = T::zero();
-        let mut speed = T::zero();
-        for w in points.windows(2) {
-            let d = w[1].pos - w[0].pos;
-            let l = d.norm();
-            length += l;
-            speed += d.dot(&(w[1].vel - w[0].vel)) / l;
-        }
-        (length, speed)
-    }
-
-    /// Tendon force (N) of a rigid-tendon DeGrooteFregly2016Muscle at activation `a`,
-    /// muscle-tendon length `lmt` and speed `vmt` (`calcMuscleLengthInfo` etc. with
-    /// `ignore_tendon_compliance`): l_T = l_T^s, constant-thickness pennation, v_M = v_MT cos α,
-    /// F_T = F_M^o (a f_L f_V + f_PE + d ṽ_M) cos α.
-    pub fn rigid_tendon_force<T: Scalar>(&self, m: usize, a: T, lmt: T, vmt: T) -> T {
-        let mus = &self.muscles[m].muscle;
-        let along = lmt - mus.tendon_slack_length;
-        let fiber_length = (along * along + mus.fiber_width * mus.fiber_width).sqrt();
-        let cos_alpha = along / fiber_length;
-        let norm_length = fiber_length / mus.optimal_fiber_length;
-        let norm_velocity = vmt * cos_alpha / mus.max_fiber_velocity;
-        let c = &mus.curves;
-        let fiber = a * c.active_force_length(norm_length) * c.force_velocity(norm_velocity)
-            + c.passive_force_length(norm_length)
-            + norm_velocity * mus.fiber_damping;
-        fiber * cos_alpha * mus.max_isometric_force
-    }
-
-    /// DeGrooteFregly2016Muscle's activation derivative (`calcActivationDerivative`):
-    /// z = 0.5 + 1.5 a, f = ½ tanh(b (e − a)), ȧ = [(f + ½)/(τa z) + (½ − f) z/τd] (e − a).
-    pub fn activation_derivative<T: Scalar>(&self, m: usize, e: T, a: T) -> T {
-        let mus = &self.muscles[m];
-        let z = a * 1.5 + 0.5;
-        let f = ((e - a) * mus.activation_smoothing).tanh() * 0.5;
-        let act = (f + 0.5) / (z * mus.activation_time_constant);
-        let deact = (-f + 0.5) * z / mus.deactivation_time_constant;
-        (act + deact) * (e - a)
-    }
-
-    /// Generalized forces of all muscles and the lumbar actuator, at (q, u, a, controls);
-    /// muscle path forces go to `ext` as point forces at the path points (OpenSim's
-    /// `GeometryPath::addInEquivalentForces`), the moving-point terms into `tau`.
-    fn actuator_loads<T: Scalar>(
-        &self,
-        ws: &mut Workspace<T>,
-        q: &[T],
-        u: &[T],
-        act: &[T],
-        controls: &[T],
-    ) {
-        let nq = self.nq();
-        for t in ws.tau.iter_mut() {
-            *t = T::zero();
-        }
-        ws.tau[self.lumbar.0 .0] = controls[self.lumbar_control()] * self.lumbar.1;
-        let mut points = std::mem::take(&mut ws.points);
-        for (m, &a) in act.iter().enumerate().take(self.muscles.len()) {
-            let (lmt, vmt) = self.muscle_geometry(m, &ws.data, q, u, &mut points);
-            let force = self.rigid_tendon_force(m, a, lmt, vmt);
-            for w in points.windows(2) {
-                let dir = (w[1].pos - w[0].pos).normalize();
-                ws.ext.push(ExternalWrench {
-                    body: w[0].body,
-                    force_in_world: dir.scale(force),
-                    point_in_world: w[0].pos,
-                    torque_in_world: Vec3::zero(),
-                });
-                ws.ext.push(ExternalWrench {
-                    body: w[1].body,
-                    force_in_world: dir.scale(-force),
-                    point_in_world: w[1].pos,
-                    torque_in_world: Vec3::zero(),
-                });
-            }
-            self.moving_point_forces(m, &ws.data, q, &points, force, &mut ws.tau[..nq]);
-        }
-        ws.points = points;
-    }
-
-    /// τ_c −= F (∂l/∂p_k)·R_b ∂loc_k/∂q_c for each moving path point k: the part of −F ∂l/∂q
-    /// that the point forces miss because the point slides on its body.
-    fn moving_point_forces<T: Scalar>(
-        &self,
-        m: usize,
-        data: &Data<T>,
-        q: &[T],
-        points: &[PathSample<T>],
-        force: T,
-        tau: &mut [T],
-    ) {
-        let mut k = 0;
-        for p in &self.muscles[m].points {
-            match p {
-                PathPoint::Conditional {
-                    coordinate, range, ..
-                } => {
-                    let v = q[coordinate.0].re();
-                    if v >= range[0] && v <= range[1] {
-                        k += 1;
-                    }
-                }
-                PathPoint::Fixed { .. } => k += 1,
-                PathPoint::Moving { body, x, y, z, .. } => {
-                    let mut dl_dp = Vec3::zero();
-                    if k > 0 {
-                        dl_dp += (points[k].pos - points[k - 1].pos).normalize();
-                    }
-                    if k + 1 < points.len() {
-                        dl_dp -= (points[k + 1].pos - points[k].pos).normalize();
-                    }
-                    let rot = &data.world_from_body[body.0].rotation;
-                    for (axis, f) in [x, y, z].into_iter().enumerate() {
-                        if let Some((c, func)) = f {
-                            let (_, d, _) = func.eval(q[c.0]);
-                            let col = Vec3::new(rot.m[0][axis], rot.m[1][axis], rot.m[2][axis]);
-                            tau[c.0] -= force * dl_dp.dot(&col) * d;
-                        }
-                    }
-                    k += 1;
-                }
-            }
-        }
-    }
-
-    /// Generalized forces (N·m or N, model coordinate order) of the muscles alone at a state,
-    /// for checks against OpenSim (Σ_m F_m r_m).
-    pub fn muscle_generalized_forces(&self, q: &[f64], u: &[f64], activation: &[f64]) -> Vec<f64> {
-        self.with_workspace::<f64, _>(|ws| {
-            forward_kinematics(&self.model, &mut ws.data, q, u);
-            ws.ext.clear();
-            let mut controls = vec![0.0; self.muscles.len() + 1];
-            controls[self.lumbar_control()] = 0.0;
-            self.actuator_loads(ws, q, u, activation, &controls);
-            // τ = Σ over point forces of S_cᵀ W, evaluated by a static RNEA difference.
-            let zero = vec![0.0; self.nq()];
-            let mut d2 = Data::new(&self.model);
-            let with =
-                model::multibody::rnea(&self.model, &mut d2, q, &zero, &zero, &ws.ext).to_vec();
-            let without =
-                model::multibody::rnea(&self.model, &mut d2, q, &zero, &zero, &[]).to_vec();
-            (0..self.nq())
-                .map(|c| without[c] - with[c] + ws.tau[c])
-                .collect()
-        })
     }
 
     /// Muscle-tendon lengths, speeds and tendon forces at a state (checks against OpenSim).
     pub fn muscle_states(&self, q: &[f64], u: &[f64], activation: &[f64]) -> Vec<(f64, f64, f64)> {
-        self.with_workspace::<f64, _>(|ws| {
-            forward_kinematics(&self.model, &mut ws.data, q, u);
-            let mut pts = Vec::new();
-            (0..self.muscles.len())
-                .map(|m| {
-                    let (l, v) = self.muscle_geometry(m, &ws.data, q, u, &mut pts);
-                    (l, v, self.rigid_tendon_force(m, activation[m], l, v))
-                })
-                .collect()
-        })
+        let model = self.model();
+        let mut data = Data::<f64>::new(model);
+        forward_kinematics(model, &mut data, q, u);
+        let mut points = Vec::new();
+        self.muscles()
+            .iter()
+            .zip(activation)
+            .map(|(m, &a)| {
+                let (l, v) = m.geometry(&data, q, u, &mut points);
+                (l, v, m.tendon_force(a, l, v))
+            })
+            .collect()
+    }
+
+    /// Generalized forces (N·m or N, model coordinate order) of the muscles alone at a state,
+    /// for checks against OpenSim (Σ_m F_m r_m): the muscles' point forces by a static RNEA
+    /// difference, plus their moving points' terms.
+    pub fn muscle_generalized_forces(&self, q: &[f64], u: &[f64], activation: &[f64]) -> Vec<f64> {
+        let model = self.model();
+        let nq = self.nq();
+        let mut data = Data::<f64>::new(model);
+        forward_kinematics(model, &mut data, q, u);
+        let (mut ext, mut tau, mut points) = (Vec::new(), vec![0.0; nq], Vec::new());
+        for (m, &a) in self.muscles().iter().zip(activation) {
+            m.add_loads(&data, q, u, a, &mut points, &mut ext, &mut tau);
+        }
+        let zero = vec![0.0; nq];
+        let mut d2 = Data::new(model);
+        let with = rnea(model, &mut d2, q, &zero, &zero, &ext).to_vec();
+        let without = rnea(model, &mut d2, q, &zero, &zero, &[]).to_vec();
+        (0..nq).map(|c| without[c] - with[c] + tau[c]).collect()
     }
 
     /// Each contact's force on its sphere (ground frame) at a state.
     pub fn contact_sphere_forces(&self, q: &[f64], u: &[f64]) -> Vec<[f64; 3]> {
-        self.with_workspace::<f64, _>(|ws| {
-            forward_kinematics(&self.model, &mut ws.data, q, u);
-            let mut f = vec![Vec3::zero(); self.contacts.len()];
-            self.contact_forces(&ws.data, &mut f, None);
-            f.iter().map(|v| [v.x, v.y, v.z]).collect()
-        })
+        let x = self.state(q, u, &[]);
+        self.msk
+            .sphere_forces(&x, &[])
+            .into_iter()
+            .map(|(f, _)| f)
+            .collect()
     }
 
     /// Each contact group's total force at a state (same order as `groups`).
     pub fn group_forces(&self, q: &[f64], u: &[f64]) -> Vec<[f64; 3]> {
-        let f = self.contact_sphere_forces(q, u);
-        self.groups
-            .iter()
-            .map(|(_, idx, _)| {
-                let mut s = [0.0; 3];
-                for &k in idx {
-                    for i in 0..3 {
-                        s[i] += f[k][i];
-                    }
-                }
-                s
-            })
-            .collect()
+        if self.spheres().is_empty() {
+            return vec![[0.0; 3]; self.groups.len()];
+        }
+        let x = self.state(q, u, &[]);
+        let mut forces = self.msk.contact_forces(&x, &[]);
+        forces.truncate(self.groups.len());
+        forces
     }
 }
 
-/// One active path point: its body, position and velocity in ground.
-#[derive(Clone, Copy, Debug)]
-struct PathSample<T> {
-    body: BodyId,
-    pos: Vec3<T>,
-    vel: Vec3<T>,
+/// The times of the transcription's points (uniform mesh), where the references are sampled:
+/// every tracking term reads its reference there exactly.
+fn point_times(cfg: &Moco2dConfig) -> Result<Vec<f64>, Moco2dError> {
+    let n = cfg.solver.mesh_intervals;
+    let nodes = match cfg
+        .transcription()
+        .map_err(|message| Moco2dError::BadConfig {
+            path: cfg.source.clone(),
+            message,
+        })? {
+        Transcription::Trapezoidal => vec![0.0, 1.0],
+        Transcription::Radau { degree } => {
+            ocp::collocation::Collocation::flipped_radau(degree).nodes
+        }
+    };
+    let (t0, tf) = (cfg.initial_time, cfg.final_time);
+    let mut times = Vec::new();
+    for i in 0..n {
+        for &s in &nodes {
+            let tau = (i as f64 + s) / n as f64;
+            times.push(t0 + (tf - t0) * tau);
+        }
+    }
+    times.sort_by(f64::total_cmp);
+    times.dedup_by(|a, b| (*a - *b).abs() < 1e-13);
+    Ok(times)
 }
 
-/// Per-thread evaluation workspace, one per scalar type and problem.
-struct Workspace<T> {
-    data: Data<T>,
-    ext: Vec<ExternalWrench<T>>,
-    tau: Vec<T>,
-    points: Vec<PathSample<T>>,
-    contact: Vec<Vec3<T>>,
-}
-
+/// A `SmoothSphereHalfSpaceForce` as a sphere of the layer's contact with its own parameters
+/// and half-space (its foot is set from the contact groups).
 fn contact_sphere(
     model: &Model,
     c: &model::multibody::SmoothSphereHalfSpaceForceSpec,
-) -> Result<ContactSphere, String> {
+) -> Result<StudySphere, String> {
     let geom = |name: &str| {
         let stem = name.rsplit('/').next().unwrap_or(name);
         model
@@ -1373,113 +1184,27 @@ fn contact_sphere(
             c.name, plane.name
         ));
     }
-    let o = plane.orientation;
-    let rot = Mat3::from_body_fixed_xyz(o.x, o.y, o.z);
-    // The half-space is x > 0 of its frame; its outward normal is −x.
-    let normal = rot.mul_vec(&Vec3::new(-1.0, 0.0, 0.0));
-    Ok(ContactSphere {
+    Ok(StudySphere {
         name: c.name.clone(),
         body: sphere.body,
-        centre_in_body: sphere.location,
+        location: sphere.location.to_array(),
         radius,
-        params: SmoothContactParameters {
-            stiffness: c.stiffness,
-            dissipation: c.dissipation,
-            static_friction: c.static_friction,
-            dynamic_friction: c.dynamic_friction,
-            viscous_friction: c.viscous_friction,
-            transition_velocity: c.transition_velocity,
-            constant_contact_force: c.constant_contact_force,
-            hertz_smoothing: c.hertz_smoothing,
-            hunt_crossley_smoothing: c.hunt_crossley_smoothing,
-        },
-        half_space: HalfSpace {
-            point_in_world: plane.location,
-            normal_in_world: normal,
-        },
+        foot: 0,
+        own: Some(OwnContact {
+            parameters: SmoothContactParameters::from_spec(c),
+            half_space: HalfSpace::from_ground_geometry(plane.location, plane.orientation),
+        }),
     })
 }
 
-impl OcpFunctions for Moco2dProblem {
-    fn dynamics<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
-        let nq = self.nq();
-        let (q, u, act) = (&pt.x[..nq], &pt.x[nq..2 * nq], &pt.x[2 * nq..]);
-        self.with_workspace::<T, _>(|ws| {
-            forward_kinematics(&self.model, &mut ws.data, q, u);
-            ws.ext.clear();
-            let mut contact = std::mem::take(&mut ws.contact);
-            self.contact_forces(&ws.data, &mut contact, Some(&mut ws.ext));
-            ws.contact = contact;
-            self.actuator_loads(ws, q, u, act, pt.u);
-            let tau = std::mem::take(&mut ws.tau);
-            match forward_dynamics(&self.model, &mut ws.data, q, u, &tau, &ws.ext) {
-                Ok(udot) => out[nq..2 * nq].copy_from_slice(udot),
-                Err(_) => out[nq..2 * nq].fill(T::from_f64(f64::NAN)),
-            }
-            ws.tau = tau;
-        });
-        out[..nq].copy_from_slice(u);
-        for m in 0..self.muscles.len() {
-            out[2 * nq + m] = self.activation_derivative(m, pt.u[m], act[m]);
-        }
+/// Each goal's share of the objective: the layer's integrals are named `<goal>/<term>`.
+fn goal_totals(terms: &[(String, f64)]) -> BTreeMap<String, f64> {
+    let mut totals = BTreeMap::new();
+    for (name, value) in terms {
+        let goal = name.split_once('/').map_or(name.as_str(), |(g, _)| g);
+        *totals.entry(goal.to_string()).or_insert(0.0) += value;
     }
-
-    fn integrand<T: Scalar>(&self, pt: &Point<'_, T>, out: &mut [T]) {
-        let nq = self.nq();
-        let t = pt.t.re();
-        let w = &self.config.weights;
-        let mut row = [0.0; MAX_REFERENCE_ROW];
-        let refs = self.reference_row(t, &mut row);
-        let mut tracking = T::zero();
-        for (x, r) in pt.x[..2 * nq].iter().zip(refs) {
-            tracking += (*x - *r).sq();
-        }
-        out[0] = tracking * w.state_tracking;
-        let mut effort = T::zero();
-        for &e in pt.u {
-            effort += e * e;
-        }
-        out[1] = effort * w.control_effort;
-        if w.contact_tracking == 0.0 || self.groups.is_empty() {
-            out[2] = T::zero();
-            return;
-        }
-        let (q, u) = (&pt.x[..nq], &pt.x[nq..2 * nq]);
-        let contact = self.with_workspace::<T, _>(|ws| {
-            forward_kinematics(&self.model, &mut ws.data, q, u);
-            let mut f = std::mem::take(&mut ws.contact);
-            self.contact_forces(&ws.data, &mut f, None);
-            let mut sum = T::zero();
-            for (g, (_, idx, _)) in self.groups.iter().enumerate() {
-                let r = &refs[2 * nq + 3 * g..2 * nq + 3 * g + 3];
-                let mut err = Vec3::new(T::from_f64(-r[0]), T::from_f64(-r[1]), T::from_f64(-r[2]));
-                for &k in idx {
-                    err += f[k];
-                }
-                if let Some(n) = self.projection {
-                    let n = Vec3::from_f64(n);
-                    err -= n.scale(err.dot(&n));
-                }
-                sum += err.norm_squared();
-            }
-            ws.contact = f;
-            sum
-        });
-        out[2] = contact * (w.contact_tracking / self.weight_n);
-    }
-
-    fn boundary<T: Scalar>(&self, ends: &Endpoints<'_, T>, out: &mut [T]) {
-        // Pairs are recomputed from names (cheap next to the dynamics); `ocp()` validated them.
-        if let Ok(pairs) = self.symmetry_pairs() {
-            let n = pairs.len();
-            for (k, (a, b)) in pairs.into_iter().enumerate() {
-                out[k] = ends.x0[a] - ends.xf[b];
-            }
-            // The example's control pair: lumbarAct periodic.
-            let lumbar = self.lumbar_control();
-            out[n] = ends.u0[lumbar] - ends.uf[lumbar];
-        }
-    }
+    totals
 }
 
 /// Tracking errors of a solution against the problem's references.
@@ -1619,7 +1344,7 @@ pub fn solve_and_write(
     let start = Instant::now();
     let result = ocp::solve(
         &ocp_problem,
-        problem,
+        &problem.msk,
         &problem.guess(),
         &settings,
         &mut ipopt,
@@ -1660,11 +1385,11 @@ pub fn solve_and_write(
         .groups
         .iter()
         .enumerate()
-        .filter_map(|(g, (name, idx, _))| {
-            let sphere = &problem.contacts[*idx.first()?];
+        .filter_map(|(g, (name, _))| {
+            let sphere = problem.spheres().iter().find(|s| s.foot == g)?;
             Some((
                 name.clone(),
-                problem.model.bodies[sphere.body.0].name.clone(),
+                problem.model().bodies[sphere.body.0].name.clone(),
                 sprint::tracking::grf_prefix(g),
             ))
         })
@@ -1695,7 +1420,7 @@ pub fn solve_and_write(
         mesh_intervals: cfg.solver.mesh_intervals,
         iterations: solution.iterations,
         objective: solution.objective,
-        objective_terms: solution.objective_terms.iter().cloned().collect(),
+        objective_terms: goal_totals(&solution.objective_terms),
         wall_time_s: wall,
         tracking: tracking_errors(problem, &solution.states.time, &solution.states.data),
         max_constraint_violation: max_violation(problem, &solution, transcription),
@@ -1758,7 +1483,7 @@ fn write_report(
     };
     let coordinates = (0..nq)
         .map(|c| {
-            let rotational = sprint::tracking::experiment::is_rotational(&problem.model, c);
+            let rotational = sprint::tracking::experiment::is_rotational(problem.model(), c);
             let (unit, scale, min_span) = if rotational {
                 ("deg", 180.0 / std::f64::consts::PI, 2.0)
             } else {
@@ -1796,7 +1521,7 @@ fn write_report(
         .collect();
     let bw = problem.weight_n;
     let mut grf = Vec::new();
-    for (g, (name, _, refs)) in problem.groups.iter().enumerate() {
+    for (g, (name, refs)) in problem.groups.iter().enumerate() {
         for (i, axis) in ["x", "y", "z"].iter().enumerate() {
             let reference: Vec<f64> = st.time.iter().map(|&t| refs[i].value(t) / bw).collect();
             let simulated: Vec<f64> = forces.iter().map(|f| f[g][i] / bw).collect();
@@ -1879,7 +1604,7 @@ fn write_report(
         stances: Vec::new(),
         animation: Some(
             sprint::html_report::Animation::from_motion(
-                &problem.model,
+                problem.model(),
                 &st.time,
                 &st.data.iter().map(|r| r[..nq].to_vec()).collect::<Vec<_>>(),
                 0.0,
@@ -1889,7 +1614,7 @@ fn write_report(
                     &problem
                         .groups
                         .iter()
-                        .map(|(name, _, _)| name.clone())
+                        .map(|(name, _)| name.clone())
                         .collect::<Vec<_>>(),
                     &st.data
                         .iter()
@@ -1897,7 +1622,7 @@ fn write_report(
                         .collect::<Vec<_>>(),
                     ARROW_THRESHOLD_N,
                 ),
-                problem.model.total_mass() * problem.model.gravity.norm(),
+                problem.model().total_mass() * problem.model().gravity.norm(),
             ),
         ),
         sections: vec![
@@ -1952,9 +1677,19 @@ pub fn moco_trajectory(
     let names = problem.names();
     let st = &solution.states;
     let ct = &solution.controls;
-    let state_cols: Vec<Option<usize>> = names.states.iter().map(|n| st.column_index(n)).collect();
-    let control_cols: Vec<Option<usize>> =
-        names.controls.iter().map(|n| ct.column_index(n)).collect();
+    // The solution's columns carry the layer's names, in the order of the Moco names.
+    let state_cols: Vec<Option<usize>> = problem
+        .msk
+        .state_names
+        .iter()
+        .map(|n| st.column_index(n))
+        .collect();
+    let control_cols: Vec<Option<usize>> = problem
+        .msk
+        .control_names
+        .iter()
+        .map(|n| ct.column_index(n))
+        .collect();
     let data = st
         .time
         .iter()
@@ -2004,7 +1739,7 @@ pub fn tracking_errors(problem: &Moco2dProblem, time: &[f64], rows: &[Vec<f64>])
     let mut sums = vec![[0.0f64; 3]; problem.groups.len()];
     for (r, &t) in time.iter().enumerate() {
         let f = problem.group_forces(&rows[r][..nq], &rows[r][nq..2 * nq]);
-        for (g, (_, _, refs)) in problem.groups.iter().enumerate() {
+        for (g, (_, refs)) in problem.groups.iter().enumerate() {
             for i in 0..3 {
                 sums[g][i] += (f[g][i] - refs[i].value(t)).powi(2);
             }
@@ -2012,7 +1747,7 @@ pub fn tracking_errors(problem: &Moco2dProblem, time: &[f64], rows: &[Vec<f64>])
     }
     let mut total = 0.0;
     let mut count = 0.0;
-    for (g, (name, _, _)) in problem.groups.iter().enumerate() {
+    for (g, (name, _)) in problem.groups.iter().enumerate() {
         for (i, axis) in ["x", "y", "z"].iter().enumerate() {
             if let Some(nrm) = problem.projection {
                 let a = [nrm.x, nrm.y, nrm.z];
@@ -2064,7 +1799,7 @@ fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcri
         if row.is_empty() {
             return vec![f64::NAN; nx];
         }
-        problem.dynamics(
+        problem.msk.dynamics(
             &Point {
                 t,
                 tau: (t - st.time[0]) / (st.time[st.time.len() - 1] - st.time[0]),
@@ -2105,7 +1840,7 @@ fn max_violation(problem: &Moco2dProblem, solution: &ocp::Solution, tr: Transcri
                     if row.is_empty() {
                         return f64::NAN;
                     }
-                    problem.dynamics(
+                    problem.msk.dynamics(
                         &Point {
                             t: st.time[start + j],
                             tau: (st.time[start + j] - st.time[0])

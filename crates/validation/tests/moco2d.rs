@@ -52,7 +52,7 @@ fn muscles_match_opensim() {
         .iter()
         .map(|m| m.as_str().unwrap())
         .collect();
-    let ours: Vec<&str> = p.muscles.iter().map(|m| m.muscle.name.as_str()).collect();
+    let ours: Vec<&str> = p.muscles().iter().map(|m| m.muscle.name.as_str()).collect();
     assert_eq!(names, ours, "muscle order");
     let coords: Vec<&str> = r["coordinates"]
         .as_array()
@@ -61,7 +61,7 @@ fn muscles_match_opensim() {
         .map(|m| m.as_str().unwrap())
         .collect();
     let ours: Vec<&str> = p
-        .model
+        .model()
         .coordinates
         .iter()
         .map(|c| c.name.as_str())
@@ -122,7 +122,7 @@ fn contact_forces_match_opensim() {
     for s in r["states"].as_array().unwrap() {
         let (q, u) = (floats(&s["q"]), floats(&s["u"]));
         let f = p.contact_sphere_forces(&q, &u);
-        for (k, c) in p.contacts.iter().enumerate() {
+        for (k, c) in p.spheres().iter().enumerate() {
             let want = floats(&s["contact_force_on_sphere"][&c.name]);
             for i in 0..3 {
                 assert!(
@@ -443,7 +443,7 @@ fn example_ends_feasible_and_tracks_like_moco() {
     assert!(grf.column_labels.contains(&"1_ground_force_py".to_string()));
     let loads =
         std::fs::read_to_string(out_dir.join("moco_2d_walking_grf_external_loads.xml")).unwrap();
-    for (name, _, _) in &p.groups {
+    for (name, _) in &p.groups {
         assert!(
             loads.contains(&format!("<ExternalForce name=\"{name}\">")),
             "{loads}"
@@ -477,18 +477,19 @@ fn dual_derivatives_match_finite_differences() {
     use spatial::{Dual, Scalar};
     let p = problem_with(|_| {});
     let r = json("opensim_moco2d_states.json");
-    let nx = 2 * p.nq() + p.muscles.len();
-    let nu = p.muscles.len() + 1;
+    let nx = 2 * p.nq() + p.muscles().len();
+    let nu = p.muscles().len() + 1;
+    let n_integrals = p.ocp().unwrap().integrals.len();
     for s in r["states"].as_array().unwrap() {
         let t = s["time"].as_f64().unwrap();
         let mut z: Vec<f64> = floats(&s["q"]);
         z.extend(floats(&s["u"]));
         z.extend(floats(&s["activation"]));
-        z.extend((0..p.muscles.len()).map(|m| 0.05 + 0.02 * m as f64));
+        z.extend((0..p.muscles().len()).map(|m| 0.05 + 0.02 * m as f64));
         z.push(3.0);
         let eval = |z: &[f64]| -> Vec<f64> {
             let mut f = vec![0.0; nx];
-            let mut l = vec![0.0; 3];
+            let mut l = vec![0.0; n_integrals];
             let pt = Point {
                 t,
                 tau: 0.5,
@@ -497,8 +498,8 @@ fn dual_derivatives_match_finite_differences() {
                 u: &z[nx..],
                 p: &[],
             };
-            p.dynamics(&pt, &mut f);
-            p.integrand(&pt, &mut l);
+            p.msk.dynamics(&pt, &mut f);
+            p.msk.integrand(&pt, &mut l);
             f.extend(l);
             f
         };
@@ -516,7 +517,7 @@ fn dual_derivatives_match_finite_differences() {
                 })
                 .collect();
             let mut f = vec![Dual::<8>::constant(0.0); nx];
-            let mut l = vec![Dual::<8>::constant(0.0); 3];
+            let mut l = vec![Dual::<8>::constant(0.0); n_integrals];
             let pt = Point {
                 t: Dual::constant(t),
                 tau: 0.5,
@@ -525,8 +526,8 @@ fn dual_derivatives_match_finite_differences() {
                 u: &zd[nx..],
                 p: &[],
             };
-            p.dynamics(&pt, &mut f);
-            p.integrand(&pt, &mut l);
+            p.msk.dynamics(&pt, &mut f);
+            p.msk.integrand(&pt, &mut l);
             f.extend(l);
             for lane in 0..8 {
                 let i = chunk * 8 + lane;

@@ -28,8 +28,8 @@ pub mod polynomial;
 pub mod wrap;
 
 use crate::multibody::{
-    forward_kinematics_position, station_position, BodyId, CoordId, Data, ForceElement, Model,
-    PathPoint, WrapShape,
+    forward_kinematics_position, station_position, station_velocity, BodyId, CoordId, Data,
+    ExternalWrench, ForceElement, Model, PathPoint, WrapShape,
 };
 use spatial::{Dual, Mat3, Scalar, Transform, Vec3};
 use std::io::Write;
@@ -407,6 +407,116 @@ fn polyline_length<T: Scalar>(path: &MusclePath, data: &Data<T>, q: &[T]) -> T {
         }
     }
     length
+}
+
+/// One active point of a path without wrap objects, in ground: its body, position and
+/// velocity (a moving point's sliding on its body included).
+#[derive(Clone, Copy, Debug)]
+pub struct ActivePathPoint<T> {
+    pub body: BodyId,
+    pub position: Vec3<T>,
+    pub velocity: Vec3<T>,
+}
+
+/// The active points of `points` (conditional ones inside their widened range, as
+/// [`muscle_tendon_length`]) into `out`, after a forward-kinematics pass of `data` at (q, q̇),
+/// and the polyline's length and lengthening speed (m, m/s). Paths with wrap objects are not
+/// polylines; use [`path_length`] for them.
+pub fn active_path_points<T: Scalar>(
+    points: &[PathPoint],
+    data: &Data<T>,
+    q: &[T],
+    qdot: &[T],
+    out: &mut Vec<ActivePathPoint<T>>,
+) -> (T, T) {
+    out.clear();
+    for p in points {
+        let Some((body, location)) = point_location(p, q) else {
+            continue;
+        };
+        let mut velocity = station_velocity(data, body, &location);
+        if let PathPoint::Moving { x, y, z, .. } = p {
+            let rate = |f: &Option<(CoordId, crate::multibody::Function)>| match f {
+                Some((c, func)) => func.eval(q[c.0]).1 * qdot[c.0],
+                None => T::zero(),
+            };
+            let sliding = Vec3::new(rate(x), rate(y), rate(z));
+            velocity += data.world_from_body[body.0].apply_vector(&sliding);
+        }
+        out.push(ActivePathPoint {
+            body,
+            position: station_position(data, body, &location),
+            velocity,
+        });
+    }
+    let mut length = T::zero();
+    let mut speed = T::zero();
+    for w in out.windows(2) {
+        let d = w[1].position - w[0].position;
+        let l = d.norm();
+        length += l;
+        speed += d.dot(&(w[1].velocity - w[0].velocity)) / l;
+    }
+    (length, speed)
+}
+
+/// The loads of a tension `tension` (N, pulling the points together) along the polyline of
+/// [`active_path_points`] (OpenSim's `GeometryPath::addInEquivalentForces`): a point force on
+/// each body at each end of every segment, appended to `ext`, and, for each moving point, the
+/// part of −tension ∂l/∂q that the point forces miss because the point slides on its body,
+/// added to the generalised forces `tau`.
+pub fn add_path_tension<T: Scalar>(
+    points: &[PathPoint],
+    active: &[ActivePathPoint<T>],
+    data: &Data<T>,
+    q: &[T],
+    tension: T,
+    ext: &mut Vec<ExternalWrench<T>>,
+    tau: &mut [T],
+) {
+    for w in active.windows(2) {
+        let direction = (w[1].position - w[0].position).normalize();
+        ext.push(ExternalWrench {
+            body: w[0].body,
+            force_in_world: direction.scale(tension),
+            point_in_world: w[0].position,
+            torque_in_world: Vec3::zero(),
+        });
+        ext.push(ExternalWrench {
+            body: w[1].body,
+            force_in_world: direction.scale(-tension),
+            point_in_world: w[1].position,
+            torque_in_world: Vec3::zero(),
+        });
+    }
+    let mut k = 0;
+    for p in points {
+        if !point_is_active(p, q) {
+            continue;
+        }
+        if let PathPoint::Moving { body, x, y, z, .. } = p {
+            let mut dl_dp = Vec3::zero();
+            if k > 0 {
+                dl_dp += (active[k].position - active[k - 1].position).normalize();
+            }
+            if k + 1 < active.len() {
+                dl_dp -= (active[k + 1].position - active[k].position).normalize();
+            }
+            let rotation = &data.world_from_body[body.0].rotation;
+            for (axis, f) in [x, y, z].into_iter().enumerate() {
+                if let Some((c, func)) = f {
+                    let slope = func.eval(q[c.0]).1;
+                    let column = Vec3::new(
+                        rotation.m[0][axis],
+                        rotation.m[1][axis],
+                        rotation.m[2][axis],
+                    );
+                    tau[c.0] -= tension * dl_dp.dot(&column) * slope;
+                }
+            }
+        }
+        k += 1;
+    }
 }
 
 /// Which point of the current path a node is.

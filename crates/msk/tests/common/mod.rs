@@ -26,6 +26,7 @@ pub fn heel_and_toe_spheres(model: &model::Model) -> Vec<StudySphere> {
         location: *location,
         radius: 0.02,
         foot: *foot,
+        own: None,
     })
     .collect()
 }
@@ -75,4 +76,17 @@ pub fn feet(
         grf_controls,
         free,
     }
+}
+
+/// The problem of `model` over one second with the layer's default bounds.
+#[allow(dead_code)]
+pub fn one_second(model: msk::MskModel, reference: msk::Reference) -> msk::MskProblem {
+    msk::MskProblem::new(
+        model,
+        reference,
+        0.0,
+        ocp::FinalTime::Fixed(1.0),
+        &msk::BoundsRules::default(),
+    )
+    .unwrap()
 }

@@ -73,6 +73,7 @@ impl ContactSetup {
                     location: s.location,
                     radius: s.radius,
                     foot: feet.iter().position(|f| *f == s.foot).unwrap_or(0),
+                    own: None,
                 })
                 .collect(),
             floor_heights_m: vec![self.floor_height_m; feet.len()],

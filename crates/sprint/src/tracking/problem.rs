@@ -332,6 +332,8 @@ impl<'e> TrackingProblem<'e> {
                 }
                 columns.extend(sphere_columns);
             }
+            // The stance always has GRF controls (`[contact] grf_controls`).
+            GrfControls::None => {}
         }
         let guess = self.msk.guess(exp.target_times.clone(), columns);
         Ok((problem, guess))
