@@ -7,8 +7,9 @@
 //!    [`synthesise_demo_data`], e.g. `SPRINT_BLESS=1 cargo test -p sprint --profile ci --test
 //!    tracking regenerate_demo_data -- --ignored`) was produced by sprintsim itself: a reference
 //!    right-foot stance (forefoot anchored on the floor, smooth joint trajectories) tracked with
-//!    the contact parameters fixed at the known values and no GRF term; the solution's motion and
-//!    its contact-model GRF are the data.
+//!    the contact parameters fixed at the known values, no GRF term and no pelvis actuators; the
+//!    solution's motion and its contact-model GRF are the data, a motion the model performs
+//!    under its contact alone.
 //! 3. The demo tracks that data with the contact parameters free, starting from perturbed values
 //!    ([`DEMO_PERTURBATION`]), writes the full report, and compares the recovered parameters with
 //!    the known ones (`DIR/recovery.json`).
@@ -51,13 +52,13 @@ pub struct Perturbation {
     /// the known centre out of reach.
     pub sphere_shifts_m: &'static [(&'static str, [f64; 3])],
 }
-/// Stiffness ×1.3, dissipation ×1.5, and the three spheres that carry the load in this
-/// forefoot stance (`right_1`, `right_2` on the toes, `right_6` at the front of the
-/// calcaneus) moved 3 mm in x (along the foot) and 2 mm in y, inside the ±1 cm free box (z is
-/// not free). The other three never touch the floor in the data, so the data say nothing about
-/// their centres: they start at their known places and [`Recovery`] reports them apart. What
-/// is recovered, and what is not identifiable from the GRF and kinematics: README.md,
-/// "Results".
+/// Stiffness ×1.3, dissipation ×1.5, and three of the four spheres that carry the load in
+/// this forefoot stance (`right_1`, `right_2` on the toes, `right_6` at the front of the
+/// calcaneus; `right_5` carries less and starts at its known place) moved 3 mm in x (along the
+/// foot) and 2 mm in y, inside the ±1 cm free box (z is not free). The other two never touch
+/// the floor in the data, so the data say nothing about their centres: they start at their
+/// known places and [`Recovery`] reports them apart. What is recovered, and what is not
+/// identifiable from the GRF and kinematics: README.md, "Results".
 pub const DEMO_PERTURBATION: Perturbation = Perturbation {
     stiffness_factor: 1.3,
     dissipation_factor: 1.5,
@@ -169,9 +170,11 @@ pub fn demo_study(dir: &Path) -> Study {
     // effort term is kept small so it cannot buy lower torques with other contact parameters.
     s.weights.velocities = 1.0;
     s.weights.torques = 1e-5;
-    // The committed twin data were synthesised with free pelvis actuators, which carry much
-    // of the stance (the residual table says how much); the demo tracks them the same way.
-    s.residuals.mode = crate::study::ResidualMode::Free;
+    // No pelvis actuators: the twin data are a motion the model performs under its contact
+    // model alone (see [`synthesise_demo_data`]), so the ground can carry the tracking too,
+    // with a GRF control per sphere (the formulation that converges without them).
+    s.residuals.mode = crate::study::ResidualMode::None;
+    s.contact.grf_controls = crate::study::GrfControlsKey::Sphere;
     s.contact.spheres = DEMO_SPHERES.iter().map(|n| n.to_string()).collect();
     s.contact.floor_height_m = Some(0.0);
     s.contact.free.position_box_m = [0.01, 0.01, 0.0];
@@ -588,10 +591,11 @@ pub fn synthesise_demo_data(
             .collect::<Result<_, _>>()?,
     };
     // The synthesis tracks the reference kinematics only (no GRF term) with the contact fixed
-    // at the known parameters; the GRF table below only satisfies the loader's window checks.
-    // Its other weights are the demo's, under which the solution stays within 0.03 mm and
-    // 0.02° of the anchored reference: the forefoot does not slide, so the "measured" GRF has
-    // no stick–slip friction spikes (the pelvis residuals carry what the contact does not).
+    // at the known parameters and no pelvis actuators (the demo study's mode): its solution
+    // satisfies the skeletal dynamics with the contact model's forces alone, so the data are a
+    // motion the model performs. The GRF table below only satisfies the loader's window
+    // checks. The reference's anchored forefoot needs forces that gravity and the contact do
+    // not give exactly, so the solved motion departs from it where the dynamics require.
     let mut study = demo_study(&work);
     study.model.path = model_path.clone();
     study.transcription.nodes = DEMO_SYNTHESIS_NODES;

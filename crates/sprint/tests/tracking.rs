@@ -158,10 +158,10 @@ fn bad_input_is_rejected_before_solving() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
-/// The twin experiment runs in a process of its own, as `sprintsim demo` does: its solve
-/// stops in a flat valley of the objective, where the rounding of the linear algebra decides
-/// which point of it is reached, and that rounding depends on what the process did before
-/// (measured in `docs/performance.md`, "A flat-valley solve depends on the process's history").
+/// The twin experiment runs in a process of its own, as `sprintsim demo` does: a solve's
+/// rounding depends on what the process did before (measured in `docs/performance.md`, "A
+/// flat-valley solve depends on the process's history", on the twin data of then, whose
+/// optimum was flat), so its figures are measured in a fresh process.
 #[test]
 fn twin_experiment_recovers_contact_and_motion_and_every_output_opens() {
     let name = "twin_experiment_in_a_fresh_process";
@@ -188,20 +188,17 @@ fn twin_experiment_in_a_fresh_process() {
     ocp::process::tune_once(&ocp::process::ProcessTuning::default());
     let dir = temp_dir("twin");
     let out = dir.join("out");
-    // The demo itself: the committed twin data tracked from stiffness ×1.3, dissipation ×1.5
-    // and the three loaded spheres' centres moved 3 mm in x and 2 mm in y (the start 3.6 mm from
-    // the known centres), with all 14 contact parameters free (6 centres in x, y within ±1 cm
-    // of the start, stiffness, dissipation). Measured (2026-12-17, OpenBLAS's Haswell kernels
-    // pinned by .cargo/config.toml, the ordering pinned to one thread): stiffness within
-    // 2.4 %, dissipation within 34.9 % (8.0 % on an AVX-512 CPU's own kernels, 2026-12-16);
-    // loaded centres in y (normal to the sole) within 0.32, 0.93, 0.57 mm of the known ones
-    // (from 2 mm), in x (along the foot) the toes' 1.11 and 1.77 mm (from 3 mm), right_6's
-    // 3.01 mm (from 3 mm: not identified); the unloaded centres within 0.02 mm of where they
-    // start (the known places). The IPOPT tolerance (1e-5) stops the solve in a flat valley:
-    // the objective there is ~10× the one at the known parameters, so the data do hold more
-    // than is recovered. The limits are 1.3× to 2× the measured errors where that stays below
-    // the start (a lost identification keeps the start's error) and room for another CPU's
-    // rounding, which stops elsewhere in the same valley.
+    // The demo itself: the committed twin data (a motion the model performs under the known
+    // contact without pelvis actuators) tracked without pelvis actuators from stiffness ×1.3,
+    // dissipation ×1.5 and three loaded spheres' centres moved 3 mm in x and 2 mm in y (the
+    // start 3.6 mm from the known centres), with all 14 contact parameters free (6 centres in
+    // x, y within ±1 cm of the start, stiffness, dissipation). Measured (2026-12-22, OpenBLAS's
+    // Haswell kernels pinned by .cargo/config.toml, the ordering pinned to one thread): 82
+    // iterations; stiffness within 0.024 %, dissipation within 0.53 %; the four loaded
+    // centres within 0.96 mm of the known ones (y, normal to the sole: 0.03, 0.01, 0.24,
+    // 0.22 mm; x, along the foot: 0.40, 0.68, 0.65, 0.94 mm; right_5 starts at its known
+    // place), the two unloaded ones within 0.16 mm of where they start. The limits leave room
+    // for another CPU's rounding (10× to 20× the measured errors, all far below the start's).
     let demo = run_demo_with(&out, &DEMO_PERTURBATION, &mut QuietProgress, None).unwrap();
     let outcome = &demo.tracking;
     assert!(outcome.converged, "{}", outcome.solver.status);
@@ -210,9 +207,12 @@ fn twin_experiment_in_a_fresh_process() {
         "{r:?}\n{}\n{} iterations",
         outcome.rmse_text, outcome.solver.iterations
     );
-    assert!(r.stiffness_relative_error < 0.06, "{r:?}");
-    assert!(r.dissipation_relative_error < 0.45, "{r:?}");
-    assert_eq!(r.loaded_spheres, ["right_1", "right_2", "right_6"]);
+    assert!(r.stiffness_relative_error < 0.005, "{r:?}");
+    assert!(r.dissipation_relative_error < 0.05, "{r:?}");
+    assert_eq!(
+        r.loaded_spheres,
+        ["right_1", "right_2", "right_5", "right_6"]
+    );
     assert!(r.initial_max_loaded_sphere_error_m > 0.0035, "{r:?}");
     for s in &r.spheres {
         let start: Vec<f64> = (0..3).map(|a| s.initial[a] - s.known[a]).collect();
@@ -222,21 +222,33 @@ fn twin_experiment_in_a_fresh_process() {
             continue;
         }
         assert!(s.peak_indentation_m > 0.005, "{s:?}");
-        assert!(
-            s.error_m[1].abs() < 0.001 && s.error_m[1].abs() < 0.5 * start[1].abs(),
-            "{} y: {:?}",
-            s.name,
-            s
-        );
-        if s.name != "right_6" {
-            assert!(
-                s.error_m[0].abs() < 0.8 * start[0].abs(),
-                "{} x: {s:?}",
-                s.name
-            );
+        for (axis, (error, start)) in s.error_m.iter().zip(&start).take(2).enumerate() {
+            assert!(error.abs() < 0.0015, "{} axis {axis}: {s:?}", s.name);
+            if *start != 0.0 {
+                assert!(
+                    error.abs() < 0.5 * start.abs(),
+                    "{} axis {axis}: {s:?}",
+                    s.name
+                );
+            }
         }
     }
-    assert!(r.max_unloaded_sphere_error_m < 1e-4, "{r:?}");
+    assert!(r.max_unloaded_sphere_error_m < 5e-4, "{r:?}");
+    // The ground moves the athlete: no pelvis actuator, and the dynamics hold with the contact
+    // model's forces (the largest constraint violation within 0.01 in its row's units; measured
+    // 1.6e-5 N, a contact row).
+    assert!(
+        outcome.residuals.coordinates.iter().all(|c| c.peak == 0.0),
+        "{:?}",
+        outcome.residuals
+    );
+    let worst = outcome
+        .solver
+        .largest_violations
+        .iter()
+        .map(|v| v.physical.abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 0.01, "largest constraint violation {worst}");
     let t = &outcome.rmse;
     for (row, value, limit) in [
         ("joint angle (deg)", t.joint_angle_deg, 0.1),
@@ -460,10 +472,10 @@ fn residual_modes_bound_and_penalise_only_the_pelvis_actuators() {
     study.source = dir.join("demo_study.toml");
     let exp = Experiment::load(&study).unwrap();
     let scale = exp.residual_scale();
-    // The demo stance: about 1.3 body weights at peak, COM about 1 m high.
+    // The demo stance: about 4.2 body weights at peak, COM about 1 m high.
     let bw = exp.body_weight_n;
     assert!(
-        (1.0..2.0).contains(&(scale.peak_external_force_n / bw)),
+        (3.5..5.0).contains(&(scale.peak_external_force_n / bw)),
         "{scale:?}"
     );
     assert!((0.8..1.2).contains(&scale.com_height_m), "{scale:?}");
@@ -574,7 +586,8 @@ fn grf_controls_per_sphere_start_consistent_with_the_contact_model() {
 }
 
 /// With free pelvis actuators the reported residuals are what the ground does not do: at every
-/// node of the solved demo stance (21 nodes), the pelvis generalised forces of an inverse
+/// node of the solved demo stance (21 nodes, its contact fixed at the demo's perturbed start, a
+/// GRF control per foot), the pelvis generalised forces of an inverse
 /// dynamics of the written motion (`demo_solution.sto`: q, q̇, q̈) under the written calibrated
 /// contact (`CalibratedContact`) equal the written pelvis actuators, and the residual table's
 /// peaks equal the largest of them, to 1e-6 of the peak. (A residual read from the wrong
@@ -588,6 +601,13 @@ fn free_residuals_equal_the_inverse_dynamics_of_the_solved_motion() {
     let mut study = demo_files(&dir);
     study.source = dir.join("demo_study.toml");
     study.residuals.mode = ResidualMode::Free;
+    study.contact.grf_controls = sprint::study::GrfControlsKey::Foot;
+    // The contact fixed at the demo's perturbed start (stiffness ×1.3, dissipation ×1.5, three
+    // centres moved): it cannot give the twin data's forces, so the pelvis actuators carry the
+    // difference.
+    study.contact.free.positions = false;
+    study.contact.free.stiffness = false;
+    study.contact.free.dissipation = false;
     study.transcription.nodes = 21;
     let out = dir.join("out");
     let outcome = run_tracking(&study, &out, &mut QuietProgress, None).unwrap();
@@ -711,28 +731,25 @@ fn exact_hessian_of_the_stance_problem_matches_finite_differences() {
 }
 
 /// The stance study of README's Results on the real trial (`examples/haralabidis2022_stance.toml`,
-/// p02's right stance, 12 spheres with every contact parameter free), as the example file has
-/// it except for the size: 30 nodes instead of 100 and `tol` 1e-3 instead of 1e-4, so that it
-/// fits in CI. (At 30 nodes `tol` 1e-4 is not reached in 400 iterations, and the iterate, and
-/// with it every row below, no longer changes after the 1e-3 point.)
+/// p02's right stance, 12 spheres with every contact parameter free, no pelvis actuators, a GRF
+/// control per sphere), as the example file has it except for the size: 30 nodes instead of 100
+/// and `tol` 1e-3 instead of 1e-4, so that it fits in CI.
 ///
-/// Measured (2026-12-17, OpenBLAS's Haswell kernels pinned by .cargo/config.toml and the
-/// ordering pinned, so reproducible on any AVX2 CPU): solved in 466 iterations; RMSE pelvis
-/// orientation 0.099°, pelvis translation 0.025 cm, joint angle 0.653°, pelvis orientation
-/// velocity 11.9 °/s, pelvis translation velocity 0.021 m/s, joint angular velocity 29.1 °/s,
-/// AP GRF 0.032 BW, vertical 0.026 BW, ML 0.027 BW. The coarse mesh (6.2 ms steps over the
-/// touchdown transient) misses two of Table 1's rows (joint angular velocity 25 °/s, ML
-/// 0.01 BW) that the 100-node example meets. (An AVX-512 CPU's own kernels, 2026-12-16: 83
-/// iterations to another point of the same flat optimum, with AP 0.080 and ML 0.039 BW.)
+/// Measured (2026-12-22, OpenBLAS's Haswell kernels pinned by .cargo/config.toml and the
+/// ordering pinned, so reproducible on any AVX2 CPU): solved in 139 iterations; RMSE pelvis
+/// orientation 0.906°, pelvis translation 0.202 cm, joint angle 1.352°, pelvis orientation
+/// velocity 38.8 °/s, pelvis translation velocity 0.092 m/s, joint angular velocity 46.6 °/s,
+/// AP GRF 0.0795 BW, vertical 0.0515 BW, ML 0.0392 BW; the largest path violation 2.3e-3 N.
+/// Four of Table 1's rows are met at this size; the 100-node example meets six (README). The
+/// rows the data bind: the measured motion and forces need pelvis forces of up to 989 N by
+/// inverse dynamics (`benches/stance_data_residuals.py`), which no residual carries here.
 ///
-/// Limits: 1.5× the measured value, capped at Table 1 for the six rows met at this size. The
-/// 1.5× leaves room for another CPU's rounding stopping elsewhere on a flat optimum (the contact
-/// calibration has near-equivalent solutions: at 50 nodes the same study calibrates dissipation
-/// 0.43 instead of 0.22 s/m), while a lost GRF term, a wrong contact force or a broken mapping
-/// of the calibrated parameters moves the GRF rows by several times. Tried: with the GRF term
-/// dropped (`weights.grf = 0`) the solve converges in 4 iterations with AP 0.48 BW, vertical
-/// 0.16 BW and ML 0.45 BW, and the test fails; a contact force of the wrong sign cannot give
-/// the plates' 1.77 BW peak, which the vertical row and the peak and impulse checks catch.
+/// Limits: 1.5× the measured value, capped at Table 1 for the rows met at this size (room for
+/// another CPU's rounding stopping elsewhere on a flat optimum), and no pelvis residual at all:
+/// with the mode ignored (free pelvis actuators) the kinematic rows fall several times
+/// (pelvis orientation 0.099°, 2026-12-17) and the residuals carry up to 943 N (100 nodes). A
+/// contact force of the wrong sign cannot give the plates' 1.77 BW peak, which the vertical row
+/// and the peak and impulse checks catch.
 #[test]
 fn real_trial_stance_at_reduced_size_tracks_like_table_1() {
     // As `sprintsim` before it solves the example: its start-up tuning and the example's
@@ -765,15 +782,15 @@ fn real_trial_stance_at_reduced_size_tracks_like_table_1() {
     let t = &outcome.rmse;
     let table1 = RmseTable::ABSTRACT_2018;
     for ((row, value, unit), (measured, table1_met)) in t.rows().into_iter().zip([
-        (0.099f64, true),
-        (0.025, true),
-        (0.653, true),
-        (11.9, true),
-        (0.021, true),
-        (29.1, false),
-        (0.032, true),
-        (0.026, true),
-        (0.027, false),
+        (0.906f64, true),
+        (0.202, true),
+        (1.352, false),
+        (38.8, false),
+        (0.092, true),
+        (46.6, false),
+        (0.0795, false),
+        (0.0515, true),
+        (0.0392, false),
     ]) {
         let t1 = table1
             .rows()
@@ -818,8 +835,23 @@ fn real_trial_stance_at_reduced_size_tracks_like_table_1() {
             .sum::<f64>()
             / bw
     };
-    // Peak within 0.03 BW (measured 0.0007 BW), impulse within 4 % (measured 1.5 %): the
-    // contact model carries the stance; node errors within 0.3 BW (2× the measured 0.146 BW).
+    // No pelvis residual, and the dynamics hold with the contact model carrying the athlete:
+    // the largest constraint violation within 0.01 in its row's units (measured 2.3e-3 N, a
+    // contact row).
+    let residuals = &summary["residuals"];
+    for c in ["tilt", "list", "rotation", "tx", "ty", "tz"] {
+        let peak = residuals[format!("pelvis_{c}_peak")].as_f64().unwrap();
+        assert_eq!(peak, 0.0, "pelvis_{c} residual peak {peak}");
+    }
+    let worst = summary["solver"]["largest_violations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v["physical"].as_f64().unwrap().abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 0.01, "largest constraint violation {worst}");
+    // Peak within 0.03 BW (measured 0.0074 BW), impulse within 4 % (measured 1.3 %): the
+    // contact model carries the stance; node errors within 0.5 BW (2× the measured 0.249 BW).
     assert!(
         (peak(&sim_vy) - peak(&exp_vy)).abs() < 0.03,
         "peak vertical GRF {} vs {} BW",
@@ -839,7 +871,7 @@ fn real_trial_stance_at_reduced_size_tracks_like_table_1() {
             .zip(&e)
             .map(|(a, b)| (a - b).abs() / bw)
             .fold(0.0, f64::max);
-        assert!(worst < 0.3, "GRF v{axis}: a node error of {worst} BW");
+        assert!(worst < 0.5, "GRF v{axis}: a node error of {worst} BW");
         let swing = sim.column(&format!("1_ground_force_v{axis}")).unwrap();
         let worst = swing.iter().map(|f| f.abs() / bw).fold(0.0, f64::max);
         assert!(worst < 0.01, "swing foot GRF v{axis}: {worst} BW");
