@@ -585,6 +585,44 @@ fn grf_controls_per_sphere_start_consistent_with_the_contact_model() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// On the demo's consistent twin data (a motion the model performs under the known contact
+/// without pelvis actuators), started at the known contact, penalised pelvis actuators (the
+/// default mode: bounded by the Hicks thresholds, here 148 N and 29 N·m, and penalised) end
+/// below 1 % of body weight and 1 % of body weight × COM height: the ground carries the
+/// athlete. Measured (2026-12-22): 155 iterations, peaks below 0.04 N and 0.021 N·m. (The twin
+/// data made before then, with free pelvis actuators, needed up to 2441 N.)
+#[test]
+fn penalised_residuals_on_consistent_twin_data_stay_below_one_percent_of_body_weight() {
+    use sprint::study::ResidualMode;
+    let dir = temp_dir("residual_penalised");
+    let mut study = demo_files(&dir);
+    study.source = dir.join("demo_study.toml");
+    study.residuals.mode = ResidualMode::Penalised;
+    let out = dir.join("out");
+    let outcome = run_tracking(&study, &out, &mut QuietProgress, None).unwrap();
+    eprintln!(
+        "{} in {} iterations\n{:?}",
+        outcome.solver.status, outcome.solver.iterations, outcome.residuals
+    );
+    assert!(outcome.converged, "{}", outcome.solver.status);
+    let bw = Experiment::load(&study).unwrap().body_weight_n;
+    let com = outcome.residuals.scale.com_height_m;
+    for r in &outcome.residuals.coordinates {
+        let limit = if r.rotational {
+            0.01 * bw * com
+        } else {
+            0.01 * bw
+        };
+        assert!(
+            r.peak < limit,
+            "{}: peak {} >= {limit}",
+            r.coordinate,
+            r.peak
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
 /// With free pelvis actuators the reported residuals are what the ground does not do: at every
 /// node of the solved demo stance (21 nodes, its contact fixed at the demo's perturbed start, a
 /// GRF control per foot), the pelvis generalised forces of an inverse
