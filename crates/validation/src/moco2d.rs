@@ -836,7 +836,7 @@ impl Moco2dProblem {
         let speeds: Vec<TrackedCoordinate> = tracked
             .iter()
             .map(|t| TrackedCoordinate {
-                name: names.states[nq + t.coordinate].clone(),
+                name: names.states[layout.v.at(t.coordinate)].clone(),
                 column: format!("{}_u", t.column),
                 ..t.clone()
             })
@@ -1435,7 +1435,7 @@ pub fn solve_and_write(
             .states
             .data
             .iter()
-            .flat_map(|r| r[problem.nq()..2 * problem.nq()].iter())
+            .flat_map(|r| problem.msk.layout.v.of(r).iter())
             .fold(0.0f64, |m, v| m.max(v.abs())),
         exact_hessian_from: solution.exact_hessian_from,
     };
@@ -1475,6 +1475,7 @@ fn write_report(
     )?;
     let names = problem.names();
     let nq = problem.nq();
+    let layout = &problem.msk.layout;
     let st = &solution.states;
     let line = |label: &str, kind, values| Line {
         label: label.into(),
@@ -1517,7 +1518,7 @@ fn write_report(
     let forces: Vec<Vec<[f64; 3]>> = st
         .data
         .iter()
-        .map(|r| problem.group_forces(&r[..nq], &r[nq..2 * nq]))
+        .map(|r| problem.group_forces(layout.q.of(r), layout.v.of(r)))
         .collect();
     let bw = problem.weight_n;
     let mut grf = Vec::new();
@@ -1606,7 +1607,10 @@ fn write_report(
             sprint::html_report::Animation::from_motion(
                 problem.model(),
                 &st.time,
-                &st.data.iter().map(|r| r[..nq].to_vec()).collect::<Vec<_>>(),
+                &st.data
+                    .iter()
+                    .map(|r| layout.q.of(r).to_vec())
+                    .collect::<Vec<_>>(),
                 0.0,
             )
             .with_forces(
@@ -1720,6 +1724,7 @@ pub fn moco_trajectory(
 pub fn tracking_errors(problem: &Moco2dProblem, time: &[f64], rows: &[Vec<f64>]) -> TrackingErrors {
     let names = problem.names();
     let nq = problem.nq();
+    let layout = &problem.msk.layout;
     let n = time.len().max(1) as f64;
     let mut state_rms = BTreeMap::new();
     let mut value_sum = 0.0;
@@ -1727,18 +1732,18 @@ pub fn tracking_errors(problem: &Moco2dProblem, time: &[f64], rows: &[Vec<f64>])
         let s = &problem.coordinate_refs[c];
         let (mut ev, mut es) = (0.0, 0.0);
         for (r, &t) in time.iter().enumerate() {
-            ev += (rows[r][c] - s.value(t)).powi(2);
-            es += (rows[r][nq + c] - s.derivative(1, t)).powi(2);
+            ev += (rows[r][layout.q.at(c)] - s.value(t)).powi(2);
+            es += (rows[r][layout.v.at(c)] - s.derivative(1, t)).powi(2);
         }
         let v = (ev / n).sqrt();
         value_sum += v;
-        state_rms.insert(names.states[c].clone(), v);
-        state_rms.insert(names.states[nq + c].clone(), (es / n).sqrt());
+        state_rms.insert(names.states[layout.q.at(c)].clone(), v);
+        state_rms.insert(names.states[layout.v.at(c)].clone(), (es / n).sqrt());
     }
     let mut grf_rms_n = BTreeMap::new();
     let mut sums = vec![[0.0f64; 3]; problem.groups.len()];
     for (r, &t) in time.iter().enumerate() {
-        let f = problem.group_forces(&rows[r][..nq], &rows[r][nq..2 * nq]);
+        let f = problem.group_forces(layout.q.of(&rows[r]), layout.v.of(&rows[r]));
         for (g, (_, refs)) in problem.groups.iter().enumerate() {
             for i in 0..3 {
                 sums[g][i] += (f[g][i] - refs[i].value(t)).powi(2);
