@@ -416,8 +416,10 @@ fn check_in_browser(page: &Path, plots: usize) {
 /// The committed "measured" stance is a motion the athlete could make: every coordinate of every
 /// frame inside the generated model's range (Hamner's ranges: knee −145°…10°, elbow 0°…150°,
 /// …). The synthesis' state bounds are the data range widened by `state_margin`, not the
-/// model's, so a pose with a wrong sign convention would pass through it; this catches it
-/// (1e-9 rad or m: the table's printed precision).
+/// model's, so a pose with a wrong sign convention would pass through it; this catches it.
+/// Tolerance 1e-6 rad or m: the forearms' `pro_sup`, which the reference holds at its range
+/// limit 0, is free within those bounds and drifts up to 3.7e-7 rad (2e-5°) below it in the
+/// consistent twin; a sign or unit error is degrees off.
 #[test]
 fn demo_motion_stays_inside_the_coordinate_ranges() {
     let model = model();
@@ -437,7 +439,7 @@ fn demo_motion_stays_inside_the_coordinate_ranges() {
         for (t, v) in table.time.iter().zip(column) {
             let v = if rotational { v.to_radians() } else { v };
             assert!(
-                v >= c.range[0] - 1e-9 && v <= c.range[1] + 1e-9,
+                v >= c.range[0] - 1e-6 && v <= c.range[1] + 1e-6,
                 "{} = {v} at t = {t} s outside [{}, {}]",
                 c.name,
                 c.range[0],
