@@ -765,10 +765,10 @@ impl OcpFunctions for MskProblem {
             if model.dynamics == DynamicsForm::Explicit {
                 return;
             }
-            for t in ws.tau.iter_mut() {
-                *t = T::zero();
+            if !model.path_muscles.is_empty() {
+                ws.tau.fill(T::zero());
+                self.path_muscle_loads(ws, q, v, l.path_activation.of(pt.x));
             }
-            self.path_muscle_loads(ws, q, v, l.path_activation.of(pt.x));
             let ext = std::mem::take(&mut ws.ext);
             let id = rnea(
                 &model.multibody,

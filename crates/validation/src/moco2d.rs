@@ -1682,18 +1682,11 @@ pub fn moco_trajectory(
     let st = &solution.states;
     let ct = &solution.controls;
     // The solution's columns carry the layer's names, in the order of the Moco names.
-    let state_cols: Vec<Option<usize>> = problem
-        .msk
-        .state_names
-        .iter()
-        .map(|n| st.column_index(n))
-        .collect();
-    let control_cols: Vec<Option<usize>> = problem
-        .msk
-        .control_names
-        .iter()
-        .map(|n| ct.column_index(n))
-        .collect();
+    let columns = |table: &osim::table::Table, names: &[String]| -> Vec<Option<usize>> {
+        names.iter().map(|n| table.column_index(n)).collect()
+    };
+    let state_cols = columns(st, &problem.msk.state_names);
+    let control_cols = columns(ct, &problem.msk.control_names);
     let data = st
         .time
         .iter()
