@@ -647,3 +647,92 @@ fn predict_names_a_bad_joint_and_a_missing_tracking_run() {
     let err = String::from_utf8(out.stderr).unwrap();
     assert!(err.contains("sprintsim predict"), "{err}");
 }
+
+/// The 2022 tracking example at the CI size (40 ms of the right stance, 4 × 3, 300 fit samples,
+/// `max_iter` iterations), its paths made absolute, and the predictive study over it with
+/// `predict_iter` iterations, both written into `dir`; returns the two files.
+fn reduced_2022_study(dir: &Path, max_iter: i64, predict_iter: i64) -> (PathBuf, PathBuf) {
+    let examples = repo_root().join("examples");
+    let text = std::fs::read_to_string(examples.join("haralabidis2022_tracking.toml")).unwrap();
+    let mut t: toml::Table = text.parse().unwrap();
+    let absolute = |v: &mut toml::Value| {
+        let p = examples.join(v.as_str().unwrap());
+        *v = toml::Value::String(s(&p).to_string());
+    };
+    absolute(&mut t["model"]["path"]);
+    absolute(&mut t["motion"]["ik"]);
+    absolute(&mut t["grf"]["file"]);
+    absolute(&mut t["contact"]["parameters"]);
+    t["window"]["time"] = toml::Value::Array(vec![0.328.into(), 0.368.into()]);
+    t["transcription"]["intervals"] = 4.into();
+    t["muscles"]["fit_samples"] = 300.into();
+    t["ipopt"]["max_iter"] = max_iter.into();
+    let tracking = dir.join("tracking.toml");
+    std::fs::write(&tracking, toml::to_string(&t).unwrap()).unwrap();
+    let text = std::fs::read_to_string(examples.join("haralabidis2022_study.toml")).unwrap();
+    let mut p: toml::Table = text.parse().unwrap();
+    p["tracking"] = "tracking.toml".into();
+    p.entry("ipopt")
+        .or_insert_with(|| toml::Value::Table(Default::default()))
+        .as_table_mut()
+        .unwrap()
+        .insert("max_iter".into(), predict_iter.into());
+    let study = dir.join("study.toml");
+    std::fs::write(&study, toml::to_string(&p).unwrap()).unwrap();
+    (tracking, study)
+}
+
+#[test]
+fn study_in_parallel_processes_equals_the_study_in_one_process() {
+    let dir = temp_dir("study_jobs");
+    let (tracking, study) = reduced_2022_study(&dir, 5, 2);
+    let run = dir.join("tracking_run");
+    let out = sprintsim(&["-q", "track", s(&tracking), "--output", s(&run)]);
+    assert_eq!(out.status.code(), Some(1), "5 iterations do not converge");
+    let study_run = |jobs: &str, name: &str| {
+        let out = sprintsim(&[
+            "study",
+            s(&study),
+            "--tracking",
+            s(&run),
+            "--jobs",
+            jobs,
+            "--output",
+            s(&dir.join(name)),
+        ]);
+        // 2 iterations converge nothing: every row is flagged, and the exit code says so.
+        assert_eq!(
+            out.status.code(),
+            Some(1),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stderr).unwrap()
+    };
+    let err = study_run("2", "two");
+    assert!(err.contains("[A-K-H-free] in its own process"), "{err}");
+    assert!(err.contains("[K-free] not converged"), "{err}");
+    study_run("1", "one");
+    let table = |name: &str| {
+        std::fs::read_to_string(dir.join(name).join("figure3_performance.csv")).unwrap()
+    };
+    let two = table("two");
+    // The tracking row and the seven predictions.
+    assert_eq!(two.lines().count(), 1 + 8, "{two}");
+    assert_eq!(
+        two,
+        table("one"),
+        "processes and one process give the same solutions"
+    );
+    for label in ["A-free", "K-H-free", "A-K-H-free"] {
+        let log = std::fs::read_to_string(dir.join("two").join(label).join("log.txt")).unwrap();
+        assert!(log.contains("iter    2"), "{label}: {log}");
+    }
+    // The tracking row says what the tracking run says: not converged.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("two/study_summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["T"]["converged"], false);
+    assert_eq!(summary["K-free"]["converged"], false);
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -44,6 +44,14 @@ pub struct StudyArgs {
     /// simulations already converged there are not solved again).
     #[arg(long)]
     pub output: PathBuf,
+    /// The output folder of a finished `sprintsim track` run of the tracking study, used as it
+    /// is (default: the tracking is solved in OUTPUT/tracking).
+    #[arg(long)]
+    pub tracking: Option<PathBuf>,
+    /// Predictions solved at once, each a `sprintsim predict` process with its output in
+    /// OUTPUT/<label>/log.txt (default: one per core; 1: one after another in this process).
+    #[arg(long)]
+    pub jobs: Option<usize>,
 }
 
 #[derive(clap::Args)]
@@ -191,19 +199,46 @@ pub fn exec_predict(args: PredictArgs, shell: &mut Shell) -> anyhow::Result<i32>
 }
 
 pub fn exec_study(args: StudyArgs, shell: &mut Shell) -> anyhow::Result<i32> {
-    let study = sprint::prediction::PredictionStudy::load(&args.study)?;
-    let tracking = study.tracking_study()?;
-    set_blas_threads(prediction_blas_threads(&study, &tracking));
+    use sprint::prediction::study;
+    let predictive = sprint::prediction::PredictionStudy::load(&args.study)?;
+    let tracking = predictive.tracking_study()?;
+    set_blas_threads(prediction_blas_threads(&predictive, &tracking));
     std::fs::create_dir_all(&args.output)
         .with_context(|| format!("cannot create `{}`", args.output.display()))?;
     let stop = ocp::interrupt::sigint_flag();
-    let rows = sprint::prediction::study::run_study(
-        &study,
-        &tracking,
-        &args.output,
-        &mut ShellProgress(shell),
-        Some(stop),
-    )?;
+    let jobs = match args.jobs {
+        Some(0) => anyhow::bail!("--jobs 0: give at least 1"),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+    };
+    let mut progress = ShellProgress(shell);
+    let rows = if jobs == 1 {
+        study::run_study(
+            &predictive,
+            &tracking,
+            &args.output,
+            args.tracking.as_deref(),
+            &mut progress,
+            Some(stop),
+        )?
+    } else {
+        let tracking_dir = study::solve_tracking(
+            &tracking,
+            &args.output,
+            args.tracking.as_deref(),
+            &mut progress,
+            Some(stop),
+        )?;
+        let pending = study::pending_predictions(&args.output);
+        predict_in_processes(&args.study, &tracking_dir, &pending, jobs, stop, progress.0)?;
+        study::finish_study(
+            &predictive,
+            &tracking,
+            &args.output,
+            &tracking_dir,
+            &mut progress,
+        )?
+    };
     println!(
         "{:<12} {:>10} {:>12} {:>10} {:>6}",
         "simulation", "power (W)", "v_end (m/s)", "time (s)", "conv."
@@ -215,7 +250,7 @@ pub fn exec_study(args: StudyArgs, shell: &mut Shell) -> anyhow::Result<i32> {
             r.simulation, o.power_w, o.terminal_com_velocity_m_s, o.duration_s, r.converged
         );
     }
-    let all = rows.len() == 1 + sprint::prediction::study::PREDICTIONS.len();
+    let all = rows.len() == 1 + study::PREDICTIONS.len();
     let converged = all && rows.iter().all(|r| r.converged);
     shell.status("Finished", format!("tables in {}", args.output.display()));
     Ok(flag_unconverged(
@@ -223,6 +258,77 @@ pub fn exec_study(args: StudyArgs, shell: &mut Shell) -> anyhow::Result<i32> {
         &args.output,
         shell,
     ))
+}
+
+/// Each pending prediction as a `sprintsim predict` child of this executable, `jobs` at a
+/// time, its standard output and error in its folder's `log.txt`. A child that fails is
+/// reported, and the others go on; Ctrl-C reaches the children (same process group), which
+/// write their best iterates, and no new one starts.
+fn predict_in_processes(
+    study_file: &Path,
+    tracking_dir: &Path,
+    pending: &[(&[sprint::prediction::FreeJoint], String, PathBuf)],
+    jobs: usize,
+    stop: &AtomicBool,
+    shell: &mut Shell,
+) -> anyhow::Result<()> {
+    let exe = std::env::current_exe().context("cannot find this executable to start `predict`")?;
+    let mut queue = pending.iter();
+    let mut running: Vec<(String, std::process::Child)> = Vec::new();
+    loop {
+        while running.len() < jobs && !stop.load(Ordering::SeqCst) {
+            let Some((free, label, dir)) = queue.next() else {
+                break;
+            };
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("cannot create `{}`", dir.display()))?;
+            let log_path = dir.join("log.txt");
+            let log = std::fs::File::create(&log_path)
+                .with_context(|| format!("cannot create `{}`", log_path.display()))?;
+            let joints: Vec<&str> = free.iter().map(|j| j.name()).collect();
+            let child = std::process::Command::new(&exe)
+                .arg("predict")
+                .arg(study_file)
+                .arg("--tracking")
+                .arg(tracking_dir)
+                .arg("--free")
+                .arg(joints.join(","))
+                .arg("--output")
+                .arg(dir)
+                .stdin(std::process::Stdio::null())
+                .stdout(log.try_clone().context("cannot share the log file")?)
+                .stderr(log)
+                .spawn()
+                .with_context(|| format!("cannot start `{} predict`", exe.display()))?;
+            shell.status(
+                "Solving",
+                format!("[{label}] in its own process; log: {}", log_path.display()),
+            );
+            running.push((label.clone(), child));
+        }
+        if running.is_empty() {
+            return Ok(());
+        }
+        let mut k = 0;
+        while k < running.len() {
+            match running[k].1.try_wait() {
+                Ok(Some(status)) => {
+                    let (label, _) = running.swap_remove(k);
+                    let how = match status.code() {
+                        Some(0) => "converged".to_string(),
+                        Some(1) => "not converged (best iterate written)".to_string(),
+                        Some(130) => "stopped (best iterate written)".to_string(),
+                        Some(c) => format!("failed with exit code {c} (see its log.txt)"),
+                        None => "killed by a signal (see its log.txt)".to_string(),
+                    };
+                    shell.status("Finished", format!("[{label}] {how}"));
+                }
+                Ok(None) => k += 1,
+                Err(e) => anyhow::bail!("waiting for [{}]: {e}", running[k].0),
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    }
 }
 
 /// Sets the BLAS's threads that a study's `[ipopt] blas_threads` asks for, once, before its

@@ -60,6 +60,15 @@ impl FreeJoint {
         }
     }
 
+    /// The name `--free` reads: `ankle`, `knee`, `hip`.
+    pub fn name(self) -> &'static str {
+        match self {
+            FreeJoint::Ankle => "ankle",
+            FreeJoint::Knee => "knee",
+            FreeJoint::Hip => "hip",
+        }
+    }
+
     fn letter(self) -> &'static str {
         match self {
             FreeJoint::Ankle => "A",

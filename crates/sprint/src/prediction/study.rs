@@ -3,8 +3,10 @@
 //! paper's Figures 3–6 and 9 as CSV and `study_summary.json`.
 //!
 //! Resumable: a simulation whose folder holds a `summary.json` that says `"converged": true`
-//! is read, not solved again. The predictions run one after another: each solve already uses
-//! every core for its derivatives.
+//! is read, not solved again. [`run_study`] solves the predictions one after another in this
+//! process; `sprintsim study --jobs N` runs [`pending_predictions`] as N `sprintsim predict`
+//! processes at a time (IPOPT's linear algebra, most of a solve, runs on one core) and then
+//! [`finish_study`].
 
 use super::{run_prediction, FreeJoint, PredictionStudy};
 use crate::muscle_tracking::{run_muscle_tracking, MuscleTrackingStudy};
@@ -104,14 +106,52 @@ fn logged<'a>(
     })
 }
 
-/// The tracking and the seven predictions under `output_dir`, then the tables.
+/// The tracking and the seven predictions under `output_dir`, one after another in this
+/// process, then the tables ([`finish_study`]). `tracking_run`: the output folder of a
+/// finished `sprintsim track` run of the tracking study, used as it is; `None`: the tracking is
+/// solved in `output_dir/tracking` unless a converged solution is there.
 pub fn run_study(
     study: &PredictionStudy,
     tracking: &MuscleTrackingStudy,
     output_dir: &Path,
+    tracking_run: Option<&Path>,
     progress: &mut dyn StudyProgress,
     stop: Option<&AtomicBool>,
 ) -> Result<Vec<StudyRow>, TrackingError> {
+    let tracking_dir = solve_tracking(tracking, output_dir, tracking_run, progress, stop)?;
+    for (free, label, dir) in pending_predictions(output_dir) {
+        if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+            break;
+        }
+        let mut log = logged(&dir, &label, progress)?;
+        run_prediction(study, tracking, &tracking_dir, free, &dir, &mut log, stop)?;
+    }
+    finish_study(study, tracking, output_dir, &tracking_dir, progress)
+}
+
+/// The folder of the tracking run the predictions start from: `tracking_run` if given, else
+/// `output_dir/tracking`, solved there first unless a converged solution is there.
+pub fn solve_tracking(
+    tracking: &MuscleTrackingStudy,
+    output_dir: &Path,
+    tracking_run: Option<&Path>,
+    progress: &mut dyn StudyProgress,
+    stop: Option<&AtomicBool>,
+) -> Result<PathBuf, TrackingError> {
+    if let Some(dir) = tracking_run {
+        let summary = dir.join("summary.json");
+        if !summary.is_file() {
+            return Err(TrackingError::Input {
+                file: summary,
+                message: "does not exist (give --tracking the output folder of a finished `sprintsim track` run of the tracking study)".into(),
+            });
+        }
+        progress.status(
+            "Fresh",
+            &format!("tracking: the run in {} is used as it is", dir.display()),
+        );
+        return Ok(dir.to_path_buf());
+    }
     let tracking_dir = output_dir.join("tracking");
     if finished(&tracking_dir) {
         progress.status(
@@ -122,33 +162,62 @@ pub fn run_study(
         let mut log = logged(&tracking_dir, "T", progress)?;
         run_muscle_tracking(tracking, &tracking_dir, &mut log, stop)?;
     }
+    Ok(tracking_dir)
+}
+
+/// The predictions without a converged solution under `output_dir`, in the paper's order:
+/// the free joints, the label (`K-free`) and the folder.
+pub fn pending_predictions(output_dir: &Path) -> Vec<(&'static [FreeJoint], String, PathBuf)> {
+    PREDICTIONS
+        .iter()
+        .map(|free| {
+            let label = FreeJoint::label(free);
+            let dir = output_dir.join(&label);
+            (*free, label, dir)
+        })
+        .filter(|(_, _, dir)| !finished(dir))
+        .collect()
+}
+
+/// The rows of every simulation with a `summary.json` under `output_dir` (the tracking's from
+/// `tracking_dir`), then the tables, time series and `report.html` of the study.
+pub fn finish_study(
+    study: &PredictionStudy,
+    tracking: &MuscleTrackingStudy,
+    output_dir: &Path,
+    tracking_dir: &Path,
+    progress: &mut dyn StudyProgress,
+) -> Result<Vec<StudyRow>, TrackingError> {
+    let read = |path: &Path| -> Result<serde_json::Value, TrackingError> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrackingError::Input {
+            file: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        serde_json::from_str(&text).map_err(|e| TrackingError::Input {
+            file: path.to_path_buf(),
+            message: e.to_string(),
+        })
+    };
+    let tracking_converged = read(&tracking_dir.join("summary.json"))?["converged"]
+        .as_bool()
+        .unwrap_or(false);
     let mut rows: Vec<StudyRow> = Vec::new();
     let mut tracking_row: Option<StudyRow> = None;
     for free in PREDICTIONS {
-        if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
-            break;
-        }
         let label = FreeJoint::label(free);
-        let dir = output_dir.join(&label);
-        if !finished(&dir) {
-            let mut log = logged(&dir, &label, progress)?;
-            run_prediction(study, tracking, &tracking_dir, free, &dir, &mut log, stop)?;
-        } else {
-            progress.status("Fresh", &format!("{label}: a converged solution is there"));
+        let path = output_dir.join(&label).join("summary.json");
+        if !path.is_file() {
+            progress.status("Missing", &format!("{label}: no solution yet"));
+            continue;
         }
-        let path = dir.join("summary.json");
-        let text = std::fs::read_to_string(&path).map_err(|e| TrackingError::Input {
-            file: path.clone(),
-            message: e.to_string(),
-        })?;
         let done: FinishedPrediction =
-            serde_json::from_str(&text).map_err(|e| TrackingError::Input {
+            serde_json::from_value(read(&path)?).map_err(|e| TrackingError::Input {
                 file: path.clone(),
                 message: e.to_string(),
             })?;
         tracking_row.get_or_insert_with(|| StudyRow {
             simulation: "T".into(),
-            converged: true,
+            converged: tracking_converged,
             outcomes: done.tracking_outcomes.clone(),
             solver: None,
         });
