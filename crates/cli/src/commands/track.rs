@@ -263,7 +263,8 @@ pub fn exec_study(args: StudyArgs, shell: &mut Shell) -> anyhow::Result<i32> {
 /// Each pending prediction as a `sprintsim predict` child of this executable, `jobs` at a
 /// time, its standard output and error in its folder's `log.txt`. A child that fails is
 /// reported, and the others go on; Ctrl-C reaches the children (same process group), which
-/// write their best iterates, and no new one starts.
+/// write their best iterates, and no new one starts. Every [`RELAY_INTERVAL`] the running
+/// children's latest progress lines are shown as one progress line.
 fn predict_in_processes(
     study_file: &Path,
     tracking_dir: &Path,
@@ -275,6 +276,8 @@ fn predict_in_processes(
     let exe = std::env::current_exe().context("cannot find this executable to start `predict`")?;
     let mut queue = pending.iter();
     let mut running: Vec<(String, std::process::Child)> = Vec::new();
+    let mut last_relay = std::time::Instant::now();
+    let mut relayed = String::new();
     loop {
         while running.len() < jobs && !stop.load(Ordering::SeqCst) {
             let Some((free, label, dir)) = queue.next() else {
@@ -309,6 +312,21 @@ fn predict_in_processes(
         if running.is_empty() {
             return Ok(());
         }
+        if last_relay.elapsed() >= RELAY_INTERVAL {
+            last_relay = std::time::Instant::now();
+            let line = running
+                .iter()
+                .filter_map(|(label, _)| {
+                    let dir = pending.iter().find(|p| &p.1 == label)?.2.join("log.txt");
+                    Some(format!("[{label}] {}", last_progress(&dir)?))
+                })
+                .collect::<Vec<_>>()
+                .join(" | ");
+            if !line.is_empty() && line != relayed {
+                shell.progress(&line);
+                relayed = line;
+            }
+        }
         let mut k = 0;
         while k < running.len() {
             match running[k].1.try_wait() {
@@ -329,6 +347,41 @@ fn predict_in_processes(
         }
         std::thread::sleep(std::time::Duration::from_millis(200));
     }
+}
+
+/// How often `predict_in_processes` shows its children's progress.
+const RELAY_INTERVAL: std::time::Duration = std::time::Duration::from_secs(10);
+
+/// The latest iteration in a `sprintsim predict` log, shortened to `iter N  objective X
+/// inf_pr Y  T s` (`None` before the first iteration or if the log cannot be read).
+fn last_progress(log: &Path) -> Option<String> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut file = std::fs::File::open(log).ok()?;
+    let len = file.metadata().ok()?.len();
+    file.seek(SeekFrom::Start(len.saturating_sub(4096))).ok()?;
+    let mut tail = Vec::new();
+    file.read_to_end(&mut tail).ok()?;
+    let tail = String::from_utf8_lossy(&tail);
+    let line = tail
+        .lines()
+        .rev()
+        .find_map(|l| l.trim_start().strip_prefix("Progress iter"))?;
+    let words: Vec<&str> = line.split_whitespace().collect();
+    let value = |key: &str| {
+        let k = words.iter().position(|w| *w == key)?;
+        words.get(k + 1).copied()
+    };
+    let elapsed = words
+        .iter()
+        .rev()
+        .nth(1)
+        .filter(|_| words.last() == Some(&"s"))?;
+    Some(format!(
+        "iter {}  objective {}  inf_pr {}  {elapsed} s",
+        words.first()?,
+        value("objective")?,
+        value("inf_pr")?
+    ))
 }
 
 /// Sets the BLAS's threads that a study's `[ipopt] blas_threads` asks for, once, before its
@@ -409,4 +462,32 @@ pub fn exec_demo(args: DemoArgs, shell: &mut Shell) -> anyhow::Result<i32> {
         r.spheres.len() - r.loaded_spheres.len()
     );
     finish(&outcome.tracking.solver, &args.output, stop, shell)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::last_progress;
+
+    #[test]
+    fn the_relay_reads_the_latest_iteration_of_a_predict_log() {
+        let dir = std::env::temp_dir().join(format!("sprintsim-relay-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let log = dir.join("log.txt");
+        assert_eq!(last_progress(&log), None, "no log yet");
+        std::fs::write(&log, "     Loading model\n").unwrap();
+        assert_eq!(last_progress(&log), None, "no iteration yet");
+        let mut text = String::from("     Loading model\n");
+        for k in 0..200 {
+            text.push_str(&format!(
+                "    Progress iter {k:>4}  objective 1.5e{k}  inf_pr 2.0e-{k}  inf_du 1e0  mu 1e-1  {k}.5 s\n"
+            ));
+        }
+        text.push_str("   Finished best iterate written\n");
+        std::fs::write(&log, &text).unwrap();
+        assert_eq!(
+            last_progress(&log).as_deref(),
+            Some("iter 199  objective 1.5e199  inf_pr 2.0e-199  199.5 s")
+        );
+        std::fs::remove_dir_all(&dir).ok();
+    }
 }
