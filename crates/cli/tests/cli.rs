@@ -734,5 +734,14 @@ fn study_in_parallel_processes_equals_the_study_in_one_process() {
             .unwrap();
     assert_eq!(summary["T"]["converged"], false);
     assert_eq!(summary["K-free"]["converged"], false);
+    // ... and carries that run's solver block: its 5 iterations.
+    assert_eq!(summary["T"]["solver"]["iterations"], 5, "{}", summary["T"]);
+    assert_eq!(summary["K-free"]["solver"]["iterations"], 2);
+    // In one process each prediction says where it wrote its solution.
+    let one = std::fs::read_to_string(dir.join("one/K-free/log.txt")).unwrap();
+    assert!(
+        one.contains("K-free: MaxIterations after 2 iterations"),
+        "{one}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }

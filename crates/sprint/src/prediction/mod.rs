@@ -353,6 +353,15 @@ pub fn run_prediction(
         progress,
         stop,
     )?;
+    progress.status(
+        "Writing",
+        &format!(
+            "{label}: {:?} after {} iterations → `{}`",
+            solution.status,
+            solution.iterations,
+            output_dir.display()
+        ),
+    );
     if solution.states.column_labels != p.state_names
         || solution.controls.column_labels != p.control_names
     {

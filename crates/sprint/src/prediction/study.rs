@@ -198,9 +198,11 @@ pub fn finish_study(
             message: e.to_string(),
         })
     };
-    let tracking_converged = read(&tracking_dir.join("summary.json"))?["converged"]
-        .as_bool()
-        .unwrap_or(false);
+    let tracking_summary = read(&tracking_dir.join("summary.json"))?;
+    let tracking_converged = tracking_summary["converged"].as_bool().unwrap_or(false);
+    // The tracking's solver block, as its own run wrote it (absent from runs that predate it).
+    let tracking_solver: Option<SolverSummary> =
+        serde_json::from_value(tracking_summary["solver"].clone()).ok();
     let mut rows: Vec<StudyRow> = Vec::new();
     let mut tracking_row: Option<StudyRow> = None;
     for free in PREDICTIONS {
@@ -219,7 +221,7 @@ pub fn finish_study(
             simulation: "T".into(),
             converged: tracking_converged,
             outcomes: done.tracking_outcomes.clone(),
-            solver: None,
+            solver: tracking_solver.clone(),
         });
         rows.push(StudyRow {
             simulation: label,
@@ -279,7 +281,7 @@ pub fn write_study_report(rows: &[StudyRow], dir: &Path) -> Result<PathBuf, Trac
             r.outcomes.duration_s
         );
     }
-    out.push_str("</table>\n<p class=\"hint\">The tracking's row is its solution's outcomes as read back by the predictions; its solver figures are in its own report. Tables of Figures 3–6 and 9: <code>figure3_performance.csv</code> … <code>figure9_peak_moments.csv</code>, <code>study_summary.json</code>.</p>\n");
+    out.push_str("</table>\n<p class=\"hint\">The tracking's row is its solution's outcomes as read back by the predictions, with the solver figures of its own run. Tables of Figures 3–6 and 9: <code>figure3_performance.csv</code> … <code>figure9_peak_moments.csv</code>, <code>study_summary.json</code>.</p>\n");
     for (stem, title) in [
         ("figure8_joint_angles", "Joint angles (Figure 8)"),
         ("figure10_net_moments", "Net joint moments (Figure 10)"),
