@@ -740,7 +740,7 @@ fn study_in_parallel_processes_equals_the_study_in_one_process() {
     // In one process each prediction says where it wrote its solution.
     let one = std::fs::read_to_string(dir.join("one/K-free/log.txt")).unwrap();
     assert!(
-        one.contains("K-free: MaxIterations after 2 iterations"),
+        one.contains("Writing MaxIterations after 2 iterations"),
         "{one}"
     );
     std::fs::remove_dir_all(&dir).ok();

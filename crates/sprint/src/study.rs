@@ -633,8 +633,12 @@ pub use ocp::IpoptValue;
 /// to a Number option ([`ocp::IpoptSolver`]). One key is sprintsim's, not IPOPT's, and is not
 /// passed on: `blas_threads`, the thread count of the BLAS under MUMPS, which is the process's
 /// rather than a solve's ([`blas_threads`]).
-pub fn apply_ipopt_options(s: &mut ocp::IpoptSettings, options: &BTreeMap<String, IpoptValue>) {
+pub fn apply_ipopt_options<'a, K: AsRef<str>>(
+    s: &mut ocp::IpoptSettings,
+    options: impl IntoIterator<Item = (K, &'a IpoptValue)>,
+) {
     for (name, value) in options {
+        let name = name.as_ref();
         if name == BLAS_THREADS {
             continue;
         }
@@ -648,6 +652,53 @@ pub fn apply_ipopt_options(s: &mut ocp::IpoptSettings, options: &BTreeMap<String
             IpoptValue::Str(t) => {
                 s.set_str(name, t);
             }
+        }
+    }
+}
+
+/// The IPOPT settings of a study: its kind's defaults, then its `[ipopt]` table over them.
+pub fn ipopt_settings_over(
+    defaults: &[(&str, IpoptValue)],
+    options: &BTreeMap<String, IpoptValue>,
+) -> ocp::IpoptSettings {
+    let mut s = ocp::IpoptSettings::default();
+    apply_ipopt_options(&mut s, defaults.iter().map(|(k, v)| (*k, v)));
+    apply_ipopt_options(&mut s, options);
+    s
+}
+
+/// Points at which `ocp` detects the per-point Jacobian sparsity in every study's solve (its
+/// default is 3).
+pub const SPARSITY_SAMPLES: usize = 5;
+
+/// What the transcription settings of every study share: its scheme, its mesh of `intervals`
+/// and [`SPARSITY_SAMPLES`]; a study sets its `[transcription]` Hessian keys over them.
+pub fn transcription_settings(
+    transcription: ocp::Transcription,
+    intervals: usize,
+) -> ocp::OcpSettings {
+    ocp::OcpSettings {
+        transcription,
+        intervals,
+        sparsity_samples: SPARSITY_SAMPLES,
+        ..Default::default()
+    }
+}
+
+/// A study's paths for resolving and rewriting: the `required` ones (empty if not given), then
+/// the `optional` ones that are set.
+pub(crate) fn study_paths<'a, const R: usize, const O: usize>(
+    required: [&'a mut PathBuf; R],
+    optional: [&'a mut Option<PathBuf>; O],
+) -> impl Iterator<Item = &'a mut PathBuf> {
+    required.into_iter().chain(optional.into_iter().flatten())
+}
+
+/// Makes every non-empty relative path absolute against `base` (the study file's folder).
+pub(crate) fn resolve_relative<'a>(paths: impl Iterator<Item = &'a mut PathBuf>, base: &Path) {
+    for p in paths {
+        if !p.as_os_str().is_empty() && p.is_relative() {
+            *p = base.join(&*p);
         }
     }
 }
@@ -728,27 +779,16 @@ impl Study {
 
     /// Makes every relative path absolute against `base` (the TOML file's folder).
     pub fn resolve_paths(&mut self, base: &Path) {
-        let fix = |p: &mut PathBuf| {
-            if !p.as_os_str().is_empty() && p.is_relative() {
-                *p = base.join(&*p);
-            }
-        };
-        self.paths_mut().for_each(fix);
+        resolve_relative(self.paths_mut(), base);
     }
 
     /// Every path the study holds (empty ones included), for resolving and rewriting.
     fn paths_mut(&mut self) -> impl Iterator<Item = &mut PathBuf> {
-        [&mut self.model.path, &mut self.grf.file]
-            .into_iter()
-            .chain(
-                [
-                    &mut self.motion.ik,
-                    &mut self.motion.markers,
-                    &mut self.motion.ik_setup,
-                ]
-                .into_iter()
-                .flatten(),
-            )
+        let m = &mut self.motion;
+        study_paths(
+            [&mut self.model.path, &mut self.grf.file],
+            [&mut m.ik, &mut m.markers, &mut m.ik_setup],
+        )
     }
 
     fn invalid(&self, key: &str, reason: impl Into<String>) -> StudyError {

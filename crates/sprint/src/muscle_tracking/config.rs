@@ -404,11 +404,7 @@ impl MuscleTrackingStudy {
         let mut s: MuscleTrackingStudy = crate::toml_file::load(path)?;
         s.source = path.to_path_buf();
         let base = path.parent().unwrap_or(Path::new("")).to_path_buf();
-        for p in s.paths_mut() {
-            if !p.as_os_str().is_empty() && p.is_relative() {
-                *p = base.join(&*p);
-            }
-        }
+        crate::study::resolve_relative(s.paths_mut(), &base);
         if s.name.is_empty() {
             s.name = path
                 .file_stem()
@@ -439,20 +435,17 @@ impl MuscleTrackingStudy {
     }
 
     fn paths_mut(&mut self) -> impl Iterator<Item = &mut PathBuf> {
-        [
-            &mut self.model.path,
-            &mut self.grf.file,
-            &mut self.contact.parameters,
-        ]
-        .into_iter()
-        .chain(
+        crate::study::study_paths(
+            [
+                &mut self.model.path,
+                &mut self.grf.file,
+                &mut self.contact.parameters,
+            ],
             [
                 &mut self.motion.ik,
                 &mut self.muscles.polynomials,
                 &mut self.guess.solution,
-            ]
-            .into_iter()
-            .flatten(),
+            ],
         )
     }
 

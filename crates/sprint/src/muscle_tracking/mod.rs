@@ -22,8 +22,10 @@ pub use config::{BoundsRule, MuscleTrackingStudy};
 pub use saved_run::{controls_at_nodes, read_saved_run, SavedRun};
 
 use crate::plot::{spans_above, Figure, Series, Span};
-use crate::study::{apply_ipopt_options, Foot};
-use crate::tracking::{Experiment, SolverSummary, StudyProgress, TrackingError};
+use crate::study::{Foot, IpoptValue};
+use crate::tracking::{
+    solve_study, Experiment, SolveSetup, SolverSummary, StudyProgress, TrackingError,
+};
 use model::contact::CalibratedContactParameters;
 use model::elements::{
     air_density, samozino_frontal_area, ActuatorRole, AirDrag, CoordinateActuator, RotationalSpring,
@@ -806,27 +808,24 @@ pub fn prepare(
 /// The transcription of the study (flipped LGR, its intervals and degree), shared with the
 /// predictions, whose mesh must be the tracking's.
 pub fn ocp_settings(study: &MuscleTrackingStudy) -> OcpSettings {
+    let t = &study.transcription;
+    let scheme = ocp::Transcription::Radau { degree: t.degree };
     OcpSettings {
-        transcription: ocp::Transcription::Radau {
-            degree: study.transcription.degree,
-        },
-        intervals: study.transcription.intervals,
-        sparsity_samples: 5,
-        hessian: study.transcription.hessian,
-        limited_memory_iterations: study.transcription.limited_memory_iterations,
-        hand_over_infeasibility: study.transcription.hand_over_infeasibility,
-        ..Default::default()
+        hessian: t.hessian,
+        limited_memory_iterations: t.limited_memory_iterations,
+        hand_over_infeasibility: t.hand_over_infeasibility,
+        ..crate::study::transcription_settings(scheme, t.intervals)
     }
 }
 
 /// The IPOPT settings: the paper's (tolerance 1e-3, adaptive barrier, limited-memory Hessian,
 /// MUMPS), then the study's `[ipopt]` table.
 pub fn ipopt_settings(study: &MuscleTrackingStudy) -> IpoptSettings {
-    let mut s = IpoptSettings::default();
-    s.set_num("tol", 1e-3);
-    s.set_str("mu_strategy", "adaptive");
-    apply_ipopt_options(&mut s, &study.ipopt);
-    s
+    let defaults = [
+        ("tol", IpoptValue::Num(1e-3)),
+        ("mu_strategy", IpoptValue::Str("adaptive".into())),
+    ];
+    crate::study::ipopt_settings_over(&defaults, &study.ipopt)
 }
 
 /// Prepares, solves and writes everything into `output_dir`. An unconverged solve still
@@ -840,37 +839,12 @@ pub fn run_muscle_tracking(
     let prepared = prepare(study, progress)?;
     let p = &prepared.problem;
     let ocp_problem = p.ocp().map_err(TrackingError::Problem)?;
-    let settings = ocp_settings(study);
-    crate::tracking::create_output_dir(output_dir)?;
-    progress.status(
-        "Solving",
-        &format!(
-            "{} states, {} controls, {} path constraints, {} intervals × {}, IPOPT",
-            ocp_problem.states.len(),
-            ocp_problem.controls.len(),
-            ocp_problem.path.len(),
-            study.transcription.intervals,
-            study.transcription.degree
-        ),
-    );
-    let (solution, history) = crate::tracking::solve_with_progress(
-        &ocp_problem,
-        p,
-        &prepared.guess,
-        &settings,
-        ipopt_settings(study),
-        progress,
-        stop,
-    )?;
-    progress.status(
-        "Writing",
-        &format!(
-            "{:?} after {} iterations → `{}`",
-            solution.status,
-            solution.iterations,
-            output_dir.display()
-        ),
-    );
+    let setup = SolveSetup {
+        settings: ocp_settings(study),
+        ipopt: ipopt_settings(study),
+        output_dir,
+    };
+    let (solution, history) = solve_study(&ocp_problem, p, &prepared.guess, setup, progress, stop)?;
     let n_variables = ocp_problem.states.len() * solution.states.time.len()
         + ocp_problem.controls.len() * solution.controls.time.len();
     write_outputs(

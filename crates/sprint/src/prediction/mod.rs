@@ -29,7 +29,7 @@ use crate::muscle_tracking::{
 use crate::outcomes::{FootSeries, Outcomes, Trajectory};
 use crate::study::apply_ipopt_options;
 use crate::tracking::experiment::is_rotational;
-use crate::tracking::{SolverSummary, StudyProgress, TrackingError};
+use crate::tracking::{solve_study, SolveSetup, SolverSummary, StudyProgress, TrackingError};
 use msk::goals::{final_time, net_moment_tracking, TrackedMoment};
 use msk::{MskProblem, Reference, ReferenceClock};
 use ocp::{Bounds, FinalTime, OcpError};
@@ -329,14 +329,12 @@ pub fn run_prediction(
     guess.final_time = Some(t1);
 
     let ocp_problem = p.ocp().map_err(TrackingError::Problem)?;
-    let settings = ocp_settings(&tracking);
     let mut ipopt = ipopt_settings(&tracking);
     apply_ipopt_options(&mut ipopt, &study.ipopt);
-    crate::tracking::create_output_dir(output_dir)?;
     progress.status(
-        "Solving",
+        "Predicting",
         &format!(
-            "{label}: {} tracked moments, {} free ({}), duration in [{:.3}, {:.3}] s, IPOPT",
+            "{label}: {} tracked moments, {} free ({}), duration in [{:.3}, {:.3}] s",
             tracked.len(),
             free_moments.len(),
             free_moments.join(", "),
@@ -344,24 +342,12 @@ pub fn run_prediction(
             duration
         ),
     );
-    let (solution, history) = crate::tracking::solve_with_progress(
-        &ocp_problem,
-        &p,
-        &guess,
-        &settings,
+    let setup = SolveSetup {
+        settings: ocp_settings(&tracking),
         ipopt,
-        progress,
-        stop,
-    )?;
-    progress.status(
-        "Writing",
-        &format!(
-            "{label}: {:?} after {} iterations → `{}`",
-            solution.status,
-            solution.iterations,
-            output_dir.display()
-        ),
-    );
+        output_dir,
+    };
+    let (solution, history) = solve_study(&ocp_problem, &p, &guess, setup, progress, stop)?;
     if solution.states.column_labels != p.state_names
         || solution.controls.column_labels != p.control_names
     {

@@ -222,32 +222,24 @@ pub fn run_tracking(
 
 /// The transcription of the study (`[transcription]`: scheme, nodes, Hessian).
 pub fn ocp_settings(study: &Study) -> OcpSettings {
+    let t = &study.transcription;
+    let scheme = match t.scheme {
+        Scheme::Trapezoidal => ocp::Transcription::Trapezoidal,
+        Scheme::LegendreGaussRadau => ocp::Transcription::Radau { degree: t.degree },
+    };
     OcpSettings {
-        transcription: match study.transcription.scheme {
-            Scheme::Trapezoidal => ocp::Transcription::Trapezoidal,
-            Scheme::LegendreGaussRadau => ocp::Transcription::Radau {
-                degree: study.transcription.degree,
-            },
-        },
-        intervals: study.transcription.nodes - 1,
-        sparsity_samples: SPARSITY_SAMPLES,
-        hessian: study.transcription.hessian,
-        limited_memory_iterations: study.transcription.limited_memory_iterations,
-        hand_over_infeasibility: study.transcription.hand_over_infeasibility,
-        ..Default::default()
+        hessian: t.hessian,
+        limited_memory_iterations: t.limited_memory_iterations,
+        hand_over_infeasibility: t.hand_over_infeasibility,
+        ..crate::study::transcription_settings(scheme, t.nodes - 1)
     }
 }
 
 /// The IPOPT settings of the study: sprintsim's defaults, then the study's `[ipopt]` table.
 pub fn ipopt_settings(study: &Study) -> IpoptSettings {
-    let mut s = IpoptSettings::default();
-    s.set_num("tol", 1e-4);
-    crate::study::apply_ipopt_options(&mut s, &study.ipopt);
-    s
+    let defaults = [("tol", crate::study::IpoptValue::Num(1e-4))];
+    crate::study::ipopt_settings_over(&defaults, &study.ipopt)
 }
-
-/// Points at which `ocp` detects the per-node sparsity (its default is 3).
-const SPARSITY_SAMPLES: usize = 5;
 
 /// Solves the tracking problem of an already loaded experiment and writes the outputs.
 pub fn track_experiment(
@@ -259,42 +251,15 @@ pub fn track_experiment(
 ) -> Result<TrackingOutcome, TrackingError> {
     let tracking = TrackingProblem::new(exp, study)?;
     let (problem, guess) = tracking.ocp_and_guess()?;
-    let settings = ocp_settings(study);
-    create_output_dir(output_dir)?;
-    progress.status(
-        "Solving",
-        &format!(
-            "{} states, {} controls, {} parameters, {} dynamics, IPOPT",
-            problem.states.len(),
-            problem.controls.len(),
-            problem.parameters.len(),
-            match study.transcription.dynamics {
-                DynamicsForm::Implicit => "implicit",
-                DynamicsForm::Explicit => "explicit",
-            }
-        ),
-    );
-    let (solution, history) = solve_with_progress(
-        &problem,
-        &tracking.msk,
-        &guess,
-        &settings,
-        ipopt_settings(study),
-        progress,
-        stop,
-    )?;
+    let setup = SolveSetup {
+        settings: ocp_settings(study),
+        ipopt: ipopt_settings(study),
+        output_dir,
+    };
+    let (solution, history) = solve_study(&problem, &tracking.msk, &guess, setup, progress, stop)?;
     let n_variables = problem.states.len() * exp.node_times.len()
         + problem.controls.len() * solution.controls.time.len()
         + problem.parameters.len();
-    progress.status(
-        "Writing",
-        &format!(
-            "{:?} after {} iterations → `{}`",
-            solution.status,
-            solution.iterations,
-            output_dir.display()
-        ),
-    );
     write_outputs(
         study,
         exp,
@@ -306,19 +271,45 @@ pub fn track_experiment(
     )
 }
 
-/// Solves `problem` with IPOPT from `guess`, passing every iteration to `progress` (and keeping
-/// the history); a solve that stops without converging gives its best iterate. Bad problems
-/// and IPOPT failures are errors.
-pub(crate) fn solve_with_progress<F: ocp::OcpFunctions>(
+/// How a study solves its problem: the transcription and IPOPT settings, and the folder its
+/// results go to.
+pub(crate) struct SolveSetup<'a> {
+    pub settings: OcpSettings,
+    pub ipopt: IpoptSettings,
+    pub output_dir: &'a Path,
+}
+
+/// Solves `problem` with IPOPT from `guess` as every study does: creates the output folder,
+/// says what it solves, passes every iteration to `progress` (and keeps the history), and says
+/// how the solve ended; a solve that stops without converging gives its best iterate. Bad
+/// problems and IPOPT failures are errors.
+pub(crate) fn solve_study<F: ocp::OcpFunctions>(
     problem: &ocp::OcpProblem,
     functions: &F,
     guess: &ocp::Guess,
-    settings: &OcpSettings,
-    ipopt: IpoptSettings,
+    setup: SolveSetup<'_>,
     progress: &mut dyn StudyProgress,
     stop: Option<&AtomicBool>,
 ) -> Result<(Solution, Vec<IterationInfo>), TrackingError> {
-    let mut solver = IpoptSolver::new(ipopt);
+    create_output_dir(setup.output_dir)?;
+    let settings = &setup.settings;
+    let scheme = match settings.transcription {
+        ocp::Transcription::Trapezoidal => format!("trapezoidal, {} intervals", settings.intervals),
+        ocp::Transcription::Radau { degree } => {
+            format!("flipped Radau, {} intervals × {degree}", settings.intervals)
+        }
+    };
+    progress.status(
+        "Solving",
+        &format!(
+            "{} states, {} controls, {} parameters, {} path constraints, {scheme}, IPOPT",
+            problem.states.len(),
+            problem.controls.len(),
+            problem.parameters.len(),
+            problem.path.len(),
+        ),
+    );
+    let mut solver = IpoptSolver::new(setup.ipopt);
     let mut sink = IterationAdapter {
         progress,
         history: Vec::new(),
@@ -340,6 +331,15 @@ pub(crate) fn solve_with_progress<F: ocp::OcpFunctions>(
         ) => return Err(TrackingError::Problem(e)),
         Err(e) => return Err(TrackingError::Solve(e)),
     };
+    sink.progress.status(
+        "Writing",
+        &format!(
+            "{:?} after {} iterations → `{}`",
+            solution.status,
+            solution.iterations,
+            setup.output_dir.display()
+        ),
+    );
     Ok((solution, sink.history))
 }
 
