@@ -170,6 +170,41 @@ pub enum StudyKind {
     PredictiveFreeMoments,
 }
 
+/// Reads a study file of any kind: parses it (errors name the line and column), records where
+/// it came from and names an unnamed study after the file. `source_and_name` gives the study's
+/// two fields.
+pub(crate) fn load_study<T: serde::de::DeserializeOwned>(
+    path: &Path,
+    source_and_name: impl FnOnce(&mut T) -> (&mut PathBuf, &mut String),
+) -> Result<T, StudyError> {
+    let mut study: T = crate::toml_file::load(path)?;
+    let (source, name) = source_and_name(&mut study);
+    *source = path.to_path_buf();
+    if name.is_empty() {
+        *name = path
+            .file_stem()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+    }
+    Ok(study)
+}
+
+/// The folder a study file's relative paths are resolved against.
+pub(crate) fn study_folder(path: &Path) -> &Path {
+    path.parent().unwrap_or(Path::new(""))
+}
+
+/// A study file: where it was read from, so that its errors name the file and the key.
+pub trait StudyFile {
+    /// The file the study was read from.
+    fn source(&self) -> &Path;
+
+    /// `key` of this study file is invalid: `reason`.
+    fn invalid(&self, key: &str, reason: impl Into<String>) -> StudyError {
+        StudyError::invalid(self.source(), key, reason)
+    }
+}
+
 impl StudyKind {
     /// `Ok` when the file at `path` is of kind `wanted`; else the error on its `kind` key saying
     /// that `reader` does not read it.
@@ -751,20 +786,18 @@ pub(crate) fn check_ipopt_options(
     Ok(())
 }
 
+impl StudyFile for Study {
+    fn source(&self) -> &Path {
+        &self.source
+    }
+}
+
 impl Study {
     /// Reads `path`, parses it, resolves relative paths against its folder, validates it and
     /// checks that every file it names exists.
     pub fn load(path: &Path) -> Result<Study, StudyError> {
-        let text = crate::toml_file::read_text(path)?;
-        let mut study = Study::parse(&text, path)?;
-        let base = path.parent().unwrap_or(Path::new("")).to_path_buf();
-        study.resolve_paths(&base);
-        if study.name.is_empty() {
-            study.name = path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-        }
+        let mut study = load_study(path, |s: &mut Study| (&mut s.source, &mut s.name))?;
+        study.resolve_paths(study_folder(path));
         study.validate()?;
         study.check_files_exist()?;
         Ok(study)
@@ -789,10 +822,6 @@ impl Study {
             [&mut self.model.path, &mut self.grf.file],
             [&mut m.ik, &mut m.markers, &mut m.ik_setup],
         )
-    }
-
-    fn invalid(&self, key: &str, reason: impl Into<String>) -> StudyError {
-        StudyError::invalid(&self.source, key, reason)
     }
 
     /// Checks values (not files): required keys present, numbers finite and in range, bounds

@@ -31,6 +31,7 @@
 //! [ipopt]       tol = 1e-3, ...
 //! ```
 
+use crate::study::{load_study, resolve_relative, study_folder, StudyFile};
 pub use crate::study::{BoundsRule, GrfControlsKey};
 use crate::study::{
     FilterSection, GrfSection, IpoptValue, ModelSection, MotionSection, Scheme, Study, StudyError,
@@ -401,16 +402,8 @@ impl MuscleSection {
 impl MuscleTrackingStudy {
     /// Reads, resolves paths, validates and checks that every named file exists.
     pub fn load(path: &Path) -> Result<Self, StudyError> {
-        let mut s: MuscleTrackingStudy = crate::toml_file::load(path)?;
-        s.source = path.to_path_buf();
-        let base = path.parent().unwrap_or(Path::new("")).to_path_buf();
-        crate::study::resolve_relative(s.paths_mut(), &base);
-        if s.name.is_empty() {
-            s.name = path
-                .file_stem()
-                .map(|s| s.to_string_lossy().into_owned())
-                .unwrap_or_default();
-        }
+        let mut s = load_study(path, |s: &mut Self| (&mut s.source, &mut s.name))?;
+        resolve_relative(s.paths_mut(), study_folder(path));
         s.validate()?;
         let run_files: Vec<PathBuf> = s
             .guess
@@ -462,10 +455,6 @@ impl MuscleTrackingStudy {
             f.push(("muscles.polynomials", p));
         }
         f
-    }
-
-    fn invalid(&self, key: &str, reason: impl Into<String>) -> StudyError {
-        StudyError::invalid(&self.source, key, reason)
     }
 
     pub fn validate(&self) -> Result<(), StudyError> {
@@ -584,5 +573,11 @@ impl MuscleTrackingStudy {
             s.window.threshold_n = self.window.threshold_n;
         }
         s
+    }
+}
+
+impl StudyFile for MuscleTrackingStudy {
+    fn source(&self) -> &Path {
+        &self.source
     }
 }

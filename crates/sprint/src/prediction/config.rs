@@ -14,6 +14,7 @@
 //! ```
 
 use crate::study::{check_ipopt_options, StudyError, StudyKind};
+use crate::study::{load_study, resolve_relative, study_folder, StudyFile};
 use ocp::IpoptValue;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -135,17 +136,8 @@ impl Default for FinalStateSection {
 impl PredictionStudy {
     /// Reads, resolves `tracking` against the file's folder and validates.
     pub fn load(path: &Path) -> Result<Self, StudyError> {
-        let mut s: PredictionStudy = crate::toml_file::load(path)?;
-        s.source = path.to_path_buf();
-        if s.tracking.is_relative() {
-            s.tracking = path.parent().unwrap_or(Path::new("")).join(&s.tracking);
-        }
-        if s.name.is_empty() {
-            s.name = path
-                .file_stem()
-                .map(|n| n.to_string_lossy().into_owned())
-                .unwrap_or_default();
-        }
+        let mut s = load_study(path, |s: &mut Self| (&mut s.source, &mut s.name))?;
+        resolve_relative(std::iter::once(&mut s.tracking), study_folder(path));
         s.validate()?;
         if !s.tracking.is_file() {
             return Err(StudyError::MissingFile {
@@ -162,10 +154,6 @@ impl PredictionStudy {
         &self,
     ) -> Result<crate::muscle_tracking::MuscleTrackingStudy, StudyError> {
         crate::muscle_tracking::MuscleTrackingStudy::load(&self.tracking)
-    }
-
-    fn invalid(&self, key: &str, reason: impl Into<String>) -> StudyError {
-        StudyError::invalid(&self.source, key, reason)
     }
 
     pub fn validate(&self) -> Result<(), StudyError> {
@@ -213,5 +201,11 @@ impl PredictionStudy {
         }
         check_ipopt_options(&self.ipopt).map_err(|(key, reason)| self.invalid(&key, reason))?;
         Ok(())
+    }
+}
+
+impl StudyFile for PredictionStudy {
+    fn source(&self) -> &Path {
+        &self.source
     }
 }
