@@ -90,15 +90,20 @@ fn iteration_line(info: &ocp::IterationInfo) -> String {
     )
 }
 
-/// Exit code of a solve: 0 converged; 130 stopped by Ctrl-C (the shell's convention for
-/// SIGINT), 1 otherwise not converged; in both cases the best iterate was written and flagged.
+/// Exit code of a solve that did not converge: its best iterate was written and flagged.
+const NOT_CONVERGED: i32 = 1;
+/// Exit code of a solve stopped by Ctrl-C (the shell's convention for SIGINT), best iterate
+/// written and flagged.
+const STOPPED: i32 = 130;
+
+/// Exit code of a solve: 0 converged, else [`STOPPED`] or [`NOT_CONVERGED`].
 fn exit_code(converged: bool, stop: &AtomicBool) -> i32 {
     if converged {
         0
     } else if stop.load(Ordering::SeqCst) {
-        130
+        STOPPED
     } else {
-        1
+        NOT_CONVERGED
     }
 }
 
@@ -229,7 +234,7 @@ pub fn exec_study(args: StudyArgs, shell: &mut Shell) -> anyhow::Result<i32> {
             &mut progress,
             Some(stop),
         )?;
-        let pending = study::pending_predictions(&args.output);
+        let pending = study::pending_predictions(&args.output, &mut progress);
         predict_in_processes(&args.study, &tracking_dir, &pending, jobs, stop, progress.0)?;
         study::finish_study(
             &predictive,
@@ -275,7 +280,7 @@ fn predict_in_processes(
 ) -> anyhow::Result<()> {
     let exe = std::env::current_exe().context("cannot find this executable to start `predict`")?;
     let mut queue = pending.iter();
-    let mut running: Vec<(String, std::process::Child)> = Vec::new();
+    let mut running: Vec<(String, PathBuf, std::process::Child)> = Vec::new();
     let mut last_relay = std::time::Instant::now();
     let mut relayed = String::new();
     loop {
@@ -307,7 +312,7 @@ fn predict_in_processes(
                 "Solving",
                 format!("[{label}] in its own process; log: {}", log_path.display()),
             );
-            running.push((label.clone(), child));
+            running.push((label.clone(), log_path, child));
         }
         if running.is_empty() {
             return Ok(());
@@ -316,10 +321,7 @@ fn predict_in_processes(
             last_relay = std::time::Instant::now();
             let line = running
                 .iter()
-                .filter_map(|(label, _)| {
-                    let dir = pending.iter().find(|p| &p.1 == label)?.2.join("log.txt");
-                    Some(format!("[{label}] {}", last_progress(&dir)?))
-                })
+                .filter_map(|(label, log, _)| Some(format!("[{label}] {}", last_progress(log)?)))
                 .collect::<Vec<_>>()
                 .join(" | ");
             if !line.is_empty() && line != relayed {
@@ -329,13 +331,13 @@ fn predict_in_processes(
         }
         let mut k = 0;
         while k < running.len() {
-            match running[k].1.try_wait() {
+            match running[k].2.try_wait() {
                 Ok(Some(status)) => {
-                    let (label, _) = running.swap_remove(k);
+                    let (label, _, _) = running.swap_remove(k);
                     let how = match status.code() {
                         Some(0) => "converged".to_string(),
-                        Some(1) => "not converged (best iterate written)".to_string(),
-                        Some(130) => "stopped (best iterate written)".to_string(),
+                        Some(NOT_CONVERGED) => "not converged (best iterate written)".to_string(),
+                        Some(STOPPED) => "stopped (best iterate written)".to_string(),
                         Some(c) => format!("failed with exit code {c} (see its log.txt)"),
                         None => "killed by a signal (see its log.txt)".to_string(),
                     };
@@ -431,7 +433,7 @@ fn flag_unconverged(code: i32, dir: &Path, shell: &mut Shell) -> i32 {
     if code != 0 {
         shell.warn(format!(
             "{}: the results in {} are the best iterate, flagged `\"converged\": false` in summary.json",
-            if code == 130 { "stopped by Ctrl-C" } else { "not converged" },
+            if code == STOPPED { "stopped by Ctrl-C" } else { "not converged" },
             dir.display()
         ));
     }

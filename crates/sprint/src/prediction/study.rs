@@ -119,7 +119,7 @@ pub fn run_study(
     stop: Option<&AtomicBool>,
 ) -> Result<Vec<StudyRow>, TrackingError> {
     let tracking_dir = solve_tracking(tracking, output_dir, tracking_run, progress, stop)?;
-    for (free, label, dir) in pending_predictions(output_dir) {
+    for (free, label, dir) in pending_predictions(output_dir, progress) {
         if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
             break;
         }
@@ -166,17 +166,22 @@ pub fn solve_tracking(
 }
 
 /// The predictions without a converged solution under `output_dir`, in the paper's order:
-/// the free joints, the label (`K-free`) and the folder.
-pub fn pending_predictions(output_dir: &Path) -> Vec<(&'static [FreeJoint], String, PathBuf)> {
-    PREDICTIONS
-        .iter()
-        .map(|free| {
-            let label = FreeJoint::label(free);
-            let dir = output_dir.join(&label);
-            (*free, label, dir)
-        })
-        .filter(|(_, _, dir)| !finished(dir))
-        .collect()
+/// the free joints, the label (`K-free`) and the folder. Those with one are said to be kept.
+pub fn pending_predictions(
+    output_dir: &Path,
+    progress: &mut dyn StudyProgress,
+) -> Vec<(&'static [FreeJoint], String, PathBuf)> {
+    let mut pending = Vec::new();
+    for free in PREDICTIONS {
+        let label = FreeJoint::label(free);
+        let dir = output_dir.join(&label);
+        if finished(&dir) {
+            progress.status("Fresh", &format!("{label}: a converged solution is there"));
+        } else {
+            pending.push((free, label, dir));
+        }
+    }
+    pending
 }
 
 /// The rows of every simulation with a `summary.json` under `output_dir` (the tracking's from
@@ -642,6 +647,43 @@ mod tests {
         assert!(page.contains("1201.5"));
         assert_eq!(page.matches("<svg").count(), 2);
         assert!(page.contains("id=\"figure10_net_moments\""));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// The statuses a run reports.
+    struct Statuses(Vec<String>);
+    impl StudyProgress for Statuses {
+        fn status(&mut self, stage: &str, message: &str) {
+            self.0.push(format!("{stage} {message}"));
+        }
+        fn iteration(&mut self, _: &ocp::IterationInfo) {}
+    }
+
+    #[test]
+    fn pending_predictions_keep_the_converged_ones_and_say_so() {
+        let dir = std::env::temp_dir().join(format!("sprint_study_pending_{}", std::process::id()));
+        for (label, converged) in [("K-free", true), ("A-free", false)] {
+            std::fs::create_dir_all(dir.join(label)).unwrap();
+            let summary = format!("{{\"converged\": {converged}}}");
+            std::fs::write(dir.join(label).join("summary.json"), summary).unwrap();
+        }
+        let mut progress = Statuses(Vec::new());
+        let pending = pending_predictions(&dir, &mut progress);
+        let labels: Vec<&str> = pending.iter().map(|(_, l, _)| l.as_str()).collect();
+        assert_eq!(
+            labels,
+            [
+                "A-free",
+                "H-free",
+                "A-K-free",
+                "A-H-free",
+                "K-H-free",
+                "A-K-H-free"
+            ]
+        );
+        assert_eq!(pending[0].0, &[FreeJoint::Ankle][..]);
+        assert_eq!(pending[0].2, dir.join("A-free"));
+        assert_eq!(progress.0, ["Fresh K-free: a converged solution is there"]);
         let _ = std::fs::remove_dir_all(&dir);
     }
 
