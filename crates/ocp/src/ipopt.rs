@@ -2,7 +2,7 @@
 //! linked by `build.rs` through `pkg-config`. The C `Bool` is `int` up to 3.13 and C99 `bool`
 //! from 3.14 (cfg `ipopt_c99_bool`, set by `build.rs` from `pkg-config --modversion ipopt`).
 
-use crate::nlp::{IterationInfo, Nlp, NlpResult, NlpSolver, SolveControl, SolveStatus};
+use crate::nlp::{IterationInfo, Nlp, NlpResult, NlpSolver, SolveControl, SolveStatus, Start};
 use crate::OcpError;
 use serde::{Deserialize, Serialize};
 use std::ffi::{c_int, c_void, CString};
@@ -179,21 +179,17 @@ impl IpoptSettings {
     }
 }
 
-/// The dual point and barrier parameter of a previous solve.
-#[derive(Clone, Debug)]
-struct WarmStart {
-    lambda: Vec<f64>,
-    z_lower: Vec<f64>,
-    z_upper: Vec<f64>,
-    mu: f64,
-}
+/// IPOPT's `bound_push`, `bound_frac` and their slack versions for a start near a solution
+/// ([`Start::Near`]): IPOPT's defaults (1e-2) move a point off its active bounds far enough to
+/// undo a converged tracking's fit.
+const NEAR_BOUND_PUSH: f64 = 1e-8;
 
 /// The IPOPT [`NlpSolver`].
 #[derive(Clone, Debug, Default)]
 pub struct IpoptSolver {
     pub settings: IpoptSettings,
-    /// The multipliers and barrier parameter to warm start from ([`NlpSolver::warm_start`]).
-    warm: Option<WarmStart>,
+    /// How the next solves start ([`NlpSolver::set_start`]).
+    start: Start,
     iteration_limit: Option<usize>,
 }
 
@@ -201,9 +197,65 @@ impl IpoptSolver {
     pub fn new(settings: IpoptSettings) -> Self {
         Self {
             settings,
-            warm: None,
+            start: Start::Cold,
             iteration_limit: None,
         }
+    }
+}
+
+/// Multipliers of a warm start, constraints' and bounds' (λ, z_L, z_U).
+type Multipliers = (Vec<f64>, Vec<f64>, Vec<f64>);
+
+/// Sets the options of `start` in `options` (replacing any of the same name) and returns the
+/// multipliers to start from. A warm start: IPOPT's recommended small pushes off the bounds,
+/// the barrier parameter where the previous solve left it, its multipliers if they fit the
+/// NLP's `n` variables and `m` constraints (else a cold start). A start near a solution:
+/// IPOPT's own multipliers, a small barrier parameter, small pushes.
+fn start_options(
+    start: &Start,
+    n: usize,
+    m: usize,
+    options: &mut Vec<(String, IpoptValue)>,
+) -> Option<Multipliers> {
+    let mut set = |k: &str, v: IpoptValue| {
+        options.retain(|(name, _)| name != k);
+        options.push((k.into(), v));
+    };
+    match start {
+        Start::Warm {
+            lambda,
+            z_lower,
+            z_upper,
+            mu,
+        } if lambda.len() == m && z_lower.len() == n && z_upper.len() == n => {
+            set("warm_start_init_point", IpoptValue::Str("yes".into()));
+            if mu.is_finite() && *mu > 0.0 {
+                set("mu_init", IpoptValue::Num(*mu));
+            }
+            for k in [
+                "warm_start_bound_push",
+                "warm_start_bound_frac",
+                "warm_start_slack_bound_push",
+                "warm_start_slack_bound_frac",
+                "warm_start_mult_bound_push",
+            ] {
+                set(k, IpoptValue::Num(1e-9));
+            }
+            Some((lambda.clone(), z_lower.clone(), z_upper.clone()))
+        }
+        Start::Near { mu } => {
+            set("mu_init", IpoptValue::Num(*mu));
+            for k in [
+                "bound_push",
+                "bound_frac",
+                "slack_bound_push",
+                "slack_bound_frac",
+            ] {
+                set(k, IpoptValue::Num(NEAR_BOUND_PUSH));
+            }
+            None
+        }
+        _ => None,
     }
 }
 
@@ -487,31 +539,7 @@ impl NlpSolver for IpoptSolver {
                 IpoptValue::Str("exact".into()),
             ));
         }
-        // A warm start: IPOPT's recommended small pushes off the bounds, the barrier parameter
-        // where the previous solve left it.
-        let warm = self
-            .warm
-            .as_ref()
-            .filter(|w| w.lambda.len() == m && w.z_lower.len() == n);
-        if let Some(mu) = warm.map(|w| w.mu) {
-            let mut set = |k: &str, v: IpoptValue| {
-                options.retain(|(name, _)| name != k);
-                options.push((k.into(), v));
-            };
-            set("warm_start_init_point", IpoptValue::Str("yes".into()));
-            if mu.is_finite() && mu > 0.0 {
-                set("mu_init", IpoptValue::Num(mu));
-            }
-            for k in [
-                "warm_start_bound_push",
-                "warm_start_bound_frac",
-                "warm_start_slack_bound_push",
-                "warm_start_slack_bound_frac",
-                "warm_start_mult_bound_push",
-            ] {
-                set(k, IpoptValue::Num(1e-9));
-            }
-        }
+        let warm = start_options(&self.start, n, m, &mut options);
         for (name, value) in &options {
             let bad = || OcpError::IpoptOption {
                 name: name.clone(),
@@ -555,10 +583,8 @@ impl NlpSolver for IpoptSolver {
             limit_reached: false,
         };
         let mut x = x0.to_vec();
-        let (mut lambda, mut zl, mut zu) = match warm {
-            Some(w) => (w.lambda.clone(), w.z_lower.clone(), w.z_upper.clone()),
-            None => (vec![0.0; m], vec![0.0; n], vec![0.0; n]),
-        };
+        let (mut lambda, mut zl, mut zu) =
+            warm.unwrap_or_else(|| (vec![0.0; m], vec![0.0; n], vec![0.0; n]));
         let mut g = vec![0.0; m];
         let mut obj = f64::NAN;
         // SAFETY: arrays sized n/m as IPOPT expects; `data` outlives the call.
@@ -590,15 +616,72 @@ impl NlpSolver for IpoptSolver {
             mu: data.mu,
         })
     }
-    fn warm_start(&mut self, from: Option<&NlpResult>) {
-        self.warm = from.map(|r| WarmStart {
-            lambda: r.lambda.clone(),
-            z_lower: r.z_lower.clone(),
-            z_upper: r.z_upper.clone(),
-            mu: r.mu,
-        });
+    fn set_start(&mut self, start: Start) {
+        self.start = start;
     }
     fn limit_iterations(&mut self, max: Option<usize>) {
         self.iteration_limit = max;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn value<'a>(options: &'a [(String, IpoptValue)], name: &str) -> Option<&'a IpoptValue> {
+        let mut found = options.iter().filter(|(k, _)| k == name);
+        let first = found.next().map(|(_, v)| v);
+        assert!(found.next().is_none(), "{name} set twice");
+        first
+    }
+
+    #[test]
+    fn a_start_near_a_solution_sets_a_small_barrier_parameter_and_small_pushes() {
+        let mut options = vec![
+            ("mu_init".to_string(), IpoptValue::Num(0.1)),
+            ("bound_push".to_string(), IpoptValue::Num(1e-2)),
+        ];
+        let multipliers = start_options(&Start::Near { mu: 1e-6 }, 3, 2, &mut options);
+        assert!(multipliers.is_none());
+        assert_eq!(value(&options, "mu_init"), Some(&IpoptValue::Num(1e-6)));
+        for k in [
+            "bound_push",
+            "bound_frac",
+            "slack_bound_push",
+            "slack_bound_frac",
+        ] {
+            assert_eq!(value(&options, k), Some(&IpoptValue::Num(NEAR_BOUND_PUSH)));
+        }
+        assert_eq!(value(&options, "warm_start_init_point"), None);
+    }
+
+    #[test]
+    fn a_warm_start_passes_its_multipliers_only_when_they_fit() {
+        let from = NlpResult {
+            status: SolveStatus::MaxIterations,
+            x: vec![0.0; 3],
+            lambda: vec![1.0, 2.0],
+            objective: 0.0,
+            iterations: 5,
+            z_lower: vec![0.1; 3],
+            z_upper: vec![0.2; 3],
+            mu: 1e-4,
+        };
+        let mut options = vec![];
+        let multipliers = start_options(&Start::warm(&from), 3, 2, &mut options);
+        assert_eq!(
+            multipliers,
+            Some((vec![1.0, 2.0], vec![0.1; 3], vec![0.2; 3]))
+        );
+        assert_eq!(
+            value(&options, "warm_start_init_point"),
+            Some(&IpoptValue::Str("yes".into()))
+        );
+        assert_eq!(value(&options, "mu_init"), Some(&IpoptValue::Num(1e-4)));
+        let mut options = vec![];
+        assert!(start_options(&Start::warm(&from), 4, 2, &mut options).is_none());
+        assert!(options.is_empty());
+        assert!(start_options(&Start::Cold, 3, 2, &mut options).is_none());
+        assert!(options.is_empty());
     }
 }

@@ -73,6 +73,7 @@ pub mod workspace;
 pub use ipopt::{IpoptSettings, IpoptSolver, IpoptValue};
 pub use nlp::{
     IterationInfo, Nlp, NlpResult, NlpSolver, NoProgress, ProgressSink, SolveControl, SolveStatus,
+    Start,
 };
 pub use problem::{
     BoundaryId, Bounds, ConstraintInfo, ControlId, DynamicsForm, EndpointTermId, Endpoints,
@@ -81,8 +82,8 @@ pub use problem::{
 };
 pub use solution::{Solution, SolveTiming, Table};
 pub use transcription::{
-    EvalTiming, HessianCheck, HessianMode, OcpSettings, RowViolation, Transcribed, Transcription,
-    LANES,
+    EvalTiming, HandOver, HessianCheck, HessianMode, OcpSettings, RowViolation, Transcribed,
+    Transcription, LANES, RESTART_MU,
 };
 pub use workspace::{with_thread_workspace, WorkspaceId};
 
@@ -191,7 +192,16 @@ pub fn solve<F: OcpFunctions>(
             first
         } else {
             tr.offer_hessian(true);
-            solver.warm_start(Some(&first));
+            let from = match settings.hand_over {
+                HandOver::Warm => {
+                    solver.set_start(Start::warm(&first));
+                    first.x.clone()
+                }
+                HandOver::Restart => {
+                    solver.set_start(Start::Near { mu: RESTART_MU });
+                    tr.best_iterate().unwrap_or(&first.x).to_vec()
+                }
+            };
             let offset = first.iterations;
             exact_from = Some(offset);
             // The second solve continues the first's iteration count and clock.
@@ -203,13 +213,13 @@ pub fn solve<F: OcpFunctions>(
             };
             let second = solver.solve(
                 &mut tr,
-                &first.x,
+                &from,
                 SolveControl {
                     progress: &mut shifted,
                     stop,
                 },
             );
-            solver.warm_start(None);
+            solver.set_start(Start::Cold);
             let mut second = second?;
             second.iterations += offset;
             second

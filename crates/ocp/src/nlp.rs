@@ -122,6 +122,39 @@ pub struct NlpResult {
     pub mu: f64,
 }
 
+/// How a solve starts from its primal point.
+#[derive(Clone, Debug, Default)]
+pub enum Start {
+    /// The back end's own initial multipliers and barrier parameter.
+    #[default]
+    Cold,
+    /// A previous solve's multipliers and barrier parameter ([`NlpResult`]'s `lambda`,
+    /// `z_lower`, `z_upper`, `mu`), the primal point barely pushed off its bounds.
+    Warm {
+        lambda: Vec<f64>,
+        z_lower: Vec<f64>,
+        z_upper: Vec<f64>,
+        mu: f64,
+    },
+    /// Near a solution, without multipliers: the back end estimates them itself (IPOPT: least
+    /// squares for the constraints' multipliers), the barrier parameter starts at `mu` and the
+    /// primal point is barely pushed off its bounds, so the first iterations neither leave the
+    /// point nor trust multipliers of another Hessian approximation.
+    Near { mu: f64 },
+}
+
+impl Start {
+    /// A warm start from `from`'s dual point and barrier parameter.
+    pub fn warm(from: &NlpResult) -> Self {
+        Start::Warm {
+            lambda: from.lambda.clone(),
+            z_lower: from.z_lower.clone(),
+            z_upper: from.z_upper.clone(),
+            mu: from.mu,
+        }
+    }
+}
+
 /// Per-solve controls passed by the caller: where progress goes and a stop flag (set by a
 /// Ctrl-C handler, see [`crate::interrupt`], or by any other thread).
 pub struct SolveControl<'a> {
@@ -138,9 +171,8 @@ pub trait NlpSolver {
         x0: &[f64],
         control: SolveControl<'_>,
     ) -> Result<NlpResult, crate::OcpError>;
-    /// Start the next solves from `from`'s primal and dual point (`None`: a cold start).
-    /// Back ends that cannot warm start ignore it.
-    fn warm_start(&mut self, _from: Option<&NlpResult>) {}
+    /// How the next solves start ([`Start`]). Back ends that cannot warm start ignore it.
+    fn set_start(&mut self, _start: Start) {}
     /// Stop the next solves after `max` iterations with [`SolveStatus::MaxIterations`]
     /// (`None`: the back end's own limit).
     fn limit_iterations(&mut self, _max: Option<usize>) {}

@@ -3,9 +3,9 @@
 
 use ocp::process::ProcessTuning;
 use ocp::{
-    solve, Bounds, ConstraintInfo, DynamicsForm, Endpoints, FinalTime, Guess, HessianMode,
-    IpoptSettings, IpoptSolver, Nlp, NoProgress, OcpError, OcpFunctions, OcpProblem, OcpSettings,
-    Point, Solution, SolveControl, Transcribed, Transcription,
+    solve, Bounds, ConstraintInfo, DynamicsForm, Endpoints, FinalTime, Guess, HandOver,
+    HessianMode, IpoptSettings, IpoptSolver, Nlp, NoProgress, OcpError, OcpFunctions, OcpProblem,
+    OcpSettings, Point, Solution, SolveControl, Transcribed, Transcription,
 };
 use spatial::Scalar;
 
@@ -25,8 +25,10 @@ fn run<F: OcpFunctions>(
     solve(p, f, guess, s, &mut IpoptSolver::new(settings), control)
 }
 
-/// Solves with the limited-memory and with the exact Hessian, checks that both reach the same
-/// optimum (objective and final time within 1e-6 relative), and returns the exact-Hessian one.
+/// Solves with the limited-memory and with the exact Hessian, and with three limited-memory
+/// iterations handed over to the exact Hessian both ways (warm, and restarted from the best
+/// iterate), checks that all reach the same optimum (objective and final time within 1e-6
+/// relative), and returns the exact-Hessian one.
 fn run_both<F: OcpFunctions>(
     p: &OcpProblem,
     f: &F,
@@ -41,12 +43,18 @@ fn run_both<F: OcpFunctions>(
     // Three limited-memory iterations, then the exact Hessian warm-started from there.
     s.limited_memory_iterations = 3;
     let switched = run(p, f, guess, &s)?;
+    s.hand_over = HandOver::Restart;
+    let restarted = run(p, f, guess, &s)?;
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-6 * a.abs().max(b.abs()).max(1e-3);
     eprintln!(
-        "  iterations: limited-memory {}, exact {}, 3 + exact {}",
-        quasi.iterations, exact.iterations, switched.iterations
+        "  iterations: limited-memory {}, exact {}, 3 + exact {}, 3 + exact restarted {}",
+        quasi.iterations, exact.iterations, switched.iterations, restarted.iterations
     );
-    for (name, other) in [("limited-memory", &quasi), ("3 + exact", &switched)] {
+    for (name, other) in [
+        ("limited-memory", &quasi),
+        ("3 + exact", &switched),
+        ("3 + exact restarted", &restarted),
+    ] {
         assert!(
             close(other.objective, exact.objective) && close(other.final_time, exact.final_time),
             "{name} J {} t_f {} vs exact J {} t_f {}",
@@ -56,7 +64,11 @@ fn run_both<F: OcpFunctions>(
             exact.final_time
         );
     }
-    assert!(switched.iterations > 3);
+    assert!(switched.iterations > 3 && restarted.iterations > 3);
+    assert_eq!(
+        (switched.exact_hessian_from, restarted.exact_hessian_from),
+        (Some(3), Some(3))
+    );
     Ok(exact)
 }
 
@@ -303,6 +315,25 @@ fn pendulum_problem(horizon: f64) -> (OcpProblem, Guess) {
     (p, guess)
 }
 
+/// Solves to IPOPT's tolerance 1e-10 and returns the solution with every iteration reported.
+fn solve_recording<F: OcpFunctions>(
+    p: &OcpProblem,
+    f: &F,
+    guess: &Guess,
+    s: &OcpSettings,
+) -> (Solution, Vec<ocp::IterationInfo>) {
+    let mut seen = vec![];
+    let mut sink = |info: &ocp::IterationInfo| seen.push(*info);
+    let mut ipopt = IpoptSettings::default();
+    ipopt.set_num("tol", 1e-10);
+    let control = SolveControl {
+        progress: &mut sink,
+        stop: None,
+    };
+    let sol = solve(p, f, guess, s, &mut IpoptSolver::new(ipopt), control).unwrap();
+    (sol, seen)
+}
+
 /// With `hand_over_infeasibility`, the exact Hessian takes over at the first iteration that
 /// ends a run of `HAND_OVER_RUN` limited-memory iterates at or below the threshold, long before
 /// `limited_memory_iterations`, and the solve reaches the limited-memory solve's optimum. A
@@ -317,22 +348,7 @@ fn the_exact_hessian_takes_over_once_the_iterates_are_nearly_feasible() {
     s.hessian = HessianMode::Exact;
     s.limited_memory_iterations = 1000;
     s.hand_over_infeasibility = 1e-2;
-    let mut seen = vec![];
-    let mut sink = |info: &ocp::IterationInfo| seen.push(*info);
-    let mut ipopt = IpoptSettings::default();
-    ipopt.set_num("tol", 1e-10);
-    let sol = solve(
-        &p,
-        &f,
-        &guess,
-        &s,
-        &mut IpoptSolver::new(ipopt),
-        SolveControl {
-            progress: &mut sink,
-            stop: None,
-        },
-    )
-    .unwrap();
+    let (sol, seen) = solve_recording(&p, &f, &guess, &s);
     let k = sol.exact_hessian_from.expect("no hand-over");
     let run_len = ocp::HAND_OVER_RUN;
     let feasible = |i: &ocp::IterationInfo| i.primal_infeasibility <= 1e-2 && !i.restoration;
@@ -382,6 +398,50 @@ fn the_exact_hessian_takes_over_once_the_iterates_are_nearly_feasible() {
             assert_eq!(partial.exact_hessian_from, None);
         }
         other => panic!("expected a stop, got {other}"),
+    }
+}
+
+/// A restart hand-over ([`HandOver::Restart`]) starts the exact phase from one of the
+/// limited-memory iterates (the best), a warm one from the last; both reach the
+/// limited-memory solve's optimum. (IPOPT reports μ = 1 at every solve's iteration 0, so the
+/// barrier parameter of the start is checked by the unit test of the start options.)
+#[test]
+fn a_restart_hand_over_starts_from_a_limited_memory_iterate_and_reaches_the_optimum() {
+    ocp::process::tune_once(&ProcessTuning::default());
+    let (p, guess) = pendulum_problem(2.0);
+    let f = Pendulum { g_over_l: 9.81 };
+    let mut s = settings(RADAU3, 50);
+    let quasi = run(&p, &f, &guess, &s).unwrap();
+    s.hessian = HessianMode::Exact;
+    s.limited_memory_iterations = 8;
+    for hand_over in [HandOver::Warm, HandOver::Restart] {
+        s.hand_over = hand_over;
+        let (sol, seen) = solve_recording(&p, &f, &guess, &s);
+        assert_eq!(sol.exact_hessian_from, Some(8));
+        // seen[0..=8]: the limited-memory phase; seen[9]: the exact phase's start.
+        let (first, start) = (&seen[..=8], &seen[9]);
+        assert_eq!(start.iteration, 8);
+        let relative = |a: f64, b: f64| (a - b).abs() / a.abs().max(b.abs()).max(1e-12);
+        match hand_over {
+            HandOver::Warm => {
+                assert!(relative(start.objective, first[8].objective) < 1e-9);
+            }
+            HandOver::Restart => {
+                assert!(
+                    first
+                        .iter()
+                        .any(|i| relative(start.objective, i.objective) < 1e-6),
+                    "the restart's start J {} is none of the limited-memory iterates'",
+                    start.objective
+                );
+            }
+        }
+        let close = (sol.objective - quasi.objective).abs() <= 1e-6 * quasi.objective;
+        assert!(
+            close,
+            "{hand_over:?}: J {} vs limited-memory {}",
+            sol.objective, quasi.objective
+        );
     }
 }
 

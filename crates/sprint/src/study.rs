@@ -42,6 +42,7 @@
 //! hessian = "limited-memory"       # or "exact" (the exact Hessian of the Lagrangian)
 //! limited_memory_iterations = 0    # with "exact": this many limited-memory iterations first
 //! hand_over_infeasibility = 0.0    # with "exact": or fewer, once 5 in a row are this feasible
+//! hand_over = "warm"               # or "restart" (best iterate, fresh multipliers, small mu)
 //!
 //! [filter]                         # zero-lag Butterworth low-pass (forward and backward)
 //! cutoff_hz = 20.0                 # 2022 paper: 20 Hz
@@ -457,6 +458,11 @@ pub struct TranscriptionSection {
     /// iterations have a primal infeasibility at or below this
     /// (`ocp::OcpSettings::hand_over_infeasibility`; 0: only at `limited_memory_iterations`).
     pub hand_over_infeasibility: f64,
+    /// With `hessian = "exact"` and `limited_memory_iterations > 0`: how the exact phase starts,
+    /// `"warm"` (the last limited-memory iterate, its multipliers and barrier parameter; the
+    /// default) or `"restart"` (the best limited-memory iterate, fresh multipliers, a small
+    /// barrier parameter; `ocp::HandOver`).
+    pub hand_over: ocp::HandOver,
 }
 
 impl Default for TranscriptionSection {
@@ -469,6 +475,7 @@ impl Default for TranscriptionSection {
             hessian: ocp::HessianMode::LimitedMemory,
             limited_memory_iterations: 0,
             hand_over_infeasibility: 0.0,
+            hand_over: ocp::HandOver::Warm,
         }
     }
 }

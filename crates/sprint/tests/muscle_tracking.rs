@@ -10,6 +10,7 @@ use model::muscle::{degroote_muscles, hill_equilibrium_residual};
 use model::path::polynomial::PolynomialSet;
 use sprint::muscle_tracking::{run_muscle_tracking, MuscleTrackingStudy};
 use sprint::prediction::{run_prediction, FreeJoint, PredictionStudy};
+use sprint::study::IpoptValue;
 use sprint::QuietProgress;
 use std::path::{Path, PathBuf};
 
@@ -255,6 +256,7 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
         &study,
         &dir,
         &free,
+        None,
         &pdir,
         &mut QuietProgress,
         None,
@@ -262,6 +264,53 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
     .unwrap();
     assert!(pred.converged, "{:?}", pred.solver);
     assert_eq!(pred.label, "K-free");
+    // Started from its own solution (`sprintsim predict --guess`) with the exact Hessian at a
+    // small barrier parameter, the same prediction converges at once to the same optimum.
+    let mut again = predictive.clone();
+    for (k, v) in [
+        ("mu_init", 1e-6),
+        ("bound_push", 1e-8),
+        ("bound_frac", 1e-8),
+    ] {
+        again.ipopt.insert(k.into(), IpoptValue::Num(v));
+    }
+    let mut exact = study.clone();
+    exact.transcription.hessian = ocp::HessianMode::Exact;
+    exact.transcription.limited_memory_iterations = 0;
+    let resumed = run_prediction(
+        &again,
+        &exact,
+        &dir,
+        &free,
+        Some(&pdir),
+        &dir.join("K-free-again"),
+        &mut QuietProgress,
+        None,
+    )
+    .unwrap();
+    assert!(resumed.converged, "{:?}", resumed.solver);
+    assert!(
+        resumed.solver.iterations * 5 < pred.solver.iterations,
+        "{} iterations from its own solution, {} from the tracking",
+        resumed.solver.iterations,
+        pred.solver.iterations
+    );
+    // Its iteration 0 is the first run's solution.
+    let history = std::fs::read_to_string(dir.join("K-free-again/convergence.csv")).unwrap();
+    let start: f64 = history
+        .lines()
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .nth(1)
+        .unwrap()
+        .parse()
+        .unwrap();
+    let (j0, j1) = (pred.solver.objective, resumed.solver.objective);
+    assert!(
+        (start - j0).abs() <= 1e-6 * j0.abs(),
+        "J {j0}, then {start} at the start and {j1} at the end"
+    );
     let b = &pred.boundary;
     assert!(b.initial_state_max_error < 1e-6, "eq. 5: {b:?}");
     assert!(b.final_pelvis_tx_error_m < 1e-6, "eq. 6: {b:?}");

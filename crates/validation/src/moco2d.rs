@@ -190,6 +190,12 @@ pub struct SolverConfig {
     /// (`ocp::OcpSettings::hand_over_infeasibility`; 0: only at `limited_memory_iterations`).
     #[serde(default)]
     pub hand_over_infeasibility: f64,
+    /// With `hessian = "exact"` and `limited_memory_iterations > 0`: how the exact phase starts,
+    /// `"warm"` (the last limited-memory iterate, its multipliers and barrier parameter; the
+    /// default) or `"restart"` (the best limited-memory iterate, fresh multipliers, a small
+    /// barrier parameter; `ocp::HandOver`).
+    #[serde(default)]
+    pub hand_over: ocp::HandOver,
     /// Further IPOPT options by name (`[solver.ipopt]`), set last.
     #[serde(default)]
     pub ipopt: BTreeMap<String, sprint::study::IpoptValue>,
@@ -1314,6 +1320,7 @@ pub fn solve_and_write(
         hessian: cfg.solver.hessian,
         limited_memory_iterations: cfg.solver.limited_memory_iterations,
         hand_over_infeasibility: cfg.solver.hand_over_infeasibility,
+        hand_over: cfg.solver.hand_over,
         ..OcpSettings::default()
     };
     let mut ipopt = IpoptSolver::default();

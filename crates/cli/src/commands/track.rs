@@ -31,6 +31,11 @@ pub struct PredictArgs {
     /// `ankle`, `knee`, `hip` or their initials, comma-separated (e.g. `knee,hip`).
     #[arg(long)]
     pub free: String,
+    /// Start from the solution an earlier run of this prediction wrote in this folder (its best
+    /// iterate if it stopped) instead of the tracking solution, e.g. to go on with other
+    /// `[ipopt]` options or the exact Hessian.
+    #[arg(long)]
+    pub guess: Option<PathBuf>,
     /// Directory for every output (created if missing).
     #[arg(long)]
     pub output: PathBuf,
@@ -178,6 +183,7 @@ pub fn exec_predict(args: PredictArgs, shell: &mut Shell) -> anyhow::Result<i32>
         &tracking,
         &args.tracking,
         &free,
+        args.guess.as_deref(),
         &args.output,
         &mut ShellProgress(shell),
         Some(stop),

@@ -94,7 +94,7 @@ pub struct OcpSettings {
     /// (the papers' choice) or the exact Hessian of the Lagrangian.
     pub hessian: HessianMode,
     /// With the exact Hessian: first this many iterations with the limited-memory one, then the
-    /// exact one, warm-started from there (0: exact from the start). Far from the solution
+    /// exact one, started as [`OcpSettings::hand_over`] says (0: exact from the start). Far from the solution
     /// the exact Hessian of a contact-rich problem is strongly indefinite, and IPOPT's
     /// regularisation of it shortens the steps; near it, Newton steps converge fast. The
     /// solver's own iteration limit (IPOPT's `max_iter`) applies to each of the two solves.
@@ -108,7 +108,30 @@ pub struct OcpSettings {
     /// a limited-memory solve becomes nearly feasible differs from problem to problem and
     /// from machine to machine, so a fixed count is either late or too early.
     pub hand_over_infeasibility: f64,
+    /// How the exact phase starts from the limited-memory one.
+    pub hand_over: HandOver,
 }
+
+/// How the exact-Hessian phase of [`OcpSettings::limited_memory_iterations`] starts.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum HandOver {
+    /// From the last limited-memory iterate, with its multipliers and barrier parameter.
+    #[default]
+    Warm,
+    /// From the best limited-memory iterate (the one a stopped solve would write), with the
+    /// solver's own multiplier estimates and a small barrier parameter
+    /// ([`crate::Start::Near`] at [`RESTART_MU`]). A limited-memory solve of the contact-rich
+    /// tracking problems can stall near its optimum: its dual infeasibility swings from one
+    /// iteration to the next while the objective barely moves, so its last iterate and its
+    /// multipliers are a poor start for Newton steps, and the best iterate with fresh
+    /// multipliers is a good one.
+    Restart,
+}
+
+/// The barrier parameter at which a [`HandOver::Restart`] starts: below the tolerances the
+/// studies solve to, so the restart does not pull a nearly optimal point back to the interior.
+pub const RESTART_MU: f64 = 1e-6;
 
 /// Where the NLP's second derivatives come from.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -136,6 +159,7 @@ impl Default for OcpSettings {
             hessian: HessianMode::LimitedMemory,
             limited_memory_iterations: 0,
             hand_over_infeasibility: 0.0,
+            hand_over: HandOver::Warm,
         }
     }
 }

@@ -13,7 +13,7 @@
 //! [window]      time = [0.328, 0.764]        # or "auto" (one stance of `foot`)
 //! [transcription] intervals = 150, degree = 3  # flipped Legendre–Gauss–Radau
 //!               hessian = "limited-memory"   # or "exact"; limited_memory_iterations = 0,
-//!               hand_over_infeasibility = 0.0
+//!               hand_over_infeasibility = 0.0, hand_over = "warm"  # or "restart"
 //! [filter]      cutoff_hz = 20.0, order = 4
 //! [muscles]     max_isometric_force_scale = 2.0, max_contraction_velocity = 12.0, ...
 //!               polynomials = "fit.json"     # absent: fitted over the motion's range
@@ -84,6 +84,11 @@ pub struct Transcription2022 {
     /// iterations have a primal infeasibility at or below this
     /// (`ocp::OcpSettings::hand_over_infeasibility`; 0: only at `limited_memory_iterations`).
     pub hand_over_infeasibility: f64,
+    /// With `hessian = "exact"` and `limited_memory_iterations > 0`: how the exact phase starts,
+    /// `"warm"` (the last limited-memory iterate, its multipliers and barrier parameter; the
+    /// default) or `"restart"` (the best limited-memory iterate, fresh multipliers, a small
+    /// barrier parameter; `ocp::HandOver`).
+    pub hand_over: ocp::HandOver,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -251,6 +256,7 @@ impl Default for Transcription2022 {
             hessian: ocp::HessianMode::LimitedMemory,
             limited_memory_iterations: 0,
             hand_over_infeasibility: 0.0,
+            hand_over: ocp::HandOver::Warm,
         }
     }
 }

@@ -814,6 +814,7 @@ pub fn ocp_settings(study: &MuscleTrackingStudy) -> OcpSettings {
         hessian: t.hessian,
         limited_memory_iterations: t.limited_memory_iterations,
         hand_over_infeasibility: t.hand_over_infeasibility,
+        hand_over: t.hand_over,
         ..crate::study::transcription_settings(scheme, t.intervals)
     }
 }

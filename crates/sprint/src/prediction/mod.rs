@@ -199,12 +199,18 @@ fn outcomes_of(
 }
 
 /// One prediction from the run of `tracking` (the study `study.tracking` names, read by
-/// [`PredictionStudy::tracking_study`]) in `tracking_dir`, written to `output_dir`.
+/// [`PredictionStudy::tracking_study`]) in `tracking_dir`, written to `output_dir`. The guess
+/// is the tracking solution, or with `guess_dir` the solution an earlier run of the same
+/// prediction wrote there (a converged one, or the best iterate of a stopped one), so a solve
+/// can go on where another stopped, e.g. with other IPOPT options or the exact Hessian. Eq. 5–7
+/// and the moment targets still come from the tracking run.
+#[allow(clippy::too_many_arguments)]
 pub fn run_prediction(
     study: &PredictionStudy,
     tracking: &MuscleTrackingStudy,
     tracking_dir: &Path,
     free: &[FreeJoint],
+    guess_dir: Option<&Path>,
     output_dir: &Path,
     progress: &mut dyn StudyProgress,
     stop: Option<&AtomicBool>,
@@ -325,8 +331,19 @@ pub fn run_prediction(
     for (k, name) in p.control_names.iter().enumerate() {
         columns.push((name.clone(), run.u.iter().map(|r| r[k]).collect()));
     }
-    let mut guess = p.guess(run.time.clone(), columns);
-    guess.final_time = Some(t1);
+    let guess = match guess_dir {
+        None => {
+            let mut guess = p.guess(run.time.clone(), columns);
+            guess.final_time = Some(t1);
+            guess
+        }
+        Some(dir) => {
+            let earlier = read_saved_run(dir, &format!("{}_{label}", study.name), &p)?;
+            let mut guess = earlier.guess(&p);
+            guess.final_time = earlier.time.last().copied();
+            guess
+        }
+    };
 
     let ocp_problem = p.ocp().map_err(TrackingError::Problem)?;
     let mut ipopt = ipopt_settings(&tracking);

@@ -124,7 +124,16 @@ pub fn run_study(
             break;
         }
         let mut log = logged(&dir, &label, progress)?;
-        run_prediction(study, tracking, &tracking_dir, free, &dir, &mut log, stop)?;
+        run_prediction(
+            study,
+            tracking,
+            &tracking_dir,
+            free,
+            None,
+            &dir,
+            &mut log,
+            stop,
+        )?;
     }
     finish_study(study, tracking, output_dir, &tracking_dir, progress)
 }
