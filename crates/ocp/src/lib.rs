@@ -45,7 +45,8 @@
 //! or exact ([`HessianMode::Exact`]: reverse sweeps over a tape of dual numbers,
 //! [`spatial::tape`], per point kind with its own detected and coloured pattern; optionally
 //! after [`OcpSettings::limited_memory_iterations`] limited-memory iterations, or as soon as
-//! they are nearly feasible, [`OcpSettings::hand_over_infeasibility`], warm-started);
+//! they are nearly feasible, [`OcpSettings::hand_over_infeasibility`], warm-started or restarted
+//! from the best iterate, [`HandOver`]);
 //! Hermite–Simpson is not provided; dynamics explicit, implicit or semi-implicit
 //! ([`DynamicsForm::Implicit`]'s `explicit` list: q̇ = v and first-order muscle dynamics need
 //! no ẋ variables, only q̈ do, as in the 2022 paper); path constraints at every node

@@ -274,12 +274,10 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
     ] {
         again.ipopt.insert(k.into(), IpoptValue::Num(v));
     }
-    let mut exact = study.clone();
-    exact.transcription.hessian = ocp::HessianMode::Exact;
-    exact.transcription.limited_memory_iterations = 0;
+    again.hessian = ocp::HessianMode::Exact;
     let resumed = run_prediction(
         &again,
-        &exact,
+        &study,
         &dir,
         &free,
         Some(&pdir),

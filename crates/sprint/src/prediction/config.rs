@@ -5,6 +5,7 @@
 //! ```toml
 //! kind = "predictive-free-moments"
 //! tracking = "haralabidis2022_tracking.toml"   # relative to this file
+//! hessian = "limited-memory"                    # or "exact" (from the first iteration)
 //! [weights]        # W of eq. 8–12
 //! time = 50.0, moments = 0.1, effort = 0.01, reserves = 1.0, accelerations = 0.0001, muscle_rates = 0.1
 //! [normalisation]  moment_range_fraction = 0.02   # of each moment's range in the tracking solution
@@ -31,6 +32,12 @@ pub struct PredictionStudy {
     pub normalisation: PredictionNormalisation,
     pub final_time: FinalTimeSection,
     pub final_state: FinalStateSection,
+    /// The predictions' second derivatives: `"limited-memory"` (the paper's, the default) or
+    /// `"exact"` from the first iteration (e.g. to go on from a nearly converged prediction
+    /// with `sprintsim predict --guess`). The tracking study's limited-memory phase and
+    /// hand-over are not inherited: restarted from a prediction's stalled limited-memory
+    /// iterate, the exact Hessian wanders.
+    pub hessian: ocp::HessianMode,
     pub ipopt: BTreeMap<String, IpoptValue>,
     #[serde(skip)]
     pub source: PathBuf,
@@ -79,6 +86,7 @@ impl Default for PredictionStudy {
             normalisation: PredictionNormalisation::default(),
             final_time: FinalTimeSection::default(),
             final_state: FinalStateSection::default(),
+            hessian: ocp::HessianMode::LimitedMemory,
             ipopt: BTreeMap::new(),
             source: PathBuf::new(),
         }

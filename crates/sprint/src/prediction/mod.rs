@@ -32,7 +32,7 @@ use crate::tracking::experiment::is_rotational;
 use crate::tracking::{solve_study, SolveSetup, SolverSummary, StudyProgress, TrackingError};
 use msk::goals::{final_time, net_moment_tracking, TrackedMoment};
 use msk::{MskProblem, Reference, ReferenceClock};
-use ocp::{Bounds, FinalTime, OcpError};
+use ocp::{Bounds, FinalTime, OcpError, OcpSettings};
 use osim::table::Table;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -360,7 +360,12 @@ pub fn run_prediction(
         ),
     );
     let setup = SolveSetup {
-        settings: ocp_settings(&tracking),
+        settings: OcpSettings {
+            hessian: study.hessian,
+            limited_memory_iterations: 0,
+            hand_over_infeasibility: 0.0,
+            ..ocp_settings(&tracking)
+        },
         ipopt,
         output_dir,
     };
