@@ -334,18 +334,26 @@ fn solve_recording<F: OcpFunctions>(
     (sol, seen)
 }
 
-/// With `hand_over_infeasibility`, the exact Hessian takes over at the first iteration that
-/// ends a run of `HAND_OVER_RUN` limited-memory iterates at or below the threshold, long before
-/// `limited_memory_iterations`, and the solve reaches the limited-memory solve's optimum. A
-/// stop asked for during the limited-memory phase still ends the solve there.
-#[test]
-fn the_exact_hessian_takes_over_once_the_iterates_are_nearly_feasible() {
+/// The 2 s pendulum swing-up at 50 × LGR-3, its limited-memory solution, and the settings
+/// switched to the exact Hessian (the hand-over tests' common start).
+fn pendulum_with_its_limited_memory_solution(
+) -> (OcpProblem, Guess, Pendulum, OcpSettings, Solution) {
     ocp::process::tune_once(&ProcessTuning::default());
     let (p, guess) = pendulum_problem(2.0);
     let f = Pendulum { g_over_l: 9.81 };
     let mut s = settings(RADAU3, 50);
     let quasi = run(&p, &f, &guess, &s).unwrap();
     s.hessian = HessianMode::Exact;
+    (p, guess, f, s, quasi)
+}
+
+/// With `hand_over_infeasibility`, the exact Hessian takes over at the first iteration that
+/// ends a run of `HAND_OVER_RUN` limited-memory iterates at or below the threshold, long before
+/// `limited_memory_iterations`, and the solve reaches the limited-memory solve's optimum. A
+/// stop asked for during the limited-memory phase still ends the solve there.
+#[test]
+fn the_exact_hessian_takes_over_once_the_iterates_are_nearly_feasible() {
+    let (p, guess, f, mut s, quasi) = pendulum_with_its_limited_memory_solution();
     s.limited_memory_iterations = 1000;
     s.hand_over_infeasibility = 1e-2;
     let (sol, seen) = solve_recording(&p, &f, &guess, &s);
@@ -407,12 +415,7 @@ fn the_exact_hessian_takes_over_once_the_iterates_are_nearly_feasible() {
 /// barrier parameter of the start is checked by the unit test of the start options.)
 #[test]
 fn a_restart_hand_over_starts_from_a_limited_memory_iterate_and_reaches_the_optimum() {
-    ocp::process::tune_once(&ProcessTuning::default());
-    let (p, guess) = pendulum_problem(2.0);
-    let f = Pendulum { g_over_l: 9.81 };
-    let mut s = settings(RADAU3, 50);
-    let quasi = run(&p, &f, &guess, &s).unwrap();
-    s.hessian = HessianMode::Exact;
+    let (p, guess, f, mut s, quasi) = pendulum_with_its_limited_memory_solution();
     s.limited_memory_iterations = 8;
     for hand_over in [HandOver::Warm, HandOver::Restart] {
         s.hand_over = hand_over;
