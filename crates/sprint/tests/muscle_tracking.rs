@@ -265,7 +265,9 @@ fn reduced_real_trial_tracking_is_dynamically_consistent_at_every_interval_start
     assert!(pred.converged, "{:?}", pred.solver);
     assert_eq!(pred.label, "K-free");
     // Started from its own solution (`sprintsim predict --guess`) with the exact Hessian at a
-    // small barrier parameter, the same prediction converges at once to the same optimum.
+    // small barrier parameter, the same prediction starts at that solution and converges in a
+    // fraction of the iterations (where it ends within IPOPT's tolerance is not asserted: on
+    // this flat optimum the Newton phase may settle a little above).
     let mut again = predictive.clone();
     for (k, v) in [
         ("mu_init", 1e-6),

@@ -190,10 +190,8 @@ pub struct SolverConfig {
     /// (`ocp::OcpSettings::hand_over_infeasibility`; 0: only at `limited_memory_iterations`).
     #[serde(default)]
     pub hand_over_infeasibility: f64,
-    /// With `hessian = "exact"` and `limited_memory_iterations > 0`: how the exact phase starts,
-    /// `"warm"` (the last limited-memory iterate, its multipliers and barrier parameter; the
-    /// default) or `"restart"` (the best limited-memory iterate, fresh multipliers, a small
-    /// barrier parameter; `ocp::HandOver`).
+    /// With `hessian = "exact"` and `limited_memory_iterations > 0`: how the exact phase
+    /// starts, `"warm"` (the default) or `"restart"` (`ocp::HandOver`).
     #[serde(default)]
     pub hand_over: ocp::HandOver,
     /// Further IPOPT options by name (`[solver.ipopt]`), set last.

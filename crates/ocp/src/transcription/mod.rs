@@ -94,8 +94,8 @@ pub struct OcpSettings {
     /// (the papers' choice) or the exact Hessian of the Lagrangian.
     pub hessian: HessianMode,
     /// With the exact Hessian: first this many iterations with the limited-memory one, then the
-    /// exact one, started as [`OcpSettings::hand_over`] says (0: exact from the start). Far from the solution
-    /// the exact Hessian of a contact-rich problem is strongly indefinite, and IPOPT's
+    /// exact one, started as [`OcpSettings::hand_over`] says (0: exact from the start). Far
+    /// from the solution the exact Hessian of a contact-rich problem is strongly indefinite, and IPOPT's
     /// regularisation of it shortens the steps; near it, Newton steps converge fast. The
     /// solver's own iteration limit (IPOPT's `max_iter`) applies to each of the two solves.
     pub limited_memory_iterations: usize,

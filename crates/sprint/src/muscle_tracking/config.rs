@@ -84,10 +84,8 @@ pub struct Transcription2022 {
     /// iterations have a primal infeasibility at or below this
     /// (`ocp::OcpSettings::hand_over_infeasibility`; 0: only at `limited_memory_iterations`).
     pub hand_over_infeasibility: f64,
-    /// With `hessian = "exact"` and `limited_memory_iterations > 0`: how the exact phase starts,
-    /// `"warm"` (the last limited-memory iterate, its multipliers and barrier parameter; the
-    /// default) or `"restart"` (the best limited-memory iterate, fresh multipliers, a small
-    /// barrier parameter; `ocp::HandOver`).
+    /// With `hessian = "exact"` and `limited_memory_iterations > 0`: how the exact phase
+    /// starts, `"warm"` (the default) or `"restart"` (`ocp::HandOver`).
     pub hand_over: ocp::HandOver,
 }
 
